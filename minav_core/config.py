@@ -1,0 +1,224 @@
+"""Typed view of params.yaml: one pydantic model per stage section.
+
+params.yaml is the single source of truth. Every model forbids unknown keys, so a typo
+fails loudly; `load_params` turns any validation problem into one line naming the key.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+
+class ParamsError(ValueError):
+    """A params.yaml problem, phrased as one line that names the key."""
+
+
+class Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+# ---------------------------------------------------------------- simulator
+class WorldConfig(Section):
+    name: Literal["simple", "standard", "complex", "medium", "large", "custom"] = "standard"
+    custom_map: list[str] = Field(default_factory=list)  # rows when name == custom: '#' wall, '.' free, 'o' obstacle
+    cell_size: float = Field(1.0, gt=0.1, le=10)  # metres per map cell
+    wall_height: float = Field(1.0, gt=0.05, le=10)  # metres
+    texture_seed: int = Field(0, ge=0)  # seeds the wall/floor colours and textures
+
+    @model_validator(mode="after")
+    def _custom_needs_map(self) -> "WorldConfig":
+        if self.name == "custom" and not self.custom_map:
+            raise ValueError("world.custom_map must list the map rows when world.name is 'custom'")
+        return self
+
+
+class CameraConfig(Section):
+    width: int = Field(128, ge=16, le=2048)  # egocentric RGB camera, pixels
+    height: int = Field(128, ge=16, le=2048)  # pixels
+    fovy: float = Field(90.0, gt=10, lt=170)  # vertical field of view, degrees
+    mount_height: float = Field(0.3, gt=0)  # camera height above the floor, metres
+
+
+class RobotConfig(Section):
+    vx_max: float = Field(0.5, gt=0)  # surge speed at a_x = 1, m/s (a_x = -1 maps to 0)
+    vy_max: float = Field(0.25, ge=0)  # sway speed at |a_y| = 1, m/s
+    w_max: float = Field(1.0, gt=0)  # yaw rate at |a_z| = 1, rad/s
+    radius: float = Field(0.15, gt=0)  # collision radius of the body, metres
+    control_hz: float = Field(2.0, gt=0)  # policy rate (the paper: 2 Hz)
+    smooth_hz: float = Field(20.0, gt=0)  # velocity smoothing filter rate (the paper: 20 Hz)
+    smooth_tau: float = Field(0.25, ge=0)  # first-order smoothing time constant, seconds
+    physics_dt: float = Field(0.01, gt=0, le=0.05)  # MuJoCo timestep, seconds
+    guard_distance: float = Field(0.3, ge=0)  # stop forward motion when an obstacle is this close ahead, metres
+    guard_fov_deg: float = Field(60.0, gt=0, le=180)  # angular width of the LiDAR-style guard fan
+    guard_rays: int = Field(7, ge=1, le=64)  # rays in the guard fan
+
+
+# ---------------------------------------------------------------- collect
+class ShardConfig(Section):
+    name: str = Field(pattern=r"^[A-Za-z0-9_-]+$")  # shard id: data/traj/<name>.zarr
+    seed: int = Field(ge=0)  # seeds noise and reset poses of this shard
+    minutes: float = Field(gt=0, le=24 * 60)  # budget in robot-minutes at control_hz
+
+
+NoiseKind = Literal["pink_uniform", "pink_gaussian", "white_uniform", "white_gaussian", "ou"]
+
+
+class CollectConfig(Section):
+    shards: list[ShardConfig] = Field(min_length=1)  # one immutable trajectory store each
+    episode_steps: int = Field(300, ge=8)  # policy steps per episode before a reset
+    noise: NoiseKind = "pink_uniform"  # exploration noise process
+    beta: float = Field(1.0, ge=0, le=3)  # power-law exponent of coloured noise (1 = pink)
+    ou_theta: float = Field(0.15, gt=0, le=1)  # Ornstein-Uhlenbeck mean reversion per step
+    ou_sigma: float = Field(0.3, gt=0)  # Ornstein-Uhlenbeck noise scale per step
+    frame_chunk: int = Field(256, ge=1)  # frames per Zarr chunk (few MB each)
+
+    @model_validator(mode="after")
+    def _unique_names(self) -> "CollectConfig":
+        names = [s.name for s in self.shards]
+        if len(set(names)) != len(names):
+            raise ValueError("collect.shards: shard names must be unique")
+        return self
+
+
+# ---------------------------------------------------------------- encode / goals
+class EncodeConfig(Section):
+    model: str = "minav-sim-encoder"  # hub id, local directory, or a built-in ("random-cnn", "thumbnail")
+    revision: str | None = None  # hub revision for hub ids
+    feature: Literal["cls", "mean", "grid"] = "cls"  # CLS token, mean patch token, or patch tokens pooled to grid x grid
+    grid: int = Field(4, ge=1, le=16)  # pooling grid for feature == grid
+    input_height: int = Field(112, ge=16)  # model input, a multiple of the patch size
+    input_width: int = Field(112, ge=16)
+    batch_size: int = Field(128, ge=1)
+    ssd_crop: float = Field(0.5, gt=0, le=1)  # centre fraction of the patch grid used for SSD
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    precision: Literal["auto", "fp32", "bf16", "fp16"] = "auto"  # auto: bf16 on AMX/AVX-512 CPUs and CUDA
+    seed: int = Field(0, ge=0)  # seeds built-in random encoders
+
+
+class GoalsConfig(Section):
+    ssd_threshold: float | None = None  # absolute SSD threshold (the paper: 0.02 for DINOv3)
+    ssd_quantile: float | None = Field(0.1, ge=0, lt=1)  # or: reject this lowest fraction of SSD
+    center: bool = True  # subtract the dataset-mean embedding before cosine similarity
+    calibrate: bool = True  # derive similarity thresholds from the data (no ground truth)
+    near_steps: int = Field(2, ge=1)  # frames this many steps apart in an episode count as "same place"
+    far_steps: int = Field(40, ge=2)  # frames at least this far apart count as "elsewhere"
+    reward_threshold: float = Field(0.8, gt=-1, le=1)  # delta_done when calibrate is false
+    success_threshold: float = Field(0.75, gt=-1, le=1)  # similarity proxy of success when calibrate is false
+
+    @model_validator(mode="after")
+    def _one_threshold(self) -> "GoalsConfig":
+        if (self.ssd_threshold is None) == (self.ssd_quantile is None):
+            raise ValueError("filter_goals: set exactly one of ssd_threshold and ssd_quantile")
+        if self.far_steps <= self.near_steps:
+            raise ValueError("filter_goals.far_steps must exceed filter_goals.near_steps")
+        return self
+
+
+# ---------------------------------------------------------------- train
+class TrainConfig(Section):
+    mode: Literal["image", "state"] = "image"  # state: ground-truth pose features (diagnostic, simulation only)
+    reward: Literal["similarity", "ground_truth"] = "similarity"  # ground_truth: pose within distance/heading (diagnostic)
+    history: int = Field(4, ge=1, le=16)  # stacked frames per state
+    steps: int = Field(5000, ge=1)  # gradient steps
+    batch_size: int = Field(256, ge=2)
+    save_every: int = Field(500, ge=1)  # checkpoint period, steps
+    hidden: int = Field(256, ge=8)  # MLP width
+    layers: int = Field(3, ge=1, le=8)  # hidden layers per MLP
+    projector: int = Field(0, ge=0)  # width of the shared per-frame projector (0 = none)
+    layer_norm: bool = True  # LayerNorm in the MLPs
+    lr_actor: float = Field(3e-4, gt=0)
+    lr_critic: float = Field(3e-4, gt=0)
+    lr_decay: bool = False  # cosine-decay both learning rates to 10% over training
+    grad_clip: float = Field(10.0, ge=0)  # gradient-norm clip (0 = off)
+    gamma: float = Field(0.99, gt=0, lt=1)
+    tau: float = Field(0.005, gt=0, le=1)  # Polyak rate of target networks
+    policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
+    noise_clip: float = Field(0.5, ge=0)
+    policy_freq: int = Field(2, ge=1)  # actor and target update every this many critic steps
+    actor_loss: Literal["raw", "normalized"] = "normalized"  # raw: -Q + lambda*BC (paper); normalized: -alpha*Q/mean|Q| + BC (TD3+BC)
+    bc_lambda: float = Field(0.001, ge=0)  # paper's BC weight in the raw form
+    alpha: float = Field(2.5, ge=0)  # TD3+BC alpha in the normalized form
+    actor_last_init: float = Field(1e-3, gt=0)  # uniform init scale of the actor's last layer
+    geom_p: float = Field(0.99, gt=0, lt=1)  # geometric future offset: P(K=k) = p^(k-1)(1-p)
+    critic_future: float = Field(0.5, ge=0, le=1)  # critic goals: share from the future of the same episode
+    critic_uniform: float = Field(0.5, ge=0, le=1)  # critic goals: share uniform from the valid goal set
+    critic_current: float = Field(0.0, ge=0, le=1)  # critic goals: share equal to the current frame
+    gt_distance: float = Field(0.5, gt=0)  # ground-truth reward: within this distance, metres
+    gt_heading_deg: float = Field(45.0, gt=0, le=180)  # and this heading error, degrees
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    precision: Literal["auto", "fp32", "bf16"] = "auto"
+    seed: int = Field(0, ge=0)
+
+    @model_validator(mode="after")
+    def _mixture(self) -> "TrainConfig":
+        total = self.critic_future + self.critic_uniform + self.critic_current
+        if abs(total - 1.0) > 1e-6:
+            raise ValueError(f"train.critic_future + critic_uniform + critic_current must sum to 1 (got {total:g})")
+        return self
+
+
+class FQEConfig(Section):
+    steps: int = Field(1000, ge=1)  # FQE gradient steps per checkpoint
+    batch_size: int = Field(256, ge=2)
+    hidden: int = Field(256, ge=8)
+    layers: int = Field(2, ge=1, le=8)
+    lr: float = Field(3e-4, gt=0)
+    tau: float = Field(0.005, gt=0, le=1)
+    start_states: int = Field(512, ge=1)  # scored start states: episode-start frames
+    eval_goals: int = Field(64, ge=1)  # scored goals: drawn uniformly from the valid goal set
+    measure_sr: bool = False  # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
+    seed: int = Field(0, ge=0)
+
+
+class EvalConfig(Section):
+    goals: int = Field(10, ge=1)  # goal poses
+    starts: int = Field(5, ge=1)  # random start poses per goal
+    max_steps: int = Field(80, ge=1)  # policy steps per episode
+    min_start_distance: float = Field(1.0, ge=0)  # metres between start and goal
+    success_distance: float = Field(0.5, gt=0)  # ground-truth success radius, metres
+    success_heading_deg: float = Field(45.0, gt=0, le=180)  # ground-truth heading tolerance
+    baselines: bool = True  # also evaluate the random and behaviour-cloning policies
+    batch: int = Field(25, ge=1)  # simulators stepped together
+    seed: int = Field(1000, ge=0)  # seeds goal and start poses (disjoint from collect seeds)
+
+
+class Params(Section):
+    world: WorldConfig = WorldConfig()
+    camera: CameraConfig = CameraConfig()
+    robot: RobotConfig = RobotConfig()
+    collect: CollectConfig
+    encode: EncodeConfig = EncodeConfig()
+    filter_goals: GoalsConfig = GoalsConfig()
+    train: TrainConfig = TrainConfig()
+    fqe: FQEConfig = FQEConfig()
+    evaluate: EvalConfig = EvalConfig()
+
+
+def _format_error(path: Path, err: ValidationError) -> str:
+    first = err.errors()[0]
+    key = ".".join(str(p) for p in first["loc"]) or "<root>"
+    msg = first["msg"]
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key (typo?)"
+    return f"{path}: {key}: {msg}"
+
+
+def load_params(path: str | Path = "params.yaml") -> Params:
+    """Read and validate params.yaml; raise ParamsError with one line naming the key."""
+    path = Path(path)
+    try:
+        raw = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ParamsError(f"{path}: not found (expected the pipeline's params.yaml)") from None
+    except yaml.YAMLError as exc:
+        raise ParamsError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(raw, dict):
+        raise ParamsError(f"{path}: expected a mapping of sections at the top level")
+    try:
+        return Params.model_validate(raw)
+    except ValidationError as err:
+        raise ParamsError(_format_error(path, err)) from None

@@ -1,0 +1,183 @@
+"""Zarr v3 shard stores: one immutable store per data shard, written atomically.
+
+A shard is written under `<name>.tmp` beside its final path and renamed when complete,
+so a killed run never leaves a half shard under the final name; the rerun removes the
+stale temporary and starts afresh. Readers validate the layout and raise `StoreError`
+with one line naming the file and what was expected.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+import zarr
+
+
+class StoreError(ValueError):
+    """A shard that is missing, truncated or laid out wrongly."""
+
+
+@contextlib.contextmanager
+def atomic_dir(final: str | Path) -> Iterator[Path]:
+    """Yield a temporary directory that becomes `final` only if the block completes."""
+    final = Path(final)
+    tmp = final.with_name(final.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if final.exists():
+        shutil.rmtree(final)
+    os.replace(tmp, final)
+
+
+def write_arrays(group: zarr.Group, arrays: dict[str, np.ndarray], chunk_rows: int) -> None:
+    """Write flat time-major arrays, chunked along time only (a few MB per chunk)."""
+    for name, value in arrays.items():
+        value = np.ascontiguousarray(value)
+        chunks = (max(1, min(chunk_rows, value.shape[0])),) + value.shape[1:]
+        arr = group.create_array(name, shape=value.shape, dtype=value.dtype, chunks=chunks)
+        arr[...] = value
+
+
+def _open_group(path: Path) -> zarr.Group:
+    if not path.exists():
+        raise StoreError(f"{path}: shard not found")
+    try:
+        return zarr.open_group(str(path), mode="r", zarr_format=3)
+    except Exception as exc:  # zarr raises several types for a broken store
+        raise StoreError(f"{path}: not a readable Zarr v3 group ({type(exc).__name__}: {exc})") from None
+
+
+def _require(group: zarr.Group, path: Path, name: str, dtype: str, ndim: int) -> zarr.Array:
+    if name not in group:
+        raise StoreError(f"{path}: missing array '{name}'")
+    arr = group[name]
+    if str(arr.dtype) != dtype or arr.ndim != ndim:
+        raise StoreError(f"{path}: array '{name}' is {arr.dtype} with {arr.ndim} dims, expected {dtype} with {ndim}")
+    return arr
+
+
+def _read(arr: zarr.Array, path: Path, name: str) -> np.ndarray:
+    try:
+        return arr[...]
+    except Exception as exc:
+        raise StoreError(f"{path}: array '{name}' is truncated or corrupt ({type(exc).__name__})") from None
+
+
+# ---------------------------------------------------------------- trajectories
+@dataclass
+class TrajectoryShard:
+    """frames uint8 [N,H,W,3]; actions float32 [N,3] in [-1,1]; episode_ends int64 [E] cumulative;
+    pose float32 [N,3] (x, y, yaw) or None for real robots; attrs: free-form description."""
+
+    path: Path
+    frames: zarr.Array  # lazy: frames are large
+    actions: np.ndarray
+    episode_ends: np.ndarray
+    pose: np.ndarray | None
+    attrs: dict
+
+    def __len__(self) -> int:
+        return int(self.actions.shape[0])
+
+
+def write_trajectory_shard(path: str | Path, frames: np.ndarray, actions: np.ndarray,
+                           episode_ends: np.ndarray, pose: np.ndarray | None, attrs: dict,
+                           chunk_rows: int = 256) -> Path:
+    path = Path(path)
+    arrays = {
+        "frames": np.asarray(frames, dtype=np.uint8),
+        "actions": np.asarray(actions, dtype=np.float32),
+        "episode_ends": np.asarray(episode_ends, dtype=np.int64),
+    }
+    if pose is not None:
+        arrays["pose"] = np.asarray(pose, dtype=np.float32)
+    _check_trajectory(path, arrays["frames"].shape, arrays["actions"], arrays["episode_ends"], arrays.get("pose"))
+    with atomic_dir(path) as tmp:
+        group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
+        write_arrays(group, arrays, chunk_rows)
+        group.attrs.update(attrs)
+    return path
+
+
+def _check_trajectory(path: Path, frame_shape: tuple, actions: np.ndarray, ends: np.ndarray,
+                      pose: np.ndarray | None) -> None:
+    n = frame_shape[0]
+    if len(frame_shape) != 4 or frame_shape[3] != 3:
+        raise StoreError(f"{path}: frames must be [N,H,W,3], got {list(frame_shape)}")
+    if actions.shape != (n, 3):
+        raise StoreError(f"{path}: actions must be [{n},3], got {list(actions.shape)}")
+    if pose is not None and pose.shape != (n, 3):
+        raise StoreError(f"{path}: pose must be [{n},3], got {list(pose.shape)}")
+    if ends.ndim != 1 or ends.size == 0 or ends[-1] != n or np.any(np.diff(ends) <= 0) or ends[0] <= 0:
+        raise StoreError(f"{path}: episode_ends must be increasing cumulative ends finishing at N={n}")
+
+
+def open_trajectory_shard(path: str | Path) -> TrajectoryShard:
+    path = Path(path)
+    group = _open_group(path)
+    frames = _require(group, path, "frames", "uint8", 4)
+    actions = _read(_require(group, path, "actions", "float32", 2), path, "actions")
+    ends = _read(_require(group, path, "episode_ends", "int64", 1), path, "episode_ends")
+    pose = _read(_require(group, path, "pose", "float32", 2), path, "pose") if "pose" in group else None
+    _check_trajectory(path, frames.shape, actions, ends, pose)
+    return TrajectoryShard(path, frames, actions, ends, pose, dict(group.attrs))
+
+
+def read_frames(shard: TrajectoryShard, start: int, stop: int) -> np.ndarray:
+    return _read_slice(shard.frames, shard.path, "frames", start, stop)
+
+
+def _read_slice(arr: zarr.Array, path: Path, name: str, start: int, stop: int) -> np.ndarray:
+    try:
+        return arr[start:stop]
+    except Exception as exc:
+        raise StoreError(f"{path}: array '{name}' is truncated or corrupt ({type(exc).__name__})") from None
+
+
+# ---------------------------------------------------------------- embeddings
+@dataclass
+class EmbeddingShard:
+    """embeddings float16 [N,D], L2-normalized; ssd float32 [N]; attrs: encoder id, revision, dim, input size."""
+
+    path: Path
+    embeddings: np.ndarray
+    ssd: np.ndarray
+    attrs: dict
+
+    def __len__(self) -> int:
+        return int(self.embeddings.shape[0])
+
+
+def write_embedding_shard(path: str | Path, embeddings: np.ndarray, ssd: np.ndarray, attrs: dict,
+                          chunk_rows: int = 4096) -> Path:
+    path = Path(path)
+    emb = np.asarray(embeddings, dtype=np.float16)
+    ssd = np.asarray(ssd, dtype=np.float32)
+    if emb.ndim != 2 or ssd.shape != (emb.shape[0],):
+        raise StoreError(f"{path}: embeddings must be [N,D] and ssd [N], got {list(emb.shape)} and {list(ssd.shape)}")
+    with atomic_dir(path) as tmp:
+        group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
+        write_arrays(group, {"embeddings": emb, "ssd": ssd}, chunk_rows)
+        group.attrs.update(attrs)
+    return path
+
+
+def open_embedding_shard(path: str | Path) -> EmbeddingShard:
+    path = Path(path)
+    group = _open_group(path)
+    emb = _read(_require(group, path, "embeddings", "float16", 2), path, "embeddings")
+    ssd = _read(_require(group, path, "ssd", "float32", 1), path, "ssd")
+    if ssd.shape[0] != emb.shape[0]:
+        raise StoreError(f"{path}: ssd has {ssd.shape[0]} rows, embeddings {emb.shape[0]}")
+    return EmbeddingShard(path, emb, ssd, dict(group.attrs))

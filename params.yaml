@@ -1,0 +1,120 @@
+# MINav pipeline parameters: the single source of truth, validated by minav_core/config.py
+# (every key is documented there with its range). A typo or out-of-range value stops the
+# stage with one line naming the key, before any output is touched.
+
+world:
+  name: standard        # simple | standard | complex | medium | large | custom
+  custom_map: []        # rows when name is custom: '#' wall, '.' free, 'o' obstacle
+  cell_size: 1.0        # metres per map cell
+  wall_height: 1.0      # metres
+  texture_seed: 0       # seeds wall/floor colours and textures
+
+camera:
+  width: 128            # egocentric RGB, pixels
+  height: 128
+  fovy: 90.0            # vertical field of view, degrees
+  mount_height: 0.3     # metres above the floor
+
+robot:
+  vx_max: 0.5           # m/s at a_x = 1 (a_x = -1 is standstill)
+  vy_max: 0.25          # m/s at |a_y| = 1
+  w_max: 1.0            # rad/s at |a_z| = 1
+  radius: 0.15          # collision radius, metres
+  control_hz: 2.0       # policy rate
+  smooth_hz: 20.0       # velocity smoothing filter rate
+  smooth_tau: 0.25      # smoothing time constant, seconds
+  physics_dt: 0.01      # MuJoCo timestep, seconds
+  guard_distance: 0.3   # LiDAR-style guard: stop forward motion this close to an obstacle
+  guard_fov_deg: 60.0   # guard fan width, degrees
+  guard_rays: 7         # rays in the guard fan
+
+collect:
+  shards:               # one immutable Zarr store each; adding one collects only it
+    - {name: s0, seed: 0, minutes: 30}
+    - {name: s1, seed: 1, minutes: 30}
+  episode_steps: 300    # policy steps per episode, then a reset to a random free pose
+  noise: pink_uniform   # pink_uniform | pink_gaussian | white_uniform | white_gaussian | ou
+  beta: 1.0             # power-law exponent (1 = pink)
+  ou_theta: 0.15        # OU mean reversion per step
+  ou_sigma: 0.3         # OU noise scale per step
+  frame_chunk: 256      # frames per Zarr chunk
+
+encode:
+  model: random-cnn     # built-in (random-cnn, thumbnail), a local directory, or a hub id
+  revision: null        # hub revision for hub ids
+  feature: grid         # cls | mean | grid
+  grid: 4               # pooling grid for feature: grid
+  input_height: 128     # model input, a multiple of the patch size
+  input_width: 128
+  batch_size: 128
+  ssd_crop: 0.5         # centre fraction of the patch grid for SSD
+  device: auto          # auto | cpu | cuda
+  precision: auto       # auto | fp32 | bf16 | fp16
+  seed: 0               # seeds built-in random encoders
+
+filter_goals:
+  ssd_threshold: null   # absolute SSD threshold (the paper: 0.02 for DINOv3) ...
+  ssd_quantile: 0.1     # ... or reject this lowest fraction
+  center: true          # subtract the dataset-mean embedding before cosine similarity
+  calibrate: true       # thresholds from the data: near (same episode, few steps) vs far frames
+  near_steps: 2
+  far_steps: 40
+  reward_threshold: 0.8   # used when calibrate is false (the paper's delta_done)
+  success_threshold: 0.75 # used when calibrate is false (the paper's success proxy)
+
+train:
+  mode: image           # image | state (ground-truth pose features, diagnostic)
+  reward: similarity    # similarity | ground_truth (diagnostic)
+  history: 4
+  steps: 5000
+  batch_size: 256
+  save_every: 500
+  hidden: 256
+  layers: 3
+  projector: 0
+  layer_norm: true
+  lr_actor: 0.0003
+  lr_critic: 0.0003
+  lr_decay: false
+  grad_clip: 10.0
+  gamma: 0.99
+  tau: 0.005
+  policy_noise: 0.2
+  noise_clip: 0.5
+  policy_freq: 2
+  actor_loss: normalized
+  bc_lambda: 0.001
+  alpha: 2.5
+  actor_last_init: 0.001
+  geom_p: 0.99
+  critic_future: 0.5
+  critic_uniform: 0.5
+  critic_current: 0.0
+  gt_distance: 0.5
+  gt_heading_deg: 45.0
+  device: auto
+  precision: auto
+  seed: 0
+
+fqe:
+  steps: 1000
+  batch_size: 256
+  hidden: 256
+  layers: 2
+  lr: 0.0003
+  tau: 0.005
+  start_states: 512
+  eval_goals: 64
+  measure_sr: false
+  seed: 0
+
+evaluate:
+  goals: 10
+  starts: 5
+  max_steps: 80
+  min_start_distance: 1.0
+  success_distance: 0.5
+  success_heading_deg: 45.0
+  baselines: true
+  batch: 25
+  seed: 1000

@@ -1,0 +1,1 @@
+"""DVC stage entrypoints: read params, call minav_core, write outputs."""
