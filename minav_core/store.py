@@ -29,7 +29,7 @@ def atomic_dir(final: str | Path) -> Iterator[Path]:
     final = Path(final)
     tmp = final.with_name(final.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
-    tmp.parent.mkdir(parents=True, exist_ok=True)
+    tmp.mkdir(parents=True)
     try:
         yield tmp
     except BaseException:

@@ -1,0 +1,73 @@
+"""Zarr shard layout round-trips; broken shards fail with one line naming the file."""
+
+import shutil
+
+import numpy as np
+import pytest
+
+from minav_core import store
+
+
+def _traj(n=10):
+    rng = np.random.default_rng(0)
+    frames = rng.integers(0, 255, size=(n, 4, 5, 3), dtype=np.uint8)
+    actions = rng.uniform(-1, 1, size=(n, 3)).astype(np.float32)
+    pose = rng.normal(size=(n, 3)).astype(np.float32)
+    return frames, actions, np.array([4, n]), pose
+
+
+def test_trajectory_round_trip(tmp_path):
+    frames, actions, ends, pose = _traj()
+    path = store.write_trajectory_shard(tmp_path / "s.zarr", frames, actions, ends, pose, {"noise": "pink_uniform"}, chunk_rows=3)
+    shard = store.open_trajectory_shard(path)
+    np.testing.assert_array_equal(shard.frames[...], frames)
+    np.testing.assert_array_equal(shard.actions, actions)
+    np.testing.assert_array_equal(shard.episode_ends, ends)
+    np.testing.assert_array_equal(shard.pose, pose)
+    assert shard.attrs["noise"] == "pink_uniform" and len(shard) == 10
+    assert not (tmp_path / "s.zarr.tmp").exists()
+
+
+def test_embedding_round_trip(tmp_path):
+    emb = np.eye(3, dtype=np.float32)
+    path = store.write_embedding_shard(tmp_path / "e.zarr", emb, np.ones(3), {"encoder": "x"})
+    shard = store.open_embedding_shard(path)
+    assert shard.embeddings.dtype == np.float16 and shard.ssd.dtype == np.float32
+    np.testing.assert_array_equal(shard.embeddings, emb.astype(np.float16))
+
+
+def test_failed_write_keeps_the_previous_shard(tmp_path):
+    frames, actions, ends, pose = _traj()
+    path = store.write_trajectory_shard(tmp_path / "s.zarr", frames, actions, ends, pose, {})
+    with pytest.raises(RuntimeError):
+        with store.atomic_dir(path) as tmp:
+            (tmp / "partial").write_text("half")
+            raise RuntimeError("killed")
+    assert len(store.open_trajectory_shard(path)) == 10
+    assert not (tmp_path / "s.zarr.tmp").exists()
+
+
+def test_bad_layout_is_rejected_before_writing(tmp_path):
+    frames, actions, ends, pose = _traj()
+    with pytest.raises(store.StoreError, match="episode_ends"):
+        store.write_trajectory_shard(tmp_path / "s.zarr", frames, actions, np.array([3, 4]), pose, {})
+    assert not (tmp_path / "s.zarr").exists()
+
+
+def test_missing_and_corrupt_shards_name_the_file(tmp_path):
+    with pytest.raises(store.StoreError, match="not found"):
+        store.open_trajectory_shard(tmp_path / "none.zarr")
+    frames, actions, ends, pose = _traj()
+    path = store.write_trajectory_shard(tmp_path / "s.zarr", frames, actions, ends, pose, {}, chunk_rows=3)
+    shutil.rmtree(path / "actions")
+    with pytest.raises(store.StoreError) as info:
+        store.open_trajectory_shard(path)
+    assert str(path) in str(info.value) and "actions" in str(info.value)
+    # a truncated chunk of the frames array: reading it names the array
+    shard_path = tmp_path / "t.zarr"
+    store.write_trajectory_shard(shard_path, frames, actions, ends, pose, {}, chunk_rows=3)
+    chunk = next(p for p in (shard_path / "frames").rglob("*") if p.is_file() and p.name != "zarr.json")
+    chunk.write_bytes(chunk.read_bytes()[:5])
+    shard = store.open_trajectory_shard(shard_path)
+    with pytest.raises(store.StoreError, match="frames"):
+        store.read_frames(shard, 0, 10)
