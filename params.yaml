@@ -6,7 +6,7 @@ world:
   name: standard        # simple | standard | complex | medium | large | custom
   custom_map: []        # rows when name is custom: '#' wall, '.' free, 'o' obstacle
   cell_size: 1.0        # metres per map cell
-  wall_height: 1.0      # metres
+  wall_height: 2.0      # metres (tall walls keep distant places visible to the low camera)
   texture_seed: 0       # seeds wall/floor colours and textures
 
 camera:

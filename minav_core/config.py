@@ -26,13 +26,17 @@ class WorldConfig(Section):
     name: Literal["simple", "standard", "complex", "medium", "large", "custom"] = "standard"
     custom_map: list[str] = Field(default_factory=list)  # rows when name == custom: '#' wall, '.' free, 'o' obstacle
     cell_size: float = Field(1.0, gt=0.1, le=10)  # metres per map cell
-    wall_height: float = Field(1.0, gt=0.05, le=10)  # metres
+    wall_height: float = Field(2.0, gt=0.05, le=10)  # metres
     texture_seed: int = Field(0, ge=0)  # seeds the wall/floor colours and textures
 
     @model_validator(mode="after")
     def _custom_needs_map(self) -> "WorldConfig":
         if self.name == "custom" and not self.custom_map:
             raise ValueError("world.custom_map must list the map rows when world.name is 'custom'")
+        if self.name == "custom":
+            from minav_core.sim.maps import parse_map  # numpy only; raises one line naming world.custom_map
+
+            parse_map(list(self.custom_map))
         return self
 
 
@@ -55,6 +59,16 @@ class RobotConfig(Section):
     guard_distance: float = Field(0.3, ge=0)  # stop forward motion when an obstacle is this close ahead, metres
     guard_fov_deg: float = Field(60.0, gt=0, le=180)  # angular width of the LiDAR-style guard fan
     guard_rays: int = Field(7, ge=1, le=64)  # rays in the guard fan
+
+    @model_validator(mode="after")
+    def _rates_divide(self) -> "RobotConfig":
+        ticks = self.smooth_hz / self.control_hz
+        if round(ticks) < 1 or abs(ticks - round(ticks)) > 1e-6:
+            raise ValueError(f"robot.smooth_hz ({self.smooth_hz:g}) must be a whole multiple of robot.control_hz")
+        substeps = 1.0 / (self.smooth_hz * self.physics_dt)
+        if round(substeps) < 1 or abs(substeps - round(substeps)) > 1e-6:
+            raise ValueError(f"robot.physics_dt ({self.physics_dt:g}) must divide 1/robot.smooth_hz a whole number of times")
+        return self
 
 
 # ---------------------------------------------------------------- collect
@@ -104,10 +118,13 @@ class GoalsConfig(Section):
     ssd_quantile: float | None = Field(0.1, ge=0, lt=1)  # or: reject this lowest fraction of SSD
     center: bool = True  # subtract the dataset-mean embedding before cosine similarity
     calibrate: bool = True  # derive similarity thresholds from the data (no ground truth)
-    near_steps: int = Field(2, ge=1)  # frames this many steps apart in an episode count as "same place"
+    near_steps: int = Field(1, ge=1)  # frames this many steps apart in an episode count as "same place"
     far_steps: int = Field(40, ge=2)  # frames at least this far apart count as "elsewhere"
     reward_threshold: float = Field(0.8, gt=-1, le=1)  # delta_done when calibrate is false
     success_threshold: float = Field(0.75, gt=-1, le=1)  # similarity proxy of success when calibrate is false
+    calib_near_quantile: float = Field(0.5, gt=0, lt=1)  # calibrated reward threshold: this quantile of near-pair similarity
+    calib_success_near_quantile: float = Field(0.25, gt=0, lt=1)  # calibrated success threshold: this quantile of near pairs
+    calib_far_quantile: float = Field(0.99, ge=0.5, lt=1)  # floor: at most 1 - this of far pairs reach the reward threshold
 
     @model_validator(mode="after")
     def _one_threshold(self) -> "GoalsConfig":
@@ -134,6 +151,8 @@ class TrainConfig(Section):
     lr_critic: float = Field(3e-4, gt=0)
     lr_decay: bool = False  # cosine-decay both learning rates to 10% over training
     grad_clip: float = Field(10.0, ge=0)  # gradient-norm clip (0 = off)
+    weight_decay: float = Field(0.0, ge=0)  # AdamW decoupled weight decay
+    log_every: int = Field(50, ge=1)  # steps between logged curve points (and NaN/Inf checks)
     gamma: float = Field(0.99, gt=0, lt=1)
     tau: float = Field(0.005, gt=0, le=1)  # Polyak rate of target networks
     policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
@@ -158,6 +177,8 @@ class TrainConfig(Section):
         total = self.critic_future + self.critic_uniform + self.critic_current
         if abs(total - 1.0) > 1e-6:
             raise ValueError(f"train.critic_future + critic_uniform + critic_current must sum to 1 (got {total:g})")
+        if self.mode == "state" and self.reward != "ground_truth":
+            raise ValueError("train.mode=state needs train.reward=ground_truth (pose features have no image similarity)")
         return self
 
 
@@ -168,7 +189,9 @@ class FQEConfig(Section):
     layers: int = Field(2, ge=1, le=8)
     lr: float = Field(3e-4, gt=0)
     tau: float = Field(0.005, gt=0, le=1)
-    start_states: int = Field(512, ge=1)  # scored start states: episode-start frames
+    first_steps: int = Field(0, ge=0)  # extra steps for the first checkpoint (later ones warm-start from the previous fit)
+    members: int = Field(2, ge=1, le=8)  # critics fitted together in one fused ensemble; targets and score average them
+    start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
     eval_goals: int = Field(64, ge=1)  # scored goals: drawn uniformly from the valid goal set
     measure_sr: bool = False  # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
     seed: int = Field(0, ge=0)
@@ -179,11 +202,48 @@ class EvalConfig(Section):
     starts: int = Field(5, ge=1)  # random start poses per goal
     max_steps: int = Field(80, ge=1)  # policy steps per episode
     min_start_distance: float = Field(1.0, ge=0)  # metres between start and goal
+    goal_clearance: float = Field(0.35, ge=0)  # goal poses this far from walls and obstacles, metres (starts: robot.radius)
     success_distance: float = Field(0.5, gt=0)  # ground-truth success radius, metres
     success_heading_deg: float = Field(45.0, gt=0, le=180)  # ground-truth heading tolerance
     baselines: bool = True  # also evaluate the random and behaviour-cloning policies
     batch: int = Field(25, ge=1)  # simulators stepped together
     seed: int = Field(1000, ge=0)  # seeds goal and start poses (disjoint from collect seeds)
+
+
+# ---------------------------------------------------------------- real robots: import recorded logs
+class IngestShard(Section):
+    name: str = Field(pattern=r"^[A-Za-z0-9_-]+$")  # shard id: data/traj/<name>.zarr
+    source: str = Field(min_length=1)  # ROS 2 bag directory, ROS 1 .bag file, or a folder of frames + commands CSV
+
+
+class IngestConfig(Section):
+    shards: list[IngestShard] = Field(default_factory=list)  # recorded datasets to import (the ingest stage's foreach)
+    image_topic: str = "/camera/image_raw"  # bag topic of sensor_msgs/Image or sensor_msgs/CompressedImage
+    command_topic: str = "/cmd_vel"  # bag topic of geometry_msgs/Twist (or TwistStamped) velocity commands
+    match_tolerance: float = Field(0.1, gt=0)  # seconds: a frame must lie this close to its policy tick (< half a period)
+    max_gap: float = Field(1.0, gt=0)  # seconds: a longer silence in the command stream ends an episode
+    min_episode_steps: int = Field(8, ge=2)  # policy steps: shorter runs between gaps are dropped
+    fit: Literal["center_crop", "stretch"] = "center_crop"  # how frames reach camera.width x height
+    frames_dir: str = "frames"  # folder import: sub-folder of <timestamp_ns>.png/.jpg frames
+    commands_csv: str = "commands.csv"  # folder import: CSV with t (s) or t_ns, vx, vy, wz (m/s, rad/s)
+
+    @model_validator(mode="after")
+    def _unique_names(self) -> "IngestConfig":
+        names = [s.name for s in self.shards]
+        if len(set(names)) != len(names):
+            raise ValueError("ingest.shards: shard names must be unique")
+        return self
+
+
+class Ros2Config(Section):
+    image_topic: str = "/camera/image_raw"  # live camera topic the driver subscribes to
+    image_type: Literal["raw", "compressed"] = "raw"  # sensor_msgs/Image or sensor_msgs/CompressedImage
+    command_topic: str = "/cmd_vel"  # geometry_msgs/Twist published at robot.smooth_hz
+    scan_topic: str = "/scan"  # sensor_msgs/LaserScan feeding the collision guard (never the policy)
+    scan_yaw_deg: float = Field(0.0, ge=-180, le=180)  # yaw of the scanner's zero angle from the robot's forward axis
+    scan_x_offset: float = 0.0  # scanner position ahead of the body centre, metres
+    sensor_timeout: float = Field(1.0, gt=0)  # seconds: an older frame or scan counts as missing; the driver stops
+    node_name: str = Field("minav", pattern=r"^[A-Za-z][A-Za-z0-9_]*$")  # rclpy node name
 
 
 class Params(Section):
@@ -196,6 +256,8 @@ class Params(Section):
     train: TrainConfig = TrainConfig()
     fqe: FQEConfig = FQEConfig()
     evaluate: EvalConfig = EvalConfig()
+    ingest: IngestConfig = IngestConfig()  # optional: importing real-robot logs
+    ros2: Ros2Config = Ros2Config()  # optional: live ROS 2 topics for collection and deployment
 
 
 def _format_error(path: Path, err: ValidationError) -> str:

@@ -1,0 +1,154 @@
+# MINav pipeline. `dvc repro` runs it on params.yaml; `dvc exp run -S key=value` compares.
+stages:
+  collect:
+    foreach: ${collect.shards}
+    do:
+      # seed and minutes in the command: changing one shard's entry reruns only that shard
+      cmd: minav collect ${item.name} --seed ${item.seed} --minutes ${item.minutes}
+      deps:
+        - minav_core/sim
+        - minav_core/noise.py
+        - minav_core/collect.py
+        - stages/collect.py
+      params:
+        - world
+        - camera
+        - robot
+        - collect.episode_steps
+        - collect.noise
+        - collect.beta
+        - collect.ou_theta
+        - collect.ou_sigma
+        - collect.frame_chunk
+      outs:
+        - data/traj/${item.name}.zarr
+
+  coverage:
+    cmd: minav coverage
+    deps:
+      - data/traj
+      - minav_core/coverage.py
+      - minav_core/sim/draw.py
+      - stages/coverage.py
+    params:
+      - collect.shards
+      - world
+    metrics:
+      - metrics/collect.json:
+          cache: false
+    plots:
+      - plots/collect_trajectories.png:
+          cache: false
+
+  encode:
+    foreach: ${collect.shards}
+    do:
+      cmd: minav encode ${item.name}
+      deps:
+        - data/traj/${item.name}.zarr
+        - minav_core/encoders.py
+        - stages/encode.py
+      params:
+        - encode
+      outs:
+        - data/emb/${item.name}.zarr
+
+  filter-goals:
+    cmd: minav filter-goals
+    deps:
+      - data/emb
+      - data/traj
+      - minav_core/goals.py
+      - stages/filter_goals.py
+    params:
+      - collect.shards
+      - filter_goals
+    outs:
+      - data/goals
+    metrics:
+      - metrics/goals.json:
+          cache: false
+    plots:
+      - plots/ssd_hist.png:
+          cache: false
+      - plots/ssd_extremes.png:
+          cache: false
+
+  train:
+    cmd: minav train
+    deps:
+      - data/emb
+      - data/traj
+      - data/goals
+      - minav_core/dataset.py
+      - minav_core/relabel.py
+      - minav_core/td3bc.py
+      - minav_core/policy.py
+      - minav_core/checkpoint.py
+      - stages/train.py
+    params:
+      - collect.shards
+      - train
+    outs:
+      - data/train/checkpoints
+    metrics:
+      - metrics/train.json:
+          cache: false
+    plots:
+      - dvclive/train/plots/metrics:
+          x: step
+          cache: false
+
+  fqe-select:
+    cmd: minav fqe-select
+    deps:
+      - data/train/checkpoints
+      - data/emb
+      - data/traj
+      - data/goals
+      - minav_core/fqe.py
+      - stages/fqe_select.py
+    params:
+      - fqe
+      - train
+    outs:
+      - data/select/policy
+    metrics:
+      - metrics/fqe.json:
+          cache: false
+    plots:
+      - plots/fqe_scores.csv:
+          x: step
+          y: fqe
+          cache: false
+
+  evaluate:
+    cmd: minav evaluate
+    deps:
+      - data/select/policy
+      - minav_core/evaluate.py
+      - minav_core/deploy.py
+      - minav_core/navmetrics.py
+      - stages/evaluate.py
+    params:
+      - world
+      - camera
+      - robot
+      - evaluate
+    metrics:
+      - metrics/eval.json:
+          cache: false
+    plots:
+      - plots/eval_episodes.csv:
+          cache: false
+      - plots/eval_trajectories.png:
+          cache: false
+
+artifacts:
+  minav-policy:
+    path: data/select/policy
+    type: model
+    desc: FQE-selected MINav navigation policy (config.json + model.safetensors)
+    labels:
+      - image-goal-navigation
+      - td3bc

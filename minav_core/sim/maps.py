@@ -1,0 +1,119 @@
+"""Building maps as rows of characters: '#' wall, '.' free floor, 'o' obstacle.
+
+An obstacle is a furniture-like box, lower than the walls, that blocks motion and sight
+like a wall. Row 0 is the north edge (largest y), so a map reads like its top-down plot.
+At the default cell size of 1 m:
+
+- `simple`: an empty 8 x 8 room (64 m2), the paper's ~60 m2 room.
+- `standard`: the same room with furniture-like obstacles, still one connected floor.
+- `complex`: ~200 m2 of rooms joined by a corridor and doorways.
+- `medium`, `large`: OGBench's PointMaze maps (8 x 8 and 9 x 12), cell for cell
+  (OGBench puts its row 0 at the smallest y; here row 0 is north, a mirror image).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+WALL, FREE, OBSTACLE = "#", ".", "o"
+MAP_CHARS = frozenset(WALL + FREE + OBSTACLE)
+
+
+def _from_ogbench(rows: list[list[int]]) -> list[str]:
+    return ["".join(WALL if v else FREE for v in row) for row in rows]
+
+
+BUILTIN_MAPS: dict[str, list[str]] = {
+    "simple": [
+        "##########",
+        "#........#",
+        "#........#",
+        "#........#",
+        "#........#",
+        "#........#",
+        "#........#",
+        "#........#",
+        "#........#",
+        "##########",
+    ],
+    "standard": [
+        "##########",
+        "#........#",
+        "#.oo.....#",
+        "#......o.#",
+        "#........#",
+        "#...o....#",
+        "#......o.#",
+        "#.o......#",
+        "#........#",
+        "##########",
+    ],
+    "complex": [
+        "#####################",
+        "#......#.....#......#",
+        "#......#.....#......#",
+        "#............#......#",
+        "#......#.....#......#",
+        "#......#..o..#......#",
+        "###.#######.####..###",
+        "#...................#",
+        "#...................#",
+        "####..#####.#####.###",
+        "#.......#.....#.....#",
+        "#.......#.....#.....#",
+        "#..o..........#.....#",
+        "#.......#...........#",
+        "#####################",
+    ],
+    "medium": _from_ogbench([
+        [1, 1, 1, 1, 1, 1, 1, 1],
+        [1, 0, 0, 1, 1, 0, 0, 1],
+        [1, 0, 0, 1, 0, 0, 0, 1],
+        [1, 1, 0, 0, 0, 1, 1, 1],
+        [1, 0, 0, 1, 0, 0, 0, 1],
+        [1, 0, 1, 0, 0, 1, 0, 1],
+        [1, 0, 0, 0, 1, 0, 0, 1],
+        [1, 1, 1, 1, 1, 1, 1, 1],
+    ]),
+    "large": _from_ogbench([
+        [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1],
+        [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1],
+        [1, 0, 1, 1, 0, 1, 0, 1, 0, 1, 0, 1],
+        [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 1],
+        [1, 0, 1, 1, 1, 1, 0, 1, 1, 1, 0, 1],
+        [1, 0, 0, 1, 0, 1, 0, 0, 0, 0, 0, 1],
+        [1, 1, 0, 1, 0, 1, 0, 1, 0, 1, 1, 1],
+        [1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1],
+        [1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1],
+    ]),
+}
+
+
+def parse_map(rows: list[str], key: str = "world.custom_map") -> np.ndarray:
+    """Validate map rows and return them as a [rows, cols] array of single characters.
+
+    Raises ValueError with one line naming `key` when the map is empty, ragged, uses an
+    unknown character or has no free cell.
+    """
+    if not rows:
+        raise ValueError(f"{key}: expected a list of map rows, got none")
+    width = len(rows[0])
+    for i, row in enumerate(rows):
+        if not isinstance(row, str) or len(row) != width or width == 0:
+            raise ValueError(f"{key}: row {i} has length {len(row) if isinstance(row, str) else '?'}, "
+                             f"expected every row to have length {width} (a rectangular map)")
+        bad = set(row) - MAP_CHARS
+        if bad:
+            raise ValueError(f"{key}: row {i} has character(s) {''.join(sorted(bad))!r}, "
+                             f"expected only '#' (wall), '.' (free) or 'o' (obstacle)")
+    grid = np.array([list(r) for r in rows], dtype="<U1")
+    if not np.any(grid == FREE):
+        raise ValueError(f"{key}: the map has no free '.' cell")
+    return grid
+
+
+def load_grid(cfg) -> np.ndarray:
+    """The map of a WorldConfig: a built-in by name, or `world.custom_map` when name is custom."""
+    if cfg.name == "custom":
+        return parse_map(list(cfg.custom_map))
+    return parse_map(BUILTIN_MAPS[cfg.name], key=f"world.name={cfg.name}")

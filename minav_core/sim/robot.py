@@ -1,0 +1,247 @@
+"""The robot: a velocity-commanded planar base with an egocentric RGB camera.
+
+Action. The policy sends a = [a_x, a_y, a_z] in [-1, 1]^3 at `control_hz` (2 Hz). In the
+robot frame it means vx = (a_x + 1) / 2 * vx_max in [0, vx_max] (a_x = -1 stops),
+vy = a_y * vy_max, wz = a_z * w_max (`action_to_velocity`).
+
+One step (1 / control_hz seconds):
+1. Collision guard: a fan of `guard_rays` MuJoCo rays over `guard_fov_deg` ahead, at body
+   height, skipping the robot's own geoms. If the nearest hit is closer than
+   guard_distance + radius, forward motion is stopped for this step: the command's vx
+   becomes 0 and the smoothed vx is zeroed (a hard stop, as a LiDAR safety layer does).
+   The guard is never part of the observation. It runs once per step, so when
+   vx_max / control_hz < guard_distance a straight drive stops before touching a wall;
+   walls block the body physically in any case.
+2. Smoothing: the command is upsampled to `smooth_hz` by a first-order filter,
+   v <- v + alpha * (command - v) with alpha = 1 - exp(-1 / (smooth_hz * smooth_tau)).
+3. Physics: the smoothed robot-frame velocity is the target of three velocity servos with
+   site transmission in the robot frame (surge, sway, yaw rate), stepped at physics_dt.
+
+Recorded action. `executed` is the command after the guard, normalized back to [-1, 1]^3:
+the sent action clipped to [-1, 1] with a_x = -1 wherever the guard stopped forward motion.
+Frame t is observed (`observe`) before action t is applied (`step`).
+
+`SimBatch` holds n MjData on one MjModel and one mujoco.Renderer (batched evaluation);
+`SimRobot` is the single-robot view on a batch of one, implementing the `Robot` protocol
+that a real robot driver can implement too.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol, runtime_checkable
+
+import mujoco  # the package __init__ has chosen MUJOCO_GL by now
+import numpy as np
+
+from .world import ROBOT_GROUP, SOLID_GROUP, World, robot_body_height
+
+
+def action_to_velocity(a, robot_cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Normalized actions [..., 3] in [-1, 1] -> robot-frame (vx, vy, wz) in m/s, m/s, rad/s."""
+    a = np.clip(np.asarray(a, dtype=float), -1.0, 1.0)
+    vx = (a[..., 0] + 1.0) * 0.5 * robot_cfg.vx_max
+    vy = a[..., 1] * robot_cfg.vy_max
+    wz = a[..., 2] * robot_cfg.w_max
+    return vx, vy, wz
+
+
+def velocity_to_action(vx, vy, wz, robot_cfg) -> np.ndarray:
+    """Inverse of `action_to_velocity`: robot-frame velocities -> float32 [..., 3] in [-1, 1]."""
+    ax = 2.0 * np.asarray(vx) / robot_cfg.vx_max - 1.0
+    ay = np.asarray(vy) / robot_cfg.vy_max if robot_cfg.vy_max > 0 else np.zeros_like(ax)
+    az = np.asarray(wz) / robot_cfg.w_max
+    return np.clip(np.stack([ax, ay, az], axis=-1), -1.0, 1.0).astype(np.float32)
+
+
+def step_timing(robot_cfg) -> tuple[int, int]:
+    """(smoothing ticks per policy step, physics steps per smoothing tick); RobotConfig checks both are whole."""
+    ticks = round(robot_cfg.smooth_hz / robot_cfg.control_hz)
+    substeps = round(1.0 / (robot_cfg.smooth_hz * robot_cfg.physics_dt))
+    return int(ticks), int(substeps)
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """What the navigation stack needs from a robot, simulated or real."""
+
+    def observe(self) -> np.ndarray:
+        """The current egocentric RGB frame, uint8 [H, W, 3]."""
+
+    def send(self, action: np.ndarray) -> None:
+        """Set the normalized velocity command [vx, vy, wz] in [-1, 1]^3 (held until the next send)."""
+
+    def step(self) -> None:
+        """Advance one policy period (1 / control_hz) under the current command."""
+
+    @property
+    def pose(self) -> np.ndarray | None:
+        """Ground-truth (x, y, yaw) where known (simulation), else None."""
+
+    @property
+    def executed(self) -> np.ndarray:
+        """float32 [3]: the command the last step actually executed (after the guard), normalized."""
+
+
+class SimBatch:
+    """n simulated robots in one building, rendered by one renderer."""
+
+    def __init__(self, world: World, robot_cfg, camera_cfg, n: int = 1):
+        if n < 1:
+            raise ValueError(f"SimBatch needs at least one robot, got n={n}")
+        self.world, self.robot_cfg, self.camera_cfg, self.n = world, robot_cfg, camera_cfg, n
+        self.ticks, self.substeps = step_timing(robot_cfg)
+        tau = robot_cfg.smooth_tau
+        alpha = 1.0 if tau == 0 else 1.0 - math.exp(-1.0 / (robot_cfg.smooth_hz * tau))
+        # after k ticks of v <- v + alpha (c - v): v_k = c + (v_0 - c) (1 - alpha)^k
+        self._decay = (1.0 - alpha) ** np.arange(1, self.ticks + 1)
+        self.model = mujoco.MjModel.from_xml_string(world.mjcf(robot_cfg, camera_cfg))
+        self.data = [mujoco.MjData(self.model) for _ in range(n)]
+        self._scratch = mujoco.MjData(self.model)  # for goal images at arbitrary poses
+        self.renderer = mujoco.Renderer(self.model, camera_cfg.height, camera_cfg.width)
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        self._view = mujoco.MjvOption()
+        self._view.geomgroup[ROBOT_GROUP] = 0
+        self._view.sitegroup[:] = 0
+        self._camera = self.model.camera("ego").id
+        self._body = self.model.body("robot").id
+        # guard fan, relative to the heading
+        half = math.radians(robot_cfg.guard_fov_deg) / 2
+        self._fan = np.linspace(-half, half, robot_cfg.guard_rays) if robot_cfg.guard_rays > 1 else np.zeros(1)
+        self._ray_z = robot_body_height(world.wall_height)
+        self._ray_groups = np.zeros(6, dtype=np.uint8)
+        self._ray_groups[SOLID_GROUP] = 1
+        self._ray_geom = np.zeros(len(self._fan), dtype=np.int32)
+        self._ray_dist = np.zeros(len(self._fan), dtype=np.float64)
+        self._smoothed = np.zeros((n, 3))  # robot-frame velocity command after smoothing
+        self.executed = np.zeros((n, 3), dtype=np.float32)
+        self.guard_hits = np.zeros(n, dtype=bool)  # diagnostics: where the guard stopped the last step
+        self._frames: np.ndarray | None = None  # render cache, cleared by step/reset
+
+    # ------------------------------------------------------------ state
+    def reset(self, poses: np.ndarray) -> None:
+        poses = np.asarray(poses, dtype=float).reshape(self.n, 3)
+        for d, p in zip(self.data, poses):
+            mujoco.mj_resetData(self.model, d)
+            d.qpos[:3] = p
+            mujoco.mj_forward(self.model, d)
+        self._smoothed[:] = 0.0
+        self.executed[:] = 0.0
+        self.guard_hits[:] = False
+        self._frames = None
+
+    @property
+    def poses(self) -> np.ndarray:
+        """float [n, 3] ground-truth (x, y, yaw), yaw wrapped to [-pi, pi)."""
+        q = np.array([d.qpos[:3] for d in self.data])
+        q[:, 2] = (q[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        return q
+
+    # ------------------------------------------------------------ sensing
+    def _render(self, d: mujoco.MjData, out: np.ndarray) -> None:
+        self.renderer.update_scene(d, camera=self._camera, scene_option=self._view)
+        self.renderer.render(out=out)
+
+    def observe(self) -> np.ndarray:
+        """uint8 [n, H, W, 3]: each robot's current ego frame (rendered once per step)."""
+        if self._frames is None:
+            frames = np.empty((self.n, self.camera_cfg.height, self.camera_cfg.width, 3), dtype=np.uint8)
+            for d, out in zip(self.data, frames):
+                self._render(d, out)
+            self._frames = frames
+        return self._frames
+
+    def render_at(self, poses: np.ndarray) -> np.ndarray:
+        """uint8 [m, H, W, 3]: the ego view from arbitrary poses (goal images); robots untouched."""
+        poses = np.asarray(poses, dtype=float).reshape(-1, 3)
+        frames = np.empty((len(poses), self.camera_cfg.height, self.camera_cfg.width, 3), dtype=np.uint8)
+        d = self._scratch
+        for p, out in zip(poses, frames):
+            d.qpos[:3] = p
+            d.qvel[:] = 0.0
+            mujoco.mj_kinematics(self.model, d)
+            mujoco.mj_camlight(self.model, d)
+            self._render(d, out)
+        return frames
+
+    def guard_blocked(self) -> np.ndarray:
+        """bool [n]: an obstacle is closer than guard_distance + radius within the fan ahead."""
+        limit = self.robot_cfg.guard_distance + self.robot_cfg.radius
+        blocked = np.zeros(self.n, dtype=bool)
+        for i, d in enumerate(self.data):
+            x, y, yaw = d.qpos[:3]
+            angles = yaw + self._fan
+            dirs = np.column_stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)]).ravel()
+            mujoco.mj_multiRay(self.model, d, np.array([x, y, self._ray_z]), dirs, self._ray_groups, 1,
+                               self._body, self._ray_geom, self._ray_dist, None, len(angles), limit)
+            hits = self._ray_dist[self._ray_geom >= 0]
+            blocked[i] = hits.size > 0 and hits.min() < limit
+        return blocked
+
+    # ------------------------------------------------------------ acting
+    def step(self, actions: np.ndarray) -> None:
+        """Apply normalized actions [n, 3] for one policy period (guard, smoothing, physics)."""
+        actions = np.clip(np.asarray(actions, dtype=float).reshape(self.n, 3), -1.0, 1.0)
+        command = np.column_stack(action_to_velocity(actions, self.robot_cfg))
+        blocked = self.guard_blocked()
+        command[blocked, 0] = 0.0
+        self._smoothed[blocked, 0] = 0.0
+        self.guard_hits = blocked
+        self.executed = velocity_to_action(command[:, 0], command[:, 1], command[:, 2], self.robot_cfg)
+        # smoothed targets of every tick, all robots at once: [n, ticks, 3]
+        ramp = command[:, None] + (self._smoothed - command)[:, None] * self._decay[None, :, None]
+        for d, targets in zip(self.data, ramp):
+            for target in targets:
+                d.ctrl[:3] = target
+                mujoco.mj_step(self.model, d, nstep=self.substeps)
+        self._smoothed = ramp[:, -1].copy()
+        self._frames = None
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def __enter__(self) -> "SimBatch":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class SimRobot:
+    """One simulated robot: the `Robot` protocol on a SimBatch of one."""
+
+    def __init__(self, world: World, robot_cfg, camera_cfg):
+        self.batch = SimBatch(world, robot_cfg, camera_cfg, n=1)
+        self._command = np.zeros(3)
+
+    def reset(self, pose: np.ndarray) -> None:
+        self.batch.reset(np.asarray(pose, dtype=float)[None])
+        self._command = np.zeros(3)
+
+    def observe(self) -> np.ndarray:
+        return self.batch.observe()[0]
+
+    def send(self, action: np.ndarray) -> None:
+        self._command = np.asarray(action, dtype=float).reshape(3)
+
+    def step(self) -> None:
+        self.batch.step(self._command[None])
+
+    @property
+    def pose(self) -> np.ndarray:
+        return self.batch.poses[0]
+
+    @property
+    def executed(self) -> np.ndarray:
+        """float32 [3]: the command executed in the last step (after the guard), normalized."""
+        return self.batch.executed[0]
+
+    def close(self) -> None:
+        self.batch.close()
+
+    def __enter__(self) -> "SimRobot":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
