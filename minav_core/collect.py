@@ -8,7 +8,8 @@ SeedSequence(seed) spawns one stream for the reset poses and one per episode for
 
 Per step t: frame t and pose t are recorded, then noise action t is sent, and the command
 actually executed after the collision guard (normalized to [-1, 1]^3) is recorded as
-action t. The shard is written through `store.write_trajectory_shard` (atomic).
+action t. Frames stream into the shard's temporary store while they are rendered
+(`store.stream_trajectory_shard`); it is renamed into place only when complete.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from typing import Callable
 import numpy as np
 
 from .noise import make_noise
-from .store import write_trajectory_shard
+from .store import stream_trajectory_shard
 
 
 @dataclass
@@ -65,26 +66,32 @@ def drive(robot, noise: np.ndarray, frames: np.ndarray | None, actions: np.ndarr
 
 
 def explore(world, robot_cfg, camera_cfg, collect_cfg, seed: int, n_steps: int, *, with_frames: bool = True,
-            progress: Callable[[int], None] | None = None) -> Exploration:
+            progress: Callable[[int], None] | None = None, frame_sink=None) -> Exploration:
     """Noise-driven episodes in the simulator for `n_steps` policy steps, each from a random free pose;
-    frames are rendered only if asked."""
+    frames are rendered only if asked. With `frame_sink` (e.g. `store.FrameStream`) each episode's
+    frames are appended to it instead of being kept in memory (then `Exploration.frames` is None)."""
     from .sim.robot import SimRobot  # mujoco only where the simulator is used
 
     pose_rng, noises = episode_noise(collect_cfg, seed, n_steps)
     start_poses = world.sample_free_poses(pose_rng, len(noises), clearance=robot_cfg.radius)
     lengths = np.array([len(noise) for noise in noises], dtype=np.int64)
     ends = np.cumsum(lengths)
-    frames = (np.empty((n_steps, camera_cfg.height, camera_cfg.width, 3), dtype=np.uint8)
-              if with_frames else None)
+    frame_rows = int(lengths.max()) if frame_sink is not None else n_steps
+    frames = (np.empty((frame_rows, camera_cfg.height, camera_cfg.width, 3), dtype=np.uint8)
+              if with_frames or frame_sink is not None else None)
     actions = np.empty((n_steps, 3), dtype=np.float32)
     pose = np.empty((n_steps, 3), dtype=np.float32)
     with SimRobot(world, robot_cfg, camera_cfg) as robot:
         for noise, begin, end, start_pose in zip(noises, ends - lengths, ends, start_poses):
             robot.reset(start_pose)
-            drive(robot, noise, None if frames is None else frames[begin:end], actions[begin:end], pose[begin:end])
+            episode_frames = None if frames is None else (
+                frames[:len(noise)] if frame_sink is not None else frames[begin:end])
+            drive(robot, noise, episode_frames, actions[begin:end], pose[begin:end])
+            if frame_sink is not None:
+                frame_sink.append(episode_frames)
             if progress is not None:
                 progress(len(noise))
-    return Exploration(frames, actions, pose, ends)
+    return Exploration(None if frame_sink is not None else frames, actions, pose, ends)
 
 
 def package_version() -> str:
@@ -127,7 +134,9 @@ def collect_shard(path: str | Path, params, shard, progress: Callable[[int], Non
 
     world = World.from_config(params.world)
     n_steps = shard_steps(shard.minutes, params.robot.control_hz)
-    data = explore(world, params.robot, params.camera, params.collect, shard.seed, n_steps, progress=progress)
-    write_trajectory_shard(path, data.frames, data.actions, data.episode_ends, data.pose,
-                           shard_attrs(world, params, shard), chunk_rows=params.collect.frame_chunk)
+    cam = params.camera
+    with stream_trajectory_shard(path, n_steps, cam.height, cam.width, params.collect.frame_chunk) as out:
+        data = explore(world, params.robot, cam, params.collect, shard.seed, n_steps, progress=progress,
+                       frame_sink=out.frames)
+        out.finish(data.actions, data.episode_ends, data.pose, shard_attrs(world, params, shard))
     return data

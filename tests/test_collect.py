@@ -70,8 +70,8 @@ def test_collect_shard_layout_round_trip_and_determinism(params, tmp_path):
     shard = open_trajectory_shard(path)
     assert len(shard) == 60 and shard.frames.shape == (60, 32, 32, 3) and shard.frames.dtype == np.uint8
     np.testing.assert_array_equal(shard.episode_ends, [25, 50, 60])
-    np.testing.assert_array_equal(shard.frames[...], data.frames)
     np.testing.assert_array_equal(shard.actions, data.actions)
+    assert data.frames is None  # streamed to the store, not held in memory
     assert shard.actions.dtype == np.float32 and np.abs(shard.actions).max() <= 1.0
     assert shard.pose.dtype == np.float32 and shard.pose.shape == (60, 3)
     world = World.from_config(params.world)
@@ -90,7 +90,7 @@ def test_collect_shard_layout_round_trip_and_determinism(params, tmp_path):
     assert a["world"]["name"] == "standard" and len(a["world"]["map"]) == 10
     # same params and seed: the same bytes; another seed: other data
     again = explore(world, params.robot, params.camera, params.collect, spec.seed, 60)
-    np.testing.assert_array_equal(again.frames, data.frames)
+    np.testing.assert_array_equal(again.frames, shard.frames[...])
     np.testing.assert_array_equal(again.actions, data.actions)
     other = explore(world, params.robot, params.camera, params.collect, 99, 60, with_frames=False)
     assert other.frames is None and not np.array_equal(other.actions, data.actions)

@@ -71,3 +71,20 @@ def test_missing_and_corrupt_shards_name_the_file(tmp_path):
     shard = store.open_trajectory_shard(shard_path)
     with pytest.raises(store.StoreError, match="frames"):
         store.read_frames(shard, 0, 10)
+
+
+def test_streamed_shard_matches_and_appears_only_when_finished(tmp_path):
+    frames, actions, ends, pose = _traj(10)
+    path = tmp_path / "s.zarr"
+    with store.stream_trajectory_shard(path, 10, 4, 5, chunk_rows=3) as out:
+        out.frames.append(frames[:4])
+        assert (tmp_path / "s.zarr.tmp").exists() and not path.exists()
+        out.frames.append(frames[4:])
+        out.finish(actions, ends, pose, {"k": 1})
+    shard = store.open_trajectory_shard(path)
+    np.testing.assert_array_equal(shard.frames[...], frames)
+    with pytest.raises(store.StoreError, match="6 frames streamed, 10 announced"):
+        with store.stream_trajectory_shard(tmp_path / "short.zarr", 10, 4, 5, chunk_rows=3) as out:
+            out.frames.append(frames[:6])
+            out.finish(actions[:6], np.array([6]), pose[:6], {})
+    assert not (tmp_path / "short.zarr").exists() and not (tmp_path / "short.zarr.tmp").exists()
