@@ -34,31 +34,8 @@ from typing import Protocol, runtime_checkable
 import mujoco  # the package __init__ has chosen MUJOCO_GL by now
 import numpy as np
 
+from ..control import VelocitySmoother, action_to_velocity, guard_limit, step_timing, velocity_to_action  # noqa: F401 (re-exported)
 from .world import ROBOT_GROUP, SOLID_GROUP, World, robot_body_height
-
-
-def action_to_velocity(a, robot_cfg) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Normalized actions [..., 3] in [-1, 1] -> robot-frame (vx, vy, wz) in m/s, m/s, rad/s."""
-    a = np.clip(np.asarray(a, dtype=float), -1.0, 1.0)
-    vx = (a[..., 0] + 1.0) * 0.5 * robot_cfg.vx_max
-    vy = a[..., 1] * robot_cfg.vy_max
-    wz = a[..., 2] * robot_cfg.w_max
-    return vx, vy, wz
-
-
-def velocity_to_action(vx, vy, wz, robot_cfg) -> np.ndarray:
-    """Inverse of `action_to_velocity`: robot-frame velocities -> float32 [..., 3] in [-1, 1]."""
-    ax = 2.0 * np.asarray(vx) / robot_cfg.vx_max - 1.0
-    ay = np.asarray(vy) / robot_cfg.vy_max if robot_cfg.vy_max > 0 else np.zeros_like(ax)
-    az = np.asarray(wz) / robot_cfg.w_max
-    return np.clip(np.stack([ax, ay, az], axis=-1), -1.0, 1.0).astype(np.float32)
-
-
-def step_timing(robot_cfg) -> tuple[int, int]:
-    """(smoothing ticks per policy step, physics steps per smoothing tick); RobotConfig checks both are whole."""
-    ticks = round(robot_cfg.smooth_hz / robot_cfg.control_hz)
-    substeps = round(1.0 / (robot_cfg.smooth_hz * robot_cfg.physics_dt))
-    return int(ticks), int(substeps)
 
 
 @runtime_checkable
@@ -91,10 +68,7 @@ class SimBatch:
             raise ValueError(f"SimBatch needs at least one robot, got n={n}")
         self.world, self.robot_cfg, self.camera_cfg, self.n = world, robot_cfg, camera_cfg, n
         self.ticks, self.substeps = step_timing(robot_cfg)
-        tau = robot_cfg.smooth_tau
-        alpha = 1.0 if tau == 0 else 1.0 - math.exp(-1.0 / (robot_cfg.smooth_hz * tau))
-        # after k ticks of v <- v + alpha (c - v): v_k = c + (v_0 - c) (1 - alpha)^k
-        self._decay = (1.0 - alpha) ** np.arange(1, self.ticks + 1)
+        self.smoother = VelocitySmoother(robot_cfg, n)
         self.model = mujoco.MjModel.from_xml_string(world.mjcf(robot_cfg, camera_cfg))
         self.data = [mujoco.MjData(self.model) for _ in range(n)]
         self._scratch = mujoco.MjData(self.model)  # for goal images at arbitrary poses
@@ -114,7 +88,6 @@ class SimBatch:
         self._ray_groups[SOLID_GROUP] = 1
         self._ray_geom = np.zeros(len(self._fan), dtype=np.int32)
         self._ray_dist = np.zeros(len(self._fan), dtype=np.float64)
-        self._smoothed = np.zeros((n, 3))  # robot-frame velocity command after smoothing
         self.executed = np.zeros((n, 3), dtype=np.float32)
         self.guard_hits = np.zeros(n, dtype=bool)  # diagnostics: where the guard stopped the last step
         self._frames: np.ndarray | None = None  # render cache, cleared by step/reset
@@ -126,7 +99,7 @@ class SimBatch:
             mujoco.mj_resetData(self.model, d)
             d.qpos[:3] = p
             mujoco.mj_forward(self.model, d)
-        self._smoothed[:] = 0.0
+        self.smoother.reset()
         self.executed[:] = 0.0
         self.guard_hits[:] = False
         self._frames = None
@@ -165,10 +138,10 @@ class SimBatch:
             self._render(d, out)
         return frames
 
-    def guard_blocked(self) -> np.ndarray:
-        """bool [n]: an obstacle is closer than guard_distance + radius within the fan ahead."""
-        limit = self.robot_cfg.guard_distance + self.robot_cfg.radius
-        blocked = np.zeros(self.n, dtype=bool)
+    def nearest_ahead(self) -> np.ndarray:
+        """float [n]: distance to the nearest obstacle in the guard fan, inf beyond the guard limit."""
+        limit = guard_limit(self.robot_cfg)
+        nearest = np.full(self.n, np.inf)
         for i, d in enumerate(self.data):
             x, y, yaw = d.qpos[:3]
             angles = yaw + self._fan
@@ -176,26 +149,22 @@ class SimBatch:
             mujoco.mj_multiRay(self.model, d, np.array([x, y, self._ray_z]), dirs, self._ray_groups, 1,
                                self._body, self._ray_geom, self._ray_dist, None, len(angles), limit)
             hits = self._ray_dist[self._ray_geom >= 0]
-            blocked[i] = hits.size > 0 and hits.min() < limit
-        return blocked
+            if hits.size:
+                nearest[i] = hits.min()
+        return nearest
 
     # ------------------------------------------------------------ acting
     def step(self, actions: np.ndarray) -> None:
         """Apply normalized actions [n, 3] for one policy period (guard, smoothing, physics)."""
         actions = np.clip(np.asarray(actions, dtype=float).reshape(self.n, 3), -1.0, 1.0)
         command = np.column_stack(action_to_velocity(actions, self.robot_cfg))
-        blocked = self.guard_blocked()
-        command[blocked, 0] = 0.0
-        self._smoothed[blocked, 0] = 0.0
-        self.guard_hits = blocked
+        self.guard_hits = self.smoother.guard(command, self.nearest_ahead())
         self.executed = velocity_to_action(command[:, 0], command[:, 1], command[:, 2], self.robot_cfg)
-        # smoothed targets of every tick, all robots at once: [n, ticks, 3]
-        ramp = command[:, None] + (self._smoothed - command)[:, None] * self._decay[None, :, None]
+        ramp = self.smoother.advance(command, self.ticks)  # smoothed targets of every tick: [n, ticks, 3]
         for d, targets in zip(self.data, ramp):
             for target in targets:
                 d.ctrl[:3] = target
                 mujoco.mj_step(self.model, d, nstep=self.substeps)
-        self._smoothed = ramp[:, -1].copy()
         self._frames = None
 
     def close(self) -> None:
