@@ -57,7 +57,7 @@ filter_goals:
   ssd_quantile: 0.1     # ... or reject this lowest fraction
   center: true          # subtract the dataset-mean embedding before cosine similarity
   calibrate: true       # thresholds from the data: near (same episode, few steps) vs far frames
-  near_steps: 2
+  near_steps: 1         # frames this many steps apart in an episode count as "same place"
   far_steps: 40
   reward_threshold: 0.8   # used when calibrate is false (the paper's delta_done)
   success_threshold: 0.75 # used when calibrate is false (the paper's success proxy)

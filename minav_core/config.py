@@ -153,6 +153,7 @@ class TrainConfig(Section):
     grad_clip: float = Field(10.0, ge=0)  # gradient-norm clip (0 = off)
     weight_decay: float = Field(0.0, ge=0)  # AdamW decoupled weight decay
     log_every: int = Field(50, ge=1)  # steps between logged curve points (and NaN/Inf checks)
+    threads: int = Field(1, ge=0)  # CPU threads (0 = torch default); 1: small GEMMs gain little, and spin-waits collapse on shared cores
     gamma: float = Field(0.99, gt=0, lt=1)
     tau: float = Field(0.005, gt=0, le=1)  # Polyak rate of target networks
     policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
@@ -183,14 +184,14 @@ class TrainConfig(Section):
 
 
 class FQEConfig(Section):
-    steps: int = Field(1000, ge=1)  # FQE gradient steps per checkpoint
-    batch_size: int = Field(256, ge=2)
-    hidden: int = Field(256, ge=8)
-    layers: int = Field(2, ge=1, le=8)
-    lr: float = Field(3e-4, gt=0)
-    tau: float = Field(0.005, gt=0, le=1)
-    first_steps: int = Field(0, ge=0)  # extra steps for the first checkpoint (later ones warm-start from the previous fit)
-    members: int = Field(2, ge=1, le=8)  # critics fitted together in one fused ensemble; targets and score average them
+    steps: int = Field(200, ge=1)  # FQE gradient steps per checkpoint, each from a copy of the anchor
+    anchor_steps: int = Field(1000, ge=0)  # steps of the shared anchor fit to the mixture of all checkpoints
+    batch_size: int = Field(128, ge=2)  # transitions per FQE step
+    hidden: int = Field(256, ge=8)  # FQE critic MLP width
+    layers: int = Field(2, ge=1, le=8)  # FQE critic hidden layers
+    lr: float = Field(1e-3, gt=0)  # Adam learning rate of the FQE critic
+    tau: float = Field(0.3, gt=0, le=1)  # Polyak rate of the FQE target (fast: values must propagate in few steps)
+    members: int = Field(1, ge=1, le=8)  # critics fitted together in one fused ensemble; targets and score average them
     start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
     eval_goals: int = Field(64, ge=1)  # scored goals: drawn uniformly from the valid goal set
     measure_sr: bool = False  # also evaluate every checkpoint in simulation (Spearman FQE vs SR)

@@ -1,0 +1,80 @@
+"""Vision transformers through `transformers.AutoModel` (DINOv3, DINOv2, and their relatives).
+
+Offline-first: a local directory is loaded with `local_files_only=True` and never touches the
+network; a hub id honours HF_HUB_OFFLINE (then only the local cache is read).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from minav_core.config import EncodeConfig
+from minav_core.encoders.base import BackboneOutput, EncoderError
+
+HOW_TO_GET = ("download a DINOv3 checkpoint (e.g. facebook/dinov3-vits16-pretrain-lvd1689m; the hub asks you to "
+              "accept its licence first) to a local directory and set encode.model to that directory, or set "
+              "encode.model: random-cnn")
+
+
+def token_layout(config) -> tuple[tuple[int, int], int]:
+    """(patch size (h, w), number of leading non-patch tokens: CLS + registers) from a model config."""
+    patch = getattr(config, "patch_size", None)
+    if patch is None:
+        raise EncoderError(f"encode.model: a {type(config).__name__} has no patch_size: not a ViT-style model")
+    patch = (int(patch), int(patch)) if isinstance(patch, int) else (int(patch[0]), int(patch[1]))
+    registers = int(getattr(config, "num_register_tokens", 0) or 0)
+    return patch, 1 + registers
+
+
+class TransformersBackbone(nn.Module):
+    """Splits `last_hidden_state` into the CLS token and the patch grid after CLS + registers."""
+
+    def __init__(self, model: nn.Module):
+        super().__init__()
+        self.model = model
+        self.patch_size, self.n_prefix = token_layout(model.config)
+
+    def forward(self, x: torch.Tensor) -> BackboneOutput:
+        tokens = self.model(pixel_values=x).last_hidden_state  # [B, n_prefix + h*w, C]
+        b, n, c = tokens.shape
+        h, w = x.shape[-2] // self.patch_size[0], x.shape[-1] // self.patch_size[1]
+        if n != self.n_prefix + h * w:
+            raise EncoderError(f"encode.model: {n} output tokens, expected {self.n_prefix} CLS/register tokens "
+                               f"+ {h}x{w} patches; unsupported token layout")
+        patches = tokens[:, self.n_prefix:].transpose(1, 2).reshape(b, c, h, w)
+        return BackboneOutput(patches, tokens[:, 0], patches)
+
+
+def _hub_offline() -> bool:
+    return os.environ.get("HF_HUB_OFFLINE", "").strip().lower() in {"1", "true", "yes", "on"}
+
+
+def _looks_like_path(model: str) -> bool:
+    """Hub ids are 'name' or 'org/name'; anything else with a path shape is meant as a directory."""
+    return model.startswith((".", "/", "~")) or model.count("/") > 1 or "\\" in model
+
+
+def load_transformers_backbone(cfg: EncodeConfig) -> tuple[TransformersBackbone, str | None]:
+    """The frozen model in fp32 and eval mode, with its revision (hub commit when known)."""
+    from transformers import AutoModel
+
+    local = Path(cfg.model).expanduser()
+    if local.is_dir():
+        source, kwargs = str(local), {"local_files_only": True}
+    elif _looks_like_path(cfg.model):
+        raise EncoderError(f"encode.model: directory '{cfg.model}' not found; {HOW_TO_GET}")
+    else:
+        source, kwargs = cfg.model, {"revision": cfg.revision, "local_files_only": _hub_offline()}
+    try:
+        model = AutoModel.from_pretrained(source, **kwargs)
+    except Exception as exc:  # OSError, ValueError, safetensors and json errors: all mean "cannot load"
+        reason = " ".join(str(exc).split()).split(". ")[0][:200]  # the first sentence, one line
+        raise EncoderError(f"encode.model: cannot load '{cfg.model}' ({type(exc).__name__}: {reason}); "
+                           f"{HOW_TO_GET}") from None
+    model = model.float().eval().requires_grad_(False)
+    revision = getattr(model.config, "_commit_hash", None) or cfg.revision
+    return TransformersBackbone(model), revision
