@@ -1,0 +1,8 @@
+"""Live robots: a driver turns a camera, a velocity base and a range sensor into the `Robot` interface.
+
+- `base`: the small protocols a middleware adapter implements (Camera, VelocityBase, RangeSensor, Clock).
+- `robot`: `DriverRobot`, the `Robot` protocol with the simulator's smoothing filter and collision guard.
+- `collect`: exploration-noise collection through any `Robot` -> a trajectory shard.
+- `ros2`: the ROS 2 adapter (rclpy imported only when connecting) and its pure message handling.
+- `navigate`: the deployment loop (frame, policy, command) over any `Robot`.
+"""

@@ -1,0 +1,55 @@
+"""What a real robot offers a driver: a camera, a velocity-commanded base, a range sensor, a clock.
+
+A middleware adapter (ROS 2 in `ros2.py`) implements these four small protocols;
+`DriverRobot` turns them into the `Robot` interface the collection and navigation loops use.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+class DriverError(ValueError):
+    """A live robot that cannot be reached or stopped delivering (no camera frame, no range reading in time)."""
+
+
+@runtime_checkable
+class Camera(Protocol):
+    def latest_frame(self) -> np.ndarray | None:
+        """The newest RGB frame, uint8 [h, w, 3] at the camera's own size, or None before the first one."""
+
+
+@runtime_checkable
+class VelocityBase(Protocol):
+    def command(self, vx: float, vy: float, wz: float) -> None:
+        """Publish a robot-frame velocity command (m/s, m/s, rad/s); the base holds it until the next."""
+
+
+@runtime_checkable
+class RangeSensor(Protocol):
+    def nearest_ahead(self) -> float | None:
+        """Distance from the body centre to the nearest obstacle in the guard fan, metres (inf if clear);
+        None before the first reading."""
+
+
+class Clock(Protocol):
+    def now(self) -> float:
+        """Seconds on a monotonic clock."""
+
+    def sleep_until(self, t: float) -> None:
+        """Return at time t (at once if t has passed)."""
+
+
+class MonotonicClock:
+    """Wall time for a live robot."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep_until(self, t: float) -> None:
+        delay = t - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)

@@ -1,0 +1,75 @@
+"""Deployment loop over any `Robot`: frame -> policy -> command, until the goal looks reached.
+
+Per policy step: observe a frame, `Navigator.act` (encode, stack, actor, similarity proxy),
+then, unless the proxy says the goal is reached, send the command and `step` the robot
+(smoothing and the collision guard happen there, at smooth_hz). The period is kept by the
+robot (`DriverRobot` on wall time; the simulator in simulated time). Each step is logged
+as one JSON record: step, time, command, similarity, reached, latency (encode + policy:
+wall-clock, and the process CPU time, which stays meaningful on a shared machine), and the
+executed command, guard hits and pose where the robot reports them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+
+@dataclass
+class NavigationResult:
+    reached: bool  # the similarity proxy fired
+    steps: int  # policy steps executed (commands sent)
+    latency_ms: np.ndarray  # float [steps observed] encode + policy wall-clock time per step
+    cpu_ms: np.ndarray  # float [steps observed] process CPU time of the same (all threads)
+    records: list[dict] = field(default_factory=list)
+
+    @property
+    def median_latency_ms(self) -> float:
+        return float(np.median(self.latency_ms)) if self.latency_ms.size else float("nan")
+
+
+def navigate(robot, navigator, goal_image: np.ndarray, max_steps: int,
+             on_step: Callable[[dict], None] | None = None) -> NavigationResult:
+    """Drive `robot` towards `goal_image` for at most `max_steps` policy steps."""
+    navigator.reset()
+    records: list[dict] = []
+    reached, sent = False, 0
+    start = time.perf_counter()
+    try:
+        for step in range(max_steps + 1):  # the last observation only checks the proxy
+            frame = robot.observe()
+            t0, c0 = time.perf_counter(), time.process_time()
+            command, reached = navigator.act(frame, goal_image)
+            latency, cpu = (time.perf_counter() - t0) * 1e3, (time.process_time() - c0) * 1e3
+            record = {"step": step, "t_s": round(t0 - start, 4), "command": [round(float(c), 5) for c in command],
+                      "similarity": round(float(navigator.last_similarity), 5), "reached": bool(reached),
+                      "latency_ms": round(latency, 3), "cpu_ms": round(cpu, 3)}
+            pose = robot.pose
+            if pose is not None:
+                record["pose"] = [round(float(p), 4) for p in pose]
+            if reached or step == max_steps:
+                records.append(record)
+                if on_step is not None:
+                    on_step(record)
+                break
+            robot.send(command)
+            robot.step()
+            sent += 1
+            executed = getattr(robot, "executed", None)
+            if executed is not None:
+                record["executed"] = [round(float(c), 5) for c in np.asarray(executed).reshape(3)]
+            if hasattr(robot, "guard_hits"):
+                record["guard_hits"] = int(np.sum(robot.guard_hits))
+            records.append(record)
+            if on_step is not None:
+                on_step(record)
+    finally:
+        stop = getattr(robot, "stop", None)
+        if callable(stop):
+            stop()
+    return NavigationResult(reached=bool(reached), steps=sent,
+                            latency_ms=np.array([r["latency_ms"] for r in records]),
+                            cpu_ms=np.array([r["cpu_ms"] for r in records]), records=records)

@@ -1,0 +1,87 @@
+"""Import a plain folder: <frames_dir>/<timestamp_ns>.png|.jpg plus a CSV of timestamped commands.
+
+The CSV has a time column, `t` (seconds) or `t_ns` (integer nanoseconds, the frames'
+clock), and `vx`, `vy` (m/s), `wz` (rad/s). Only frames that land on a policy tick are read.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from minav_core.config import Params
+from minav_core.importers.align import NS, align_streams
+from minav_core.importers.errors import BadCommandsError, EmptySourceError, IngestError, UnreadableImageError
+from minav_core.importers.images import encoded_image_to_rgb, fit_frame
+from minav_core.importers.shard import ImportedLog
+
+FRAME_SUFFIXES = (".png", ".jpg", ".jpeg")
+VELOCITY_COLUMNS = ("vx", "vy", "wz")
+
+
+def is_folder_log(path: Path, params: Params) -> bool:
+    return path.is_dir() and (path / params.ingest.commands_csv).is_file()
+
+
+def list_frames(frames_dir: Path) -> tuple[np.ndarray, list[Path]]:
+    """Frame files sorted by the nanosecond timestamp in their name."""
+    if not frames_dir.is_dir():
+        raise EmptySourceError(f"{frames_dir}: frames folder not found (ingest.frames_dir)")
+    files = [p for p in frames_dir.iterdir() if p.suffix.lower() in FRAME_SUFFIXES]
+    if not files:
+        raise EmptySourceError(f"{frames_dir}: no .png/.jpg frames")
+    bad = [p.name for p in files if not p.stem.isdigit()]
+    if bad:
+        raise IngestError(f"{frames_dir / bad[0]}: frame names must be <timestamp_ns>{bad[0][-4:]}")
+    stamps = np.array([int(p.stem) for p in files], dtype=np.int64)
+    order = np.argsort(stamps, kind="stable")
+    return stamps[order], [files[i] for i in order]
+
+
+def read_commands_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """-> (times int64 [M] ns, velocities float64 [M, 3]), sorted by time."""
+    try:
+        table = pd.read_csv(path)
+    except Exception as exc:  # empty file, broken quoting, binary data
+        raise BadCommandsError(f"{path}: not a readable CSV ({type(exc).__name__}: {exc})") from None
+    time_cols = [c for c in ("t", "t_ns") if c in table.columns]
+    missing = [c for c in VELOCITY_COLUMNS if c not in table.columns]
+    if len(time_cols) != 1 or missing:
+        raise BadCommandsError(f"{path}: expected columns t (seconds) or t_ns, and vx, vy, wz; "
+                               f"got {', '.join(map(str, table.columns)) or 'none'}")
+    if table.empty:
+        raise EmptySourceError(f"{path}: no command rows")
+    cols = [time_cols[0], *VELOCITY_COLUMNS]
+    values = table[cols].apply(pd.to_numeric, errors="coerce")
+    bad_rows = np.flatnonzero(values.isna().any(axis=1).to_numpy())
+    if bad_rows.size:
+        raise BadCommandsError(f"{path}: row {bad_rows[0] + 2} has a missing or non-numeric value in {', '.join(cols)}")
+    t = values[time_cols[0]].to_numpy()
+    times = np.round(t * NS).astype(np.int64) if time_cols[0] == "t" else t.astype(np.int64)
+    order = np.argsort(times, kind="stable")
+    return times[order], values[list(VELOCITY_COLUMNS)].to_numpy(np.float64)[order]
+
+
+def import_folder(path: str | Path, params: Params) -> ImportedLog:
+    path = Path(path)
+    cfg, cam = params.ingest, params.camera
+    frames_dir, csv_path = path / cfg.frames_dir, path / cfg.commands_csv
+    frame_ns, files = list_frames(frames_dir)
+    cmd_ns, cmd_vel = read_commands_csv(csv_path)
+    alignment = align_streams(
+        frame_ns, cmd_ns, cmd_vel, rate_hz=params.robot.control_hz, tolerance_s=cfg.match_tolerance,
+        max_gap_s=cfg.max_gap, min_steps=cfg.min_episode_steps,
+        frames_label=f"{frames_dir}", commands_label=f"{csv_path}")
+    frames = np.empty((len(alignment.frame_index), cam.height, cam.width, 3), dtype=np.uint8)
+    for row, i in enumerate(tqdm(alignment.frame_index, desc=f"read {frames_dir}", unit="frame", leave=False)):
+        try:
+            rgb = encoded_image_to_rgb(files[i].read_bytes())
+        except UnreadableImageError as exc:
+            raise UnreadableImageError(f"{files[i]}: {exc}") from None
+        frames[row] = fit_frame(rgb, cam.width, cam.height, cfg.fit)
+    source = {"kind": "folder", "path": str(path), "frames_dir": cfg.frames_dir, "commands_csv": cfg.commands_csv,
+              "time": "file-name timestamps and the CSV time column"}
+    return ImportedLog(frames=frames, alignment=alignment, source=source)

@@ -1,0 +1,118 @@
+"""Import a ROS bag (ROS 2 directory or ROS 1 .bag) through the pure-Python `rosbags` reader.
+
+One image topic (sensor_msgs/Image or sensor_msgs/CompressedImage) and one command topic
+(geometry_msgs/Twist or TwistStamped), both timed by the bag's receive timestamps. Pass 1
+reads the commands and the frame timestamps; only the frames that land on a policy tick
+are decoded in pass 2.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+from tqdm import tqdm
+
+from minav_core.config import Params
+from minav_core.importers.align import align_streams
+from minav_core.importers.commands import twist_to_velocity
+from minav_core.importers.errors import EmptySourceError, IngestError, MissingTopicError, UnreadableImageError
+from minav_core.importers.images import fit_frame, image_message_to_rgb
+from minav_core.importers.shard import ImportedLog
+
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+COMMAND_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
+
+
+def is_bag(path: Path) -> bool:
+    return (path.is_dir() and (path / "metadata.yaml").is_file()) or (path.is_file() and path.suffix == ".bag")
+
+
+@contextlib.contextmanager
+def open_bag(path: Path) -> Iterator:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.LATEST))
+        reader.open()
+    except Exception as exc:  # rosbags raises its own reader errors, sqlite and yaml errors
+        raise IngestError(f"{path}: not a readable ROS bag ({type(exc).__name__}: {exc})") from None
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+def _connections(reader, path: Path, topic: str, types: tuple[str, ...], key: str) -> list:
+    conns = [c for c in reader.connections if c.topic == topic]
+    if not conns:
+        known = ", ".join(sorted({c.topic for c in reader.connections})) or "none"
+        raise MissingTopicError(f"{path}: no topic '{topic}' ({key}); the bag has: {known}")
+    wrong = sorted({c.msgtype for c in conns if c.msgtype not in types})
+    if wrong:
+        raise MissingTopicError(f"{path}: topic '{topic}' ({key}) carries {wrong[0]}, expected {' or '.join(types)}")
+    return conns
+
+
+def _read_commands(reader, conns, path: Path, topic: str) -> tuple[np.ndarray, np.ndarray]:
+    times, vels = [], []
+    for conn, t, raw in reader.messages(connections=conns):
+        times.append(t)
+        vels.append(twist_to_velocity(reader.deserialize(raw, conn.msgtype)))
+    if not times:
+        raise EmptySourceError(f"{path}: topic '{topic}' has no messages")
+    return np.asarray(times, np.int64), np.asarray(vels, np.float64)
+
+
+def _frame_times(reader, conns, path: Path, topic: str) -> np.ndarray:
+    times = np.fromiter((t for _, t, _ in reader.messages(connections=conns)), dtype=np.int64)
+    if times.size == 0:
+        raise EmptySourceError(f"{path}: topic '{topic}' has no messages")
+    return times
+
+
+def _decode_frames(reader, conns, wanted: np.ndarray, params: Params, path: Path, topic: str) -> np.ndarray:
+    """Decode the messages at the sorted indices `wanted` (in read order) and fit them to the camera size."""
+    cam = params.camera
+    frames = np.empty((len(wanted), cam.height, cam.width, 3), dtype=np.uint8)
+    row = 0
+    with tqdm(total=len(wanted), desc=f"decode {topic}", unit="frame", leave=False) as bar:
+        for i, (conn, t, raw) in enumerate(reader.messages(connections=conns)):
+            if row == len(wanted):
+                break
+            if i != wanted[row]:
+                continue
+            try:
+                rgb = image_message_to_rgb(reader.deserialize(raw, conn.msgtype))
+            except UnreadableImageError as exc:
+                raise UnreadableImageError(f"{path}: topic '{topic}' message at {t} ns: {exc}") from None
+            except Exception as exc:  # a message that does not deserialize
+                raise UnreadableImageError(f"{path}: topic '{topic}' message at {t} ns: undecodable ({exc})") from None
+            frames[row] = fit_frame(rgb, cam.width, cam.height, params.ingest.fit)
+            row += 1
+            bar.update()
+    return frames
+
+
+def import_rosbag(path: str | Path, params: Params) -> ImportedLog:
+    path = Path(path)
+    cfg = params.ingest
+    with open_bag(path) as reader:
+        if reader.message_count == 0:
+            raise EmptySourceError(f"{path}: the bag holds no messages")
+        img_conns = _connections(reader, path, cfg.image_topic, IMAGE_TYPES, "ingest.image_topic")
+        cmd_conns = _connections(reader, path, cfg.command_topic, COMMAND_TYPES, "ingest.command_topic")
+        cmd_ns, cmd_vel = _read_commands(reader, cmd_conns, path, cfg.command_topic)
+        frame_ns = _frame_times(reader, img_conns, path, cfg.image_topic)
+        alignment = align_streams(
+            frame_ns, cmd_ns, cmd_vel, rate_hz=params.robot.control_hz, tolerance_s=cfg.match_tolerance,
+            max_gap_s=cfg.max_gap, min_steps=cfg.min_episode_steps,
+            frames_label=f"{path}: topic '{cfg.image_topic}'", commands_label=f"topic '{cfg.command_topic}'")
+        frames = _decode_frames(reader, img_conns, alignment.frame_index, params, path, cfg.image_topic)
+        source = {"kind": "rosbag", "path": str(path), "image_topic": cfg.image_topic,
+                  "image_type": img_conns[0].msgtype, "command_topic": cfg.command_topic,
+                  "command_type": cmd_conns[0].msgtype, "time": "bag receive timestamps"}
+    return ImportedLog(frames=frames, alignment=alignment, source=source)

@@ -1,0 +1,300 @@
+"""Live-robot drivers without ROS: message handling, the DriverRobot schedule with smoothing and
+guard, collection through any Robot, and the navigation loop on a real (untrained) artifact.
+
+ROS messages here are `rosbags` message objects: the same field names rclpy gives. Time is a
+test clock that jumps instead of sleeping; the robot fixtures below are test doubles of the
+*hardware* (camera, base, scanner), never of the components under test.
+"""
+
+import io
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from minav_core.collect import episode_noise
+from minav_core.config import CameraConfig, Params, Ros2Config, RobotConfig
+from minav_core.control import VelocitySmoother, action_to_velocity, velocity_to_action
+from minav_core.drivers.base import DriverError
+from minav_core.drivers.collect import collect_with_robot, write_driver_shard
+from minav_core.drivers.robot import DriverRobot
+from minav_core.drivers.ros2 import Ros2Io, fill_twist, laserscan_nearest_ahead, scan_nearest_ahead
+from minav_core import store
+from tests.pipeline_params import ROOT, tiny_params
+
+rosbags = pytest.importorskip("rosbags")
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+TS = get_typestore(Stores.ROS2_HUMBLE)
+ROBOT = RobotConfig()  # 2 Hz policy, 20 Hz smoothing, guard at 0.3 m + 0.15 m radius, 60 degree fan
+CAMERA = CameraConfig(width=32, height=32)
+
+
+class TestClock:
+    """Simulated wall time: sleep_until jumps; `at` schedules callbacks (message arrivals)."""
+
+    __test__ = False
+
+    def __init__(self):
+        self.t = 100.0
+        self.events: list[tuple[float, object]] = []
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep_until(self, t: float) -> None:
+        self.t = max(self.t, t)
+        due = [e for e in self.events if e[0] <= self.t]
+        self.events = [e for e in self.events if e[0] > self.t]
+        for _, fn in sorted(due, key=lambda e: e[0]):
+            fn()
+
+    def at(self, t: float, fn) -> None:
+        self.events.append((t, fn))
+
+
+def _scan(ranges, angle_min=-np.pi, fov=2 * np.pi, range_min=0.05, range_max=10.0):
+    ranges = np.asarray(ranges, dtype=np.float32)
+    header = TS.types["std_msgs/msg/Header"](stamp=TS.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                                             frame_id="laser")
+    return TS.types["sensor_msgs/msg/LaserScan"](
+        header=header, angle_min=angle_min, angle_max=angle_min + fov, angle_increment=fov / len(ranges),
+        time_increment=0.0, scan_time=0.1, range_min=range_min, range_max=range_max, ranges=ranges,
+        intensities=np.zeros(0, np.float32))
+
+
+def _ring(obstacles: dict[float, float] | None = None, n=360, clear=5.0):
+    """Ranges of a full n-beam scan from -pi: `clear` everywhere, {bearing in degrees: range} elsewhere."""
+    r = np.full(n, clear)
+    for bearing, dist in (obstacles or {}).items():
+        r[int(round((bearing + 180) * n / 360)) % n] = dist
+    return r
+
+
+def _image_msg(rgb):
+    header = TS.types["std_msgs/msg/Header"](stamp=TS.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                                             frame_id="camera")
+    return TS.types["sensor_msgs/msg/Image"](header=header, height=rgb.shape[0], width=rgb.shape[1], encoding="rgb8",
+                                             is_bigendian=0, step=rgb.shape[1] * 3, data=rgb.reshape(-1).copy())
+
+
+def _compressed_msg(rgb):
+    buf = io.BytesIO()
+    Image.fromarray(rgb).save(buf, format="PNG")
+    header = TS.types["std_msgs/msg/Header"](stamp=TS.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                                             frame_id="camera")
+    return TS.types["sensor_msgs/msg/CompressedImage"](header=header, format="png",
+                                                       data=np.frombuffer(buf.getvalue(), np.uint8))
+
+
+# ---------------------------------------------------------------- pure message handling
+def test_scan_nearest_ahead_keeps_the_fan_and_drops_invalid_readings():
+    assert scan_nearest_ahead(_ring({90: 0.2}), -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60) == pytest.approx(5.0)
+    assert scan_nearest_ahead(_ring({20: 0.4}), -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60) == pytest.approx(0.4)
+    assert scan_nearest_ahead(_ring({-25: 0.7}), -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60) == pytest.approx(0.7)
+    r = _ring({0: np.nan, 5: 0.01, 10: np.inf, 15: 12.0})  # NaN, below range_min, no return, beyond max
+    assert scan_nearest_ahead(r, -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60) == pytest.approx(5.0)
+    assert scan_nearest_ahead(np.full(8, np.inf), -np.pi, np.pi / 4, 0.05, 10, fov_deg=60) == np.inf
+
+
+def test_scan_mounting_yaw_and_offset():
+    # a scanner mounted backwards: its bearing 180 degrees is the robot's forward direction
+    backwards = _ring({-180: 0.5, 0: 0.2})
+    assert scan_nearest_ahead(backwards, -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60, yaw_deg=180) == pytest.approx(0.5)
+    # 0.1 m ahead of the centre, an obstacle 0.3 m straight ahead of the scanner is 0.4 m from the centre
+    assert scan_nearest_ahead(_ring({0: 0.3}), -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60,
+                              x_offset=0.1) == pytest.approx(0.4)
+    assert laserscan_nearest_ahead(_scan(_ring({0: 0.3})), 60, x_offset=0.1) == pytest.approx(0.4)
+
+
+def test_fill_twist_sets_only_the_planar_components():
+    vec = TS.types["geometry_msgs/msg/Vector3"]
+    msg = TS.types["geometry_msgs/msg/Twist"](linear=vec(x=9.0, y=9.0, z=9.0), angular=vec(x=9.0, y=9.0, z=9.0))
+    fill_twist(msg, 0.4, -0.1, 0.7)
+    assert (msg.linear.x, msg.linear.y, msg.linear.z) == (0.4, -0.1, 0.0)
+    assert (msg.angular.x, msg.angular.y, msg.angular.z) == (0.0, 0.0, 0.7)
+
+
+def test_ros2_io_decodes_frames_and_forgets_stale_readings():
+    clock = TestClock()
+    io_ = Ros2Io(Ros2Config(sensor_timeout=1.0), ROBOT, publish=lambda *v: None, clock=clock)
+    assert io_.latest_frame() is None and io_.nearest_ahead() is None
+    rgb = np.random.default_rng(0).integers(0, 255, (48, 64, 3), dtype=np.uint8)
+    io_.on_image(_image_msg(rgb))
+    io_.on_scan(_scan(_ring({0: 0.8})))
+    np.testing.assert_array_equal(io_.latest_frame(), rgb)
+    assert io_.nearest_ahead() == pytest.approx(0.8)
+    io_.on_image(_compressed_msg(rgb))
+    np.testing.assert_array_equal(io_.latest_frame(), rgb)
+    clock.sleep_until(clock.t + 1.5)  # nothing new for longer than sensor_timeout
+    assert io_.latest_frame() is None and io_.nearest_ahead() is None
+
+
+def test_importing_the_adapter_does_not_import_rclpy():
+    code = "import sys, minav_core.drivers.ros2, minav_core.drivers.robot; print('rclpy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+
+
+# ---------------------------------------------------------------- DriverRobot
+class Hardware:
+    """Test double of the hardware behind Ros2Io: records published Twists with their time."""
+
+    def __init__(self, clock, image=None, scan=None):
+        self.clock = clock
+        self.published: list[tuple[float, float, float, float]] = []
+        self.io = Ros2Io(Ros2Config(sensor_timeout=1.0), ROBOT,
+                         publish=lambda vx, vy, wz: self.published.append((clock.now(), vx, vy, wz)), clock=clock)
+        if image is not None:
+            self.io.on_image(_image_msg(image))
+        if scan is not None:
+            self.io.on_scan(_scan(scan))
+
+    def robot(self, **kw) -> DriverRobot:
+        return DriverRobot(self.io, self.io, self.io, ROBOT, CAMERA, clock=self.clock, **kw)
+
+    def keep_sensors_fresh(self, until: float, image, scan) -> None:
+        for t in np.arange(self.clock.t, until, 0.1):
+            self.clock.at(t, lambda: (self.io.on_image(_image_msg(image)), self.io.on_scan(_scan(scan))))
+
+
+def test_one_step_publishes_the_smoothed_command_at_smooth_hz():
+    clock = TestClock()
+    hw = Hardware(clock, image=np.zeros((32, 32, 3), np.uint8), scan=_ring())
+    hw.keep_sensors_fresh(110, np.zeros((32, 32, 3), np.uint8), _ring())
+    robot = hw.robot()
+    action = np.array([0.5, -0.4, 0.8])
+    robot.send(action)
+    robot.step()
+    times = np.array([p[0] for p in hw.published])
+    np.testing.assert_allclose(times, 100.0 + 0.05 * np.arange(10))  # 10 ticks at 20 Hz from the step's start
+    assert clock.t == pytest.approx(100.5)  # the step lasts one policy period
+    reference = VelocitySmoother(ROBOT).advance(np.column_stack(action_to_velocity(action[None], ROBOT)), 10)[0]
+    np.testing.assert_allclose(np.array([p[1:] for p in hw.published]), reference)
+    np.testing.assert_allclose(robot.executed, action, atol=1e-6)
+    assert robot.pose is None and robot.guard_hits == 0
+
+
+def test_guard_stops_forward_motion_on_the_robots_own_scan():
+    clock = TestClock()
+    frame = np.zeros((32, 32, 3), np.uint8)
+    hw = Hardware(clock, image=frame, scan=_ring())
+    clear, blocked = _ring(), _ring({10: 0.35})  # 0.35 m < guard_distance + radius = 0.45 m
+    for t in np.arange(100.0, 100.25, 0.1):
+        clock.at(t, lambda: hw.io.on_scan(_scan(clear)))
+    for t in np.arange(100.26, 101.0, 0.1):  # an obstacle appears halfway through the step
+        clock.at(t, lambda: hw.io.on_scan(_scan(blocked)))
+    robot = hw.robot()
+    robot.send(np.array([1.0, 0.0, 0.5]))
+    robot.step()
+    vx = np.array([p[1] for p in hw.published])
+    wz = np.array([p[3] for p in hw.published])
+    assert np.all(vx[:6] > 0) and np.all(vx[6:] == 0.0)  # stopped from the first tick that saw the obstacle
+    assert np.all(np.diff(wz) > 0)  # turning is never blocked
+    assert robot.guard_hits == 4
+    # executed: the guarded command averaged over the step (6 ticks at vx_max, 4 at 0)
+    assert robot.executed[0] == pytest.approx(velocity_to_action(0.6 * ROBOT.vx_max, 0, 0, ROBOT)[0], abs=1e-6)
+
+
+def test_caller_latency_eats_into_the_period_instead_of_stretching_it():
+    clock = TestClock()
+    frame = np.zeros((32, 32, 3), np.uint8)
+    hw = Hardware(clock, image=frame, scan=_ring())
+    hw.keep_sensors_fresh(110, frame, _ring())
+    robot = hw.robot()
+    for k in range(4):
+        robot.observe()
+        clock.sleep_until(clock.t + 0.12)  # encoding + policy take 120 ms
+        robot.send(np.array([0.0, 0.0, 0.0]))
+        robot.step()
+    assert clock.t == pytest.approx(100.12 + 4 * 0.5)  # 2 Hz kept: the first step starts late, then on schedule
+    times = np.array([p[0] for p in hw.published])
+    assert len(times) == 10 + 3 * 8  # later steps skip the two ticks that passed during the 120 ms
+    assert np.all(np.diff(times) > 0)
+
+
+def test_missing_camera_stops_the_robot_with_one_line():
+    clock = TestClock()
+    hw = Hardware(clock, scan=_ring())
+    robot = hw.robot(sensor_timeout=0.5, description="test base")
+    with pytest.raises(DriverError, match=r"test base: no camera frame within 0.5 s"):
+        robot.observe()
+    assert hw.published[-1][1:] == (0.0, 0.0, 0.0)
+
+
+def test_observe_fits_the_camera_frame_to_the_configured_size():
+    clock = TestClock()
+    wide = np.zeros((48, 96, 3), np.uint8)
+    wide[:, 24:72] = 200  # the centre square
+    hw = Hardware(clock, image=wide, scan=_ring())
+    np.testing.assert_array_equal(hw.robot().observe(), np.full((32, 32, 3), 200, np.uint8))
+
+
+# ---------------------------------------------------------------- collection through a robot
+class ScriptedBase:
+    """Test double of a robot whose frame shows how many steps it has taken; no guard, no pose."""
+
+    def __init__(self, fail_at: int | None = None):
+        self.steps, self.fail_at = 0, fail_at
+        self.action = np.zeros(3)
+        self.executed = np.zeros(3, np.float32)
+        self.pose = None
+
+    def observe(self):
+        return np.full((32, 32, 3), self.steps % 256, np.uint8)
+
+    def send(self, action):
+        self.action = np.clip(action, -1, 1)
+
+    def step(self):
+        if self.fail_at is not None and self.steps == self.fail_at:
+            raise KeyboardInterrupt
+        self.executed = self.action.astype(np.float32)
+        self.steps += 1
+
+
+def _params(**collect) -> Params:
+    raw = tiny_params()
+    raw["collect"].update(episode_steps=10, **collect)
+    return Params.model_validate(raw)
+
+
+def test_collection_drives_the_shard_noise_and_records_frame_before_action(tmp_path):
+    params = _params()
+    robot = ScriptedBase()
+    data, stopped = collect_with_robot(robot, params, seed=3, minutes=25 / 120)  # 25 steps at 2 Hz
+    assert stopped is None and data.pose is None
+    np.testing.assert_array_equal(data.episode_ends, [10, 20, 25])
+    _, noises = episode_noise(params.collect, 3, 25)
+    np.testing.assert_array_equal(data.actions, np.concatenate(noises))  # the simulator shard's noise of seed 3
+    np.testing.assert_array_equal(data.frames[:, 0, 0, 0], np.arange(25))  # frame t before action t
+    assert np.abs(data.actions).max() <= 1 and np.std(data.actions) > 0.3  # pink-uniform spans the box
+    path = write_driver_shard(tmp_path / "lab.zarr", data, params, "lab", 3, 25 / 120, "scripted")
+    shard = store.open_trajectory_shard(path)
+    assert shard.pose is None and shard.attrs["noise"]["kind"] == "pink_uniform" and len(shard) == 25
+
+
+def test_operator_stop_keeps_completed_episodes():
+    data, stopped = collect_with_robot(ScriptedBase(fail_at=14), _params(), seed=0, minutes=25 / 120)
+    np.testing.assert_array_equal(data.episode_ends, [10])
+    assert len(data.frames) == 10 and stopped == "KeyboardInterrupt"
+    with pytest.raises(KeyboardInterrupt):
+        collect_with_robot(ScriptedBase(fail_at=4), _params(), seed=0, minutes=25 / 120)
+
+
+def test_collection_through_the_ros_message_path_records_the_guarded_command():
+    clock = TestClock()
+    frame = np.full((48, 64, 3), 90, np.uint8)
+    wall = _ring({0: 0.3})  # a wall right ahead the whole time
+    hw = Hardware(clock, image=frame, scan=wall)
+    hw.keep_sensors_fresh(200, frame, wall)
+    data, stopped = collect_with_robot(hw.robot(), _params(), seed=1, minutes=12 / 120)
+    assert stopped is None and data.frames.shape == (12, 32, 32, 3)
+    _, noises = episode_noise(_params().collect, 1, 12)
+    sent = np.concatenate(noises)
+    np.testing.assert_allclose(data.actions[:, 0], -1.0)  # forward motion never executed
+    np.testing.assert_allclose(data.actions[:, 1:], sent[:, 1:], atol=1e-6)
+    assert max(abs(p[1]) for p in hw.published) == 0.0
+    assert clock.t == pytest.approx(100 + 12 * 0.5)
