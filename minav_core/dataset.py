@@ -1,0 +1,172 @@
+"""The offline dataset in memory: per-frame features, actions, episode bounds, goal set.
+
+Frames are concatenated over shards in the order of `collect.shards` (the global frame
+index of docs/interfaces.md). Image mode: features are the encoder embeddings, centred
+(subtract `center`, renormalize) when filter-goals stored a non-zero center. State mode
+(diagnostic, simulation only): per-frame features from the pose,
+[(x - cx)/s, (y - cy)/s, cos yaw, sin yaw], with cx, cy, s fitted on the data's pose bounds.
+Trajectory frames are never read.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from minav_core import store
+from minav_core.config import Params
+from minav_core.policy import embedding_features, pose_features
+
+# Hold features as float16 above this many bytes in float32 (they are gathered per batch
+# and cast to float32 there, so the loss of precision is in storage only).
+FLOAT16_ABOVE_BYTES = 512 * 2**20
+
+
+class DatasetError(ValueError):
+    """Offline data that is inconsistent across files (one line naming the file)."""
+
+
+@dataclass
+class OfflineData:
+    feat: torch.Tensor  # [N, D] float32 (float16 if large); unit norm in image mode
+    actions: torch.Tensor  # [N, 3] float32 in [-1, 1]
+    ep_start: torch.Tensor  # int64 [N]: first global index of each frame's episode
+    ep_end: torch.Tensor  # int64 [N]: last global index of each frame's episode
+    goal_index: torch.Tensor  # int64 [G]: valid goal set
+    pose: torch.Tensor | None  # [N, 3] (x, y, yaw) or None
+    reward_threshold: float  # delta_done on the similarity S
+    success_threshold: float  # similarity proxy of success
+    mode: str = "image"  # image | state
+    center: torch.Tensor | None = None  # [D] embedding centre applied (image mode), else None
+    state_norm: dict | None = None  # state mode: {"center": [cx, cy], "scale": s}
+    encoder: dict = field(default_factory=dict)  # encoder info dict
+    shards: list[str] = field(default_factory=list)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.feat.shape[0])
+
+    @property
+    def feature_dim(self) -> int:
+        return int(self.feat.shape[1])
+
+    @property
+    def n_episodes(self) -> int:
+        return int(torch.unique(self.ep_start).numel())
+
+    def to(self, device: torch.device | str) -> "OfflineData":
+        move = lambda t: None if t is None else t.to(device)  # noqa: E731
+        return replace(self, feat=move(self.feat), actions=move(self.actions), ep_start=move(self.ep_start),
+                       ep_end=move(self.ep_end), goal_index=move(self.goal_index), pose=move(self.pose),
+                       center=move(self.center))
+
+
+def episode_bounds(episode_ends: np.ndarray, offset: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Cumulative episode ends [E] -> per-frame first and last global index [N], [N]."""
+    ends = np.asarray(episode_ends, dtype=np.int64)
+    starts = np.concatenate([[0], ends[:-1]])
+    lengths = ends - starts
+    return np.repeat(starts, lengths) + offset, np.repeat(ends - 1, lengths) + offset
+
+
+def fit_state_norm(pose: np.ndarray) -> dict:
+    """Centre and half-range of the visited x, y (so features lie in about [-1, 1])."""
+    lo, hi = pose[:, :2].min(axis=0), pose[:, :2].max(axis=0)
+    scale = float(max((hi - lo).max() / 2, 1e-6))
+    return {"center": [float(v) for v in (lo + hi) / 2], "scale": scale}
+
+
+def _read_goals(root: Path, n_frames: int) -> tuple[np.ndarray, np.ndarray, dict]:
+    npz_path, stats_path = root / "data/goals/goals.npz", root / "data/goals/stats.json"
+    try:
+        with np.load(npz_path) as z:
+            goal_index, center = np.asarray(z["goal_index"], np.int64), np.asarray(z["center"], np.float32)
+    except FileNotFoundError:
+        raise DatasetError(f"{npz_path}: not found (run filter-goals first)") from None
+    except (KeyError, ValueError, OSError) as exc:
+        raise DatasetError(f"{npz_path}: expected arrays goal_index and center ({exc})") from None
+    try:
+        stats = json.loads(stats_path.read_text())
+        float(stats["reward_threshold"]), float(stats["success_threshold"])
+    except FileNotFoundError:
+        raise DatasetError(f"{stats_path}: not found (run filter-goals first)") from None
+    except (KeyError, ValueError, TypeError) as exc:
+        raise DatasetError(f"{stats_path}: expected reward_threshold and success_threshold ({exc})") from None
+    if goal_index.ndim != 1 or goal_index.size == 0:
+        raise DatasetError(f"{npz_path}: goal_index must be a non-empty 1-D array")
+    if goal_index.min() < 0 or goal_index.max() >= n_frames:
+        raise DatasetError(f"{npz_path}: goal_index outside [0, {n_frames}) (goals from other shards?)")
+    return goal_index, center, stats
+
+
+def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
+    """Read every shard named in params (in order) plus data/goals/ into memory."""
+    cfg = params.train
+    root = Path(root)
+    names = [s.name for s in params.collect.shards]
+    need_pose = cfg.mode == "state" or cfg.reward == "ground_truth"
+    actions, starts, ends, poses, embs = [], [], [], [], []
+    encoder_attrs: dict = {}
+    offset = 0
+    for name in names:
+        traj = store.open_trajectory_shard(root / "data/traj" / f"{name}.zarr")
+        n = len(traj)
+        if need_pose and traj.pose is None:
+            raise DatasetError(f"{traj.path}: no pose array, but train.mode={cfg.mode} / train.reward={cfg.reward} need it")
+        if cfg.mode == "image":
+            emb = store.open_embedding_shard(root / "data/emb" / f"{name}.zarr")
+            if len(emb) != n:
+                raise DatasetError(f"{emb.path}: {len(emb)} embeddings for {n} trajectory frames (re-run encode)")
+            if embs and emb.embeddings.shape[1] != embs[0].shape[1]:
+                raise DatasetError(f"{emb.path}: embedding dim {emb.embeddings.shape[1]}, other shards {embs[0].shape[1]}")
+            embs.append(emb.embeddings)
+            encoder_attrs = encoder_attrs or dict(emb.attrs)
+        s, e = episode_bounds(traj.episode_ends, offset)
+        actions.append(traj.actions)
+        starts.append(s)
+        ends.append(e)
+        poses.append(traj.pose)
+        offset += n
+
+    goal_index, center, stats = _read_goals(root, offset)
+    pose = np.concatenate(poses) if all(p is not None for p in poses) else None
+    center_t, state_norm = None, None
+    if cfg.mode == "image":
+        emb = np.concatenate(embs)
+        if center.shape != (emb.shape[1],):
+            raise DatasetError(f"{root / 'data/goals/goals.npz'}: center has shape {list(center.shape)}, embeddings dim {emb.shape[1]}")
+        center_t = torch.from_numpy(center) if np.any(center != 0) else None
+        feat = _embedding_features_chunked(emb, center_t)
+    else:
+        state_norm = fit_state_norm(pose)
+        feat = pose_features(torch.from_numpy(pose), state_norm)
+    if feat.numel() * 4 > FLOAT16_ABOVE_BYTES:
+        feat = feat.half()
+    return OfflineData(
+        feat=feat,
+        actions=torch.from_numpy(np.concatenate(actions)),
+        ep_start=torch.from_numpy(np.concatenate(starts)),
+        ep_end=torch.from_numpy(np.concatenate(ends)),
+        goal_index=torch.from_numpy(goal_index),
+        pose=None if pose is None else torch.from_numpy(pose),
+        reward_threshold=float(stats["reward_threshold"]),
+        success_threshold=float(stats["success_threshold"]),
+        mode=cfg.mode,
+        center=center_t,
+        state_norm=state_norm,
+        encoder=dict(stats.get("encoder") or encoder_attrs),
+        shards=names,
+    )
+
+
+def _embedding_features_chunked(emb: np.ndarray, center: torch.Tensor | None, chunk: int = 65536) -> torch.Tensor:
+    """float16 [N, D] -> centred unit-norm features, in chunks so float32 copies stay small."""
+    big = emb.size * 4 > FLOAT16_ABOVE_BYTES
+    out = torch.empty(emb.shape, dtype=torch.float16 if big else torch.float32)
+    for i in range(0, emb.shape[0], chunk):
+        out[i:i + chunk] = embedding_features(torch.from_numpy(emb[i:i + chunk]), center).to(out.dtype)
+    return out

@@ -1,0 +1,125 @@
+"""train: goal-conditioned TD3+BC with hindsight relabelling on the offline shards.
+
+Reads data/emb, data/traj and data/goals; writes data/train/checkpoints/step_XXXXXX/
+(minav-policy directories, every train.save_every steps and at the end), training curves
+under dvclive/train and metrics/train.json.
+
+Profiles. Paper (GPU laptop): batch_size 1024, 50,000 steps, save_every 1000 (sizes unstated).
+CPU default (params.yaml / TrainConfig): batch_size 256, 5,000 steps, save_every 500,
+3 x 256 MLPs, tau 0.02, normalized actor loss, one thread, bf16 autocast where the CPU has it.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import typer
+
+from stages.common import params_of, stage, write_metrics
+
+RUNS = {  # run name -> (checkpoints, curves, metrics)
+    "td3bc": (Path("data/train/checkpoints"), Path("dvclive/train"), Path("metrics/train.json")),
+    "bc": (Path("data/train_bc/checkpoints"), Path("dvclive/train_bc"), Path("metrics/train_bc.json")),
+}
+CHECKPOINTS, CURVES, METRICS = RUNS["td3bc"]
+
+
+def checkpoint_dir(step: int, checkpoints: Path = CHECKPOINTS) -> Path:
+    return checkpoints / f"step_{step:06d}"
+
+
+def policy_meta(params, data) -> dict:
+    """What deployment needs beside the weights (see docs/interfaces.md)."""
+    cfg, robot = params.train, params.robot
+    return {
+        "mode": data.mode,
+        "reward": cfg.reward,
+        "encoder": data.encoder,
+        "thresholds": {"reward": data.reward_threshold, "success": data.success_threshold,
+                       "gt_distance": cfg.gt_distance, "gt_heading_deg": cfg.gt_heading_deg},
+        "robot": {k: getattr(robot, k) for k in ("vx_max", "vy_max", "w_max", "control_hz", "smooth_hz")},
+        "world": params.world.name,
+        "state_norm": data.state_norm,
+        "center": None if data.center is None else data.center.cpu(),
+        "shards": data.shards,
+    }
+
+
+@stage
+def main(params: Path = Path("params.yaml"),
+         bc: bool = typer.Option(False, help="behaviour-cloning baseline: the same actor and data, RL term off "
+                                            "(-> data/train_bc/, metrics/train_bc.json)")) -> None:
+    """Train the policy; save checkpoints, curves and metrics/train.json."""
+    import torch
+    from dvclive import Live
+    from tqdm import tqdm
+
+    from minav_core.checkpoint import save_policy
+    from minav_core.dataset import load_offline_data
+    from minav_core.relabel import HindsightSampler
+    from minav_core.td3bc import TD3BC, TrainingDiverged, resolve_device, train_loop
+
+    p = params_of(params)
+    cfg = p.train.model_copy(update={"actor_loss": "normalized", "alpha": 0.0}) if bc else p.train
+    checkpoints, curves, metrics_path = RUNS["bc" if bc else "td3bc"]
+    device = resolve_device(cfg.device)
+    if device.type == "cpu" and cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    data = load_offline_data(p).to(device)
+    sampler = HindsightSampler(data, cfg)
+    trainer = TD3BC(cfg, data.feature_dim, device)
+    meta = policy_meta(p, data)
+
+    shutil.rmtree(checkpoints, ignore_errors=True)  # checkpoints of an earlier run are stale
+    checkpoints.mkdir(parents=True)
+    saved: list[Path] = []
+
+    def save(step: int) -> None:
+        saved.append(save_policy(checkpoint_dir(step, checkpoints), trainer.actor, {**meta, "step": step}))
+
+    live = Live(str(curves), save_dvc_exp=False, dvcyaml=None)
+
+    def log(step: int, stats: dict) -> None:
+        live.step = step
+        for key in ("critic_loss", "actor_loss", "bc_mse", "q_mean", "saturated", "lr"):
+            live.log_metric(key, stats[key])
+        live.make_summary()
+        bar.set_postfix(critic=f"{stats['critic_loss']:.4f}", q=f"{stats['q_mean']:.3f}", sat=f"{stats['saturated']:.2f}")
+
+    precision = "bf16" if trainer.bf16 else "fp32"
+    print(f"train: {data.n_frames} frames in {data.n_episodes} episodes, {data.goal_index.numel()} goals, "
+          f"mode={data.mode}, reward={cfg.reward}, {device.type}/{precision}", file=sys.stderr)
+    t0 = time.perf_counter()
+    with tqdm(total=cfg.steps, desc="train", unit="step", file=sys.stderr, mininterval=1.0) as bar:
+        try:
+            stats = train_loop(trainer, sampler.sample, cfg.steps, save_every=cfg.save_every, log_every=cfg.log_every,
+                               on_log=log, on_save=save, progress=bar.update)
+        except TrainingDiverged as exc:
+            live.end()
+            last = saved[-1] if saved else "none"
+            print(f"error: {exc}; last good checkpoint: {last}", file=sys.stderr)
+            raise SystemExit(1) from None
+    seconds = time.perf_counter() - t0
+    live.end()
+
+    metrics = {
+        "steps": trainer.step,
+        "steps_per_s": trainer.step / seconds,
+        "train_seconds": seconds,
+        "critic_loss": stats["critic_loss"],
+        "actor_loss": stats["actor_loss"],
+        "bc_mse": stats["bc_mse"],
+        "q_mean": stats["q_mean"],
+        "q_std": stats["q_std"],
+        "q_min": stats["q_min"],
+        "q_max": stats["q_max"],
+        "saturated_fraction": stats["saturated"],
+        "checkpoints": len(saved),
+    }
+    write_metrics(metrics_path, metrics)
+    print(f"train: {trainer.step} steps in {seconds:.1f} s ({metrics['steps_per_s']:.1f} steps/s, {device.type}/{precision}); "
+          f"critic {stats['critic_loss']:.4f}, actor {stats['actor_loss']:.3f}, Q {stats['q_mean']:.3f}, "
+          f"saturated {100 * stats['saturated']:.1f}%; {len(saved)} checkpoints in {checkpoints}", file=sys.stderr)
