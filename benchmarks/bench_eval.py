@@ -1,0 +1,182 @@
+"""Evaluation batching and FQE cost, measured side by side in one run.
+
+    python benchmarks/bench_eval.py --part eval   # batched vs one robot at a time, same episodes
+    python benchmarks/bench_eval.py --part fqe    # FQE over all checkpoints vs training time
+    python benchmarks/bench_eval.py               # both
+
+Run from a repository root whose data/ holds the offline data (after `dvc repro
+filter-goals`); params.yaml gives the world, encoder, train, fqe and evaluate settings.
+
+eval: the evaluation's episodes (evaluate.goals x evaluate.starts, or the first --episodes)
+run three ways with the same policy: (a) batched, evaluate.batch simulators stepped together
+and their frames encoded in one batch per step (what the evaluate stage does); (b) the same
+evaluator one robot at a time (batch 1); (c) the deployment path, `Navigator.act` on a
+`SimRobot`, one frame per call. The policy is --policy (default data/select/policy when it
+exists, else a freshly initialised actor on params.encode's encoder: untrained, so most
+episodes run to max_steps and the three variants do the same work).
+
+fqe: trains train.steps TD3+BC steps on data/ (checkpoint every train.save_every, the
+trainer's API, into a temporary directory), then scores every checkpoint with FQE as
+fqe-select does; prints both wall times and their ratio (the issue's budget: <= 0.25).
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+
+def _cpu() -> str:
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("model name"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor()
+
+
+def _fresh_policy(params, directory: Path) -> Path:
+    """An untrained actor on params.encode's encoder, saved as an artifact."""
+    import json
+
+    from minav_core.checkpoint import save_policy
+    from minav_core.encoders import load_encoder
+    from minav_core.td3bc import actor_spec
+    from minav_core.policy import Actor
+
+    encoder = load_encoder(params.encode)
+    stats = Path("data/goals/stats.json")
+    success = json.loads(stats.read_text())["success_threshold"] if stats.exists() else 0.75
+    torch.manual_seed(0)
+    actor = Actor(actor_spec(params.train, encoder.info["dim"]))
+    return save_policy(directory, actor, {"step": 0, "mode": "image", "encoder": encoder.info,
+                                          "thresholds": {"reward": success, "success": success},
+                                          "robot": params.robot.model_dump(), "world": params.world.name})
+
+
+def _navigator_loop(evaluator, policy_dir: Path, n: int) -> tuple[float, np.ndarray, np.ndarray]:
+    """Episodes through Navigator + SimRobot, one frame per call -> (seconds, steps, success)."""
+    from minav_core.deploy import Navigator
+    from minav_core.relabel import pose_reached
+    from minav_core.sim.robot import SimRobot
+
+    p, tasks = evaluator.params, evaluator.tasks
+    nav = Navigator(policy_dir)
+    nav.runtime.encoder = evaluator.encoder(nav.runtime.meta["encoder"])  # the same encoder object
+    steps, success = np.zeros(n, int), np.zeros(n, bool)
+    t0 = time.perf_counter()
+    with SimRobot(evaluator.world, p.robot, p.camera) as bot:
+        for i in range(n):
+            bot.reset(tasks.start_pose[i])
+            nav.reset()
+            goal_image = evaluator.goal_images[tasks.goal_id[i]]
+            for t in range(1, p.evaluate.max_steps + 1):
+                command, _ = nav.act(bot.observe(), goal_image)
+                bot.send(command)
+                bot.step()
+                steps[i] = t
+                if bool(pose_reached(torch.from_numpy(bot.pose), torch.from_numpy(tasks.goal_pose[i]),
+                                     p.evaluate.success_distance, p.evaluate.success_heading_deg)):
+                    success[i] = True
+                    break
+    return time.perf_counter() - t0, steps, success
+
+
+def bench_eval(params, policy: Path | None, episodes: int | None) -> None:
+    from minav_core.evaluate import Evaluator, EvalTasks
+
+    evaluator = Evaluator(params)
+    if episodes:
+        t = evaluator.tasks
+        k = min(episodes, len(t))
+        evaluator.tasks = EvalTasks(t.goal_id[:k], t.goal_pose[:k], t.start_pose[:k], t.shortest[:k], t.goal_poses)
+    n = len(evaluator.tasks)
+    with tempfile.TemporaryDirectory() as tmp:
+        if policy is None:
+            default = Path("data/select/policy")
+            policy = default if default.exists() else _fresh_policy(params, Path(tmp) / "policy")
+        evaluator.policy_dir(policy, batch=1)  # warm-up: encoder and renderer initialised once
+        rows = []
+        for label, batch in ((f"batched ({params.evaluate.batch} robots)", params.evaluate.batch), ("one at a time", 1)):
+            res = evaluator.policy_dir(policy, batch=batch)
+            df = res.episodes
+            rows.append((label, res.seconds, int(df["steps"].sum()), df["success"].to_numpy(), df["steps"].to_numpy()))
+        sec, steps, success = _navigator_loop(evaluator, policy, n)
+        rows.append(("Navigator, one frame per call", sec, int(steps.sum()), success, steps))
+    print(f"\nevaluation: {n} episodes, max {params.evaluate.max_steps} steps, world {params.world.name}, camera "
+          f"{params.camera.width}x{params.camera.height}, encoder {params.encode.model} at "
+          f"{params.encode.input_height}x{params.encode.input_width}; policy {policy}")
+    print(f"machine: {_cpu()}, torch threads {torch.get_num_threads()}")
+    print(f"{'variant':34s} {'seconds':>8s} {'robot-steps':>11s} {'steps/s':>8s} {'vs batched':>10s} {'SR':>5s}")
+    base = rows[0][1]
+    for label, sec, total, succ, _ in rows:
+        print(f"{label:34s} {sec:8.2f} {total:11d} {total / sec:8.1f} {sec / base:9.2f}x {succ.mean():5.0%}")
+    same = [np.array_equal(rows[0][4], r[4]) and np.array_equal(rows[0][3], r[3]) for r in rows[1:]]
+    print(f"same outcomes (steps and success per episode) as batched: {same}")
+
+
+def bench_fqe(params) -> None:
+    from minav_core import fqe
+    from minav_core.checkpoint import save_policy
+    from minav_core.dataset import load_offline_data
+    from minav_core.relabel import HindsightSampler
+    from minav_core.td3bc import TD3BC, resolve_device, train_loop
+
+    device = resolve_device(params.train.device)
+    data = load_offline_data(params).to(device)
+    cfg = params.train
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        trainer = TD3BC(cfg, data.feature_dim, device)
+        sampler = HindsightSampler(data, cfg)
+
+        def save(step: int) -> None:
+            save_policy(root / f"step_{step:06d}", trainer.actor,
+                        {"step": step, "mode": data.mode, "encoder": data.encoder,
+                         "thresholds": {"reward": data.reward_threshold, "success": data.success_threshold}})
+
+        t0 = time.perf_counter()
+        train_loop(trainer, sampler.sample, cfg.steps, save_every=cfg.save_every, log_every=cfg.log_every, on_save=save)
+        train_s = time.perf_counter() - t0
+        dirs = sorted(root.glob("step_*"))
+        t0 = time.perf_counter()
+        result = fqe.score_checkpoints(dirs, data, params)
+        fqe_s = time.perf_counter() - t0
+    k = len(dirs)
+    fqe_steps = k * params.fqe.steps + params.fqe.anchor_steps
+    print(f"\nFQE vs training on {data.n_frames} frames ({data.mode} mode, D={data.feature_dim}), device {device}, "
+          f"bf16 {trainer.bf16}, torch threads {torch.get_num_threads()}, {_cpu()}")
+    print(f"training: {cfg.steps} steps (batch {cfg.batch_size}), {k} checkpoints: {train_s:.1f} s "
+          f"({cfg.steps / train_s:.0f} steps/s)")
+    print(f"FQE: {params.fqe.anchor_steps} anchor steps + {k} checkpoints x {params.fqe.steps} steps, batch "
+          f"{params.fqe.batch_size}, {params.fqe.members} members, scored on {result.n_start_states} starts x "
+          f"{result.n_eval_goals} goals: {fqe_s:.1f} s ({fqe_steps / result.seconds:.0f} FQE steps/s)")
+    print(f"FQE / training time: {fqe_s / train_s:.3f} (budget 0.25)")
+    print("scores: " + ", ".join(f"{d.name}={s:.4f}" for d, s in zip(dirs, result.scores)))
+
+
+def main() -> None:
+    from minav_core.config import load_params
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--params", type=Path, default=Path("params.yaml"))
+    ap.add_argument("--part", choices=["eval", "fqe", "all"], default="all")
+    ap.add_argument("--policy", type=Path, default=None, help="artifact for the eval part")
+    ap.add_argument("--episodes", type=int, default=None, help="evaluate only the first N tasks")
+    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    args = ap.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    params = load_params(args.params)
+    if args.part in ("eval", "all"):
+        bench_eval(params, args.policy, args.episodes)
+    if args.part in ("fqe", "all"):
+        bench_fqe(params)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,144 @@
+"""Run a shipped policy artifact on a robot: `Navigator(policy_dir).act(frame, goal_image)`.
+
+The artifact (a `checkpoint.save_policy` directory: config.json + model.safetensors) names
+its encoder (id, revision, feature, input size), its embedding centre, its success
+threshold, action ranges and control rate. Deployment needs only `policy.py`,
+`checkpoint.py`, `encoders/` and `goals.apply_center`: no dataset, trainer or simulator.
+
+Per frame: the encoder embeds it (rounded through float16, exactly as the embedding shards
+store what the policy was trained on), `goals.apply_center` subtracts the dataset mean and
+renormalizes when the artifact carries a centre, and the feature joins a `history`-frame
+stack (after `reset()`, the first frame fills every slot, as the dataset pads an episode's
+start). The goal image is embedded the same way (once per distinct goal). Then
+
+    command = actor(stack, goal)                       float32 [3] in [-1, 1]^3 = [vx, vy, wz]
+    reached = S(stack, goal) >= success threshold,     S = mean_h cos(f_h, goal)
+
+S is the paper's state-goal similarity over the stacked frames. The caller sends `command`
+to the robot at the artifact's control rate (`Navigator.control_hz`) and stops when
+`reached`. `PolicyRuntime` is the batched core shared with the simulator evaluator.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from minav_core.checkpoint import CheckpointError, load_policy
+from minav_core.config import EncodeConfig
+from minav_core.encoders import FrameEncoder, load_encoder
+from minav_core.goals import apply_center
+
+
+def encoder_config(info: dict, *, model: str | None = None, device: str = "auto",
+                   precision: str | None = None, batch_size: int = 128) -> EncodeConfig:
+    """The EncodeConfig that rebuilds the encoder described by an info dict (`FrameEncoder.info`).
+
+    `model` overrides where the weights are (a local copy of a directory-based encoder);
+    precision defaults to the one the embeddings were made with."""
+    try:
+        return EncodeConfig(model=model or info["id"], revision=info.get("revision") if model is None else None,
+                            feature=info["feature"], grid=info.get("grid", 4), input_height=info["input_height"],
+                            input_width=info["input_width"], ssd_crop=info.get("ssd_crop", 0.5),
+                            seed=info.get("seed", 0), device=device, batch_size=batch_size,
+                            precision=precision or info.get("precision", "auto"))
+    except KeyError as exc:
+        raise CheckpointError(f"encoder info lacks {exc.args[0]!r} (id, feature, input_height, input_width needed)") from None
+
+
+def embed_frames(encoder: FrameEncoder, frames: np.ndarray, center: torch.Tensor | None,
+                 device: torch.device | str = "cpu") -> torch.Tensor:
+    """uint8 [B, H, W, 3] -> centred unit-norm features [B, D] (float16-rounded like the shards)."""
+    emb, _ = encoder.encode(frames)
+    emb = torch.from_numpy(emb.astype(np.float16).astype(np.float32)).to(device)
+    return emb if center is None else apply_center(emb, center)
+
+
+def similarity(stack: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """S(s, g) = mean over the stacked unit-norm frame features [B, H, D] of cos(f_h, g) -> [B]."""
+    return torch.einsum("bhd,bd->b", stack.float(), goal.float()) / stack.shape[1]
+
+
+class PolicyRuntime:
+    """An artifact's actor, encoder and centre, batched: frames -> features -> commands."""
+
+    def __init__(self, policy_dir: str | Path, *, device: str = "cpu", encoder: FrameEncoder | None = None,
+                 encoder_model: str | None = None, load_image_encoder: bool = True):
+        self.policy_dir = Path(policy_dir)
+        self.device = torch.device(device)
+        self.actor, self.meta = load_policy(self.policy_dir, self.device)
+        self.actor.requires_grad_(False)
+        self.mode = self.meta.get("mode", "image")
+        self.history = int(self.meta["history"])
+        self.center = self.meta.get("center")
+        try:
+            self.success_threshold = float(self.meta["thresholds"]["success"])
+        except (KeyError, TypeError, ValueError):
+            raise CheckpointError(f"{self.policy_dir}: config.json has no thresholds.success") from None
+        self.encoder = encoder
+        if encoder is None and self.mode == "image" and load_image_encoder:
+            info = self.meta.get("encoder") or {}
+            self.encoder = load_encoder(encoder_config(info, model=encoder_model, device=device))
+        if self.encoder is not None and self.mode == "image":
+            dim, want = self.encoder.info["dim"], int(self.meta["feature_dim"])
+            if dim != want:
+                raise CheckpointError(f"{self.policy_dir}: encoder '{self.encoder.info['id']}' gives {dim}-d features, "
+                                      f"the actor expects {want}")
+
+    def features(self, frames: np.ndarray) -> torch.Tensor:
+        """uint8 [B, H, W, 3] -> the actor's frame features [B, D] (`embed_frames`)."""
+        return embed_frames(self.encoder, frames, self.center, self.device)
+
+    @torch.no_grad()
+    def act(self, stack: torch.Tensor, goal: torch.Tensor) -> np.ndarray:
+        """stack [B, H, D], goal [B, D] -> commands float32 [B, 3] in [-1, 1]."""
+        return self.actor(stack.flatten(1).float(), goal.float()).cpu().numpy().astype(np.float32)
+
+
+class Navigator:
+    """One robot: `act(frame, goal_image) -> (command float32 [3], reached bool)`; `reset()`
+    starts a new episode (clears the frame history)."""
+
+    def __init__(self, policy_dir: str | Path, *, device: str = "cpu", encoder_model: str | None = None):
+        self.runtime = PolicyRuntime(policy_dir, device=device, encoder_model=encoder_model)
+        if self.runtime.mode != "image":
+            raise CheckpointError(f"{policy_dir}: a mode={self.runtime.mode!r} policy needs ground-truth poses, "
+                                  "not camera frames; Navigator runs image-mode policies")
+        robot = self.runtime.meta.get("robot") or {}
+        self.control_hz = float(robot.get("control_hz", 2.0))
+        self.action_ranges = {k: robot[k] for k in ("vx_max", "vy_max", "w_max") if k in robot}
+        self.last_similarity = float("nan")
+        self._goal_image: np.ndarray | None = None
+        self._goal: torch.Tensor | None = None
+        self.reset()
+
+    def reset(self) -> None:
+        self._stack: torch.Tensor | None = None  # [1, H, D]
+
+    def _check(self, name: str, image: np.ndarray) -> np.ndarray:
+        image = np.asarray(image)
+        if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+            raise ValueError(f"Navigator.act: {name} must be uint8 [H, W, 3], got {image.dtype} {list(image.shape)}")
+        return image
+
+    def act(self, frame: np.ndarray, goal_image: np.ndarray) -> tuple[np.ndarray, bool]:
+        frame, goal_image = self._check("frame", frame), self._check("goal_image", goal_image)
+        new_goal = self._goal_image is None or not np.array_equal(goal_image, self._goal_image)
+        if new_goal and goal_image.shape == frame.shape:  # one encoder batch for frame and goal
+            feats = self.runtime.features(np.stack([frame, goal_image]))
+            f, self._goal = feats[:1], feats[1:]
+        else:
+            if new_goal:
+                self._goal = self.runtime.features(goal_image[None])
+            f = self.runtime.features(frame[None])
+        if new_goal:
+            self._goal_image = goal_image.copy()
+        if self._stack is None:
+            self._stack = f[:, None].repeat(1, self.runtime.history, 1)
+        else:
+            self._stack = torch.cat([self._stack[:, 1:], f[:, None]], dim=1)
+        command = self.runtime.act(self._stack, self._goal)[0]
+        self.last_similarity = float(similarity(self._stack, self._goal)[0])
+        return command, self.last_similarity >= self.runtime.success_threshold

@@ -1,0 +1,338 @@
+"""Batched image-goal navigation episodes in simulation, scored two ways.
+
+Tasks (`make_tasks`, seeded by evaluate.seed): `evaluate.goals` goal poses with at least
+`evaluate.goal_clearance` metres to walls and obstacles, each with `evaluate.starts` start
+poses (clearance robot.radius, as collection) at least `evaluate.min_start_distance` of
+shortest path from their goal. Goal images are rendered at the goal poses
+(`SimBatch.render_at`).
+
+Episodes run `evaluate.batch` at a time on one `SimBatch`, with the same 2 Hz control,
+smoothing and collision guard as collection (`SimBatch.step`). Per policy step:
+the policy's command for every active robot, one `SimBatch.step`, one `observe`, and all
+active robots' frames encoded in one encoder batch. The policy sees a `history`-frame stack
+(the first frame repeated at the start, as the dataset pads episode starts) of
+- image mode: the artifact's encoder features, centred (`deploy.PolicyRuntime.features`);
+- state mode: pose features `policy.pose_features` with the checkpoint's `state_norm`,
+  exactly as `dataset.py` builds them.
+
+Success, after each executed step (the state the action arrives in, as the training reward):
+- ground truth: within evaluate.success_distance metres and evaluate.success_heading_deg
+  of the goal pose (`relabel.pose_reached`); the episode ends at the first one;
+- similarity proxy (the paper's, for real robots): S(stack, goal) = mean_h cos(f_h, g)
+  over the stacked encoder features >= the success threshold; its first step is recorded.
+  Proxy success = the proxy fired by the episode's end. Agreement = share of episodes
+  where both say the same.
+Episodes that never succeed run `evaluate.max_steps` steps. time = steps / control_hz;
+path length from the poses; T* = shortest path (World.shortest_path_length) / vx_max.
+Metrics (`summarize`): success_rate, mean_time_s (successes), stl, spl,
+similarity_success_rate, agreement (see `navmetrics`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+import torch
+
+from minav_core import navmetrics
+from minav_core.checkpoint import read_config
+from minav_core.config import Params
+from minav_core.deploy import PolicyRuntime, embed_frames, encoder_config, similarity
+from minav_core.encoders import FrameEncoder, load_encoder
+from minav_core.policy import pose_features
+from minav_core.relabel import pose_reached
+from minav_core.sim.robot import SimBatch
+from minav_core.sim.world import World
+
+FeatureFn = Callable[[np.ndarray, np.ndarray], torch.Tensor]  # (frames uint8 [B,H,W,3], poses [B,3]) -> [B, D]
+ActFn = Callable[[torch.Tensor | None, torch.Tensor | None], np.ndarray]  # (stack [B,H,D], goal [B,D]) -> [B, 3]
+STOP = np.array([-1.0, 0.0, 0.0], dtype=np.float32)  # a_x = -1 is standstill
+
+
+@dataclass
+class EvalTasks:
+    goal_id: np.ndarray  # int [E]
+    goal_pose: np.ndarray  # [E, 3]
+    start_pose: np.ndarray  # [E, 3]
+    shortest: np.ndarray  # [E] metres, start to goal on the free-cell graph
+    goal_poses: np.ndarray  # [G, 3] the distinct goals (goal_pose = goal_poses[goal_id])
+
+    def __len__(self) -> int:
+        return len(self.goal_id)
+
+
+@dataclass
+class EvalPolicy:
+    """What the evaluator drives: `act(stack, goal)` on features from `features` (None: the
+    policy sees nothing, e.g. the random baseline)."""
+
+    name: str
+    act: ActFn
+    features: FeatureFn | None
+    history: int = 1
+
+
+@dataclass
+class Proxy:
+    """The similarity proxy of success: image features (centred, unit norm) and a threshold."""
+
+    features: FeatureFn
+    threshold: float
+    history: int
+
+
+@dataclass
+class EvalResult:
+    episodes: pd.DataFrame  # one row per episode
+    trajectories: list[np.ndarray] = field(default_factory=list)  # poses [steps+1, 3] per episode
+    seconds: float = 0.0  # wall time of the episodes (tasks and loading excluded)
+
+
+# ---------------------------------------------------------------- tasks
+def make_tasks(world: World, params: Params) -> EvalTasks:
+    cfg = params.evaluate
+    rng = np.random.default_rng(cfg.seed)
+    goals = world.sample_free_poses(rng, cfg.goals, clearance=max(cfg.goal_clearance, params.robot.radius))
+    starts, shortest = [], []
+    for g in goals:
+        found = np.zeros((0, 3)), np.zeros(0)
+        for _ in range(20):
+            cand = world.sample_free_poses(rng, 32 * cfg.starts, clearance=params.robot.radius)
+            d = np.asarray(world.shortest_path_length(cand[:, :2], np.broadcast_to(g[:2], (len(cand), 2))))
+            ok = np.isfinite(d) & (d >= cfg.min_start_distance)
+            found = np.concatenate([found[0], cand[ok]]), np.concatenate([found[1], d[ok]])
+            if len(found[1]) >= cfg.starts:
+                break
+        if len(found[1]) < cfg.starts:
+            raise ValueError(f"evaluate.min_start_distance: fewer than {cfg.starts} starts found {cfg.min_start_distance:g} m "
+                             f"or more from the goal at ({g[0]:.2f}, {g[1]:.2f}) in world {world.name}")
+        starts.append(found[0][:cfg.starts])
+        shortest.append(found[1][:cfg.starts])
+    goal_id = np.repeat(np.arange(cfg.goals), cfg.starts)
+    return EvalTasks(goal_id, goals[goal_id], np.concatenate(starts), np.concatenate(shortest), goals)
+
+
+# ---------------------------------------------------------------- policies and the proxy
+def image_features(runtime: PolicyRuntime) -> FeatureFn:
+    return lambda frames, poses: runtime.features(frames)
+
+
+def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy") -> EvalPolicy:
+    """An artifact's actor fed what it was trained on (image features or pose features)."""
+    if runtime.mode == "state":
+        norm = runtime.meta.get("state_norm")
+        if not norm:
+            raise ValueError(f"{runtime.policy_dir}: a state-mode checkpoint needs state_norm in config.json")
+        feats: FeatureFn = lambda frames, poses: pose_features(torch.from_numpy(np.asarray(poses)), norm)  # noqa: E731
+    else:
+        feats = image_features(runtime)
+    return EvalPolicy(name, runtime.act, feats, runtime.history)
+
+
+def random_policy(seed: int) -> EvalPolicy:
+    """Uniform actions in [-1, 1]^3 (a seeded stream)."""
+    rng = np.random.default_rng(seed)
+
+    def act(stack, goal) -> np.ndarray:
+        n = stack.shape[0] if stack is not None else goal.shape[0]
+        return rng.uniform(-1.0, 1.0, (n, 3)).astype(np.float32)
+
+    return EvalPolicy("random", act, None, 1)
+
+
+# ---------------------------------------------------------------- the episodes
+class _Stacks:
+    """Per-robot feature histories [n, H, D], updated only for the rows given."""
+
+    def __init__(self, first: torch.Tensor, history: int):
+        self.x = first[:, None].repeat(1, history, 1)
+
+    def push(self, rows: np.ndarray, f: torch.Tensor) -> None:
+        idx = torch.from_numpy(rows)
+        self.x[idx] = torch.cat([self.x[idx, 1:], f[:, None]], dim=1)
+
+
+def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, goal_pose: np.ndarray,
+               start_pose: np.ndarray, goal_feat: torch.Tensor | None, goal_px: torch.Tensor, n_real: int) -> dict:
+    cfg = params.evaluate
+    n, steps = sim.n, cfg.max_steps
+    share = policy.features is proxy.features  # image policies: one encoding serves both
+    sim.reset(start_pose)
+    frames, poses = sim.observe(), sim.poses
+    px = proxy.features(frames, poses)
+    x_stack = _Stacks(px, proxy.history)
+    p_stack = None
+    if policy.features is not None:
+        p_stack = _Stacks(px if share else policy.features(frames, poses), policy.history)
+    traj = np.zeros((steps + 1, n, 3))
+    traj[0] = poses
+    active = np.arange(n) < n_real  # padding rows never act
+    end_step = np.full(n, steps)
+    success = np.zeros(n, bool)
+    proxy_step = np.full(n, -1)
+    sim_now = np.full(n, np.nan)
+    sim_max = np.full(n, -np.inf)
+    goal_t = torch.from_numpy(goal_pose)
+    for t in range(1, steps + 1):
+        rows = np.flatnonzero(active)
+        actions = np.tile(STOP, (n, 1))
+        sub = torch.from_numpy(rows)
+        actions[rows] = policy.act(None if p_stack is None else p_stack.x[sub],
+                                   goal_px[sub] if goal_feat is None else goal_feat[sub])
+        sim.step(actions)
+        frames, poses = sim.observe(), sim.poses
+        traj[t] = poses
+        px = proxy.features(frames[rows], poses[rows])  # one encoder batch for all active robots
+        x_stack.push(rows, px)
+        if p_stack is not None:
+            p_stack.push(rows, px if share else policy.features(frames[rows], poses[rows]))
+        s = similarity(x_stack.x[sub], goal_px[sub]).numpy()
+        sim_now[rows] = s
+        sim_max[rows] = np.maximum(sim_max[rows], s)
+        fired = rows[(s >= proxy.threshold) & (proxy_step[rows] < 0)]
+        proxy_step[fired] = t
+        reached = pose_reached(torch.from_numpy(poses[rows]), goal_t[sub], cfg.success_distance,
+                               cfg.success_heading_deg).numpy()
+        done = rows[reached]
+        success[done] = True
+        end_step[done] = t
+        active[done] = False
+        if not active.any():
+            break
+    return {"traj": traj, "end_step": end_step, "success": success, "proxy_step": proxy_step,
+            "final_similarity": sim_now, "max_similarity": sim_max}
+
+
+def run_episodes(world: World, params: Params, tasks: EvalTasks, policy: EvalPolicy, proxy: Proxy,
+                 goal_images: np.ndarray, batch: int | None = None,
+                 progress: Callable[[int], None] = lambda n: None) -> EvalResult:
+    """Run every task's episode, `batch` simulators at a time (evaluate.batch by default)."""
+    import time
+
+    batch = min(batch or params.evaluate.batch, len(tasks))
+    goal_px_all = proxy.features(goal_images, tasks.goal_poses)
+    goal_feat_all = None
+    if policy.features is not None:
+        goal_feat_all = goal_px_all if policy.features is proxy.features else policy.features(goal_images, tasks.goal_poses)
+    parts: list[dict] = []
+    t0 = time.perf_counter()
+    with SimBatch(world, params.robot, params.camera, n=batch) as sim:
+        for c0 in range(0, len(tasks), batch):
+            idx = np.arange(c0, min(c0 + batch, len(tasks)))
+            pad = np.concatenate([idx, np.full(batch - len(idx), idx[-1])])  # fill the last chunk
+            gid = torch.from_numpy(tasks.goal_id[pad])
+            out = _run_chunk(sim, params, policy, proxy, tasks.goal_pose[pad], tasks.start_pose[pad],
+                             None if goal_feat_all is None else goal_feat_all[gid], goal_px_all[gid], len(idx))
+            parts.append({k: v[:, :len(idx)] if k == "traj" else v[:len(idx)] for k, v in out.items()})
+            progress(len(idx))
+    seconds = time.perf_counter() - t0
+    return _tabulate(params, tasks, policy.name, parts, seconds)
+
+
+def _tabulate(params: Params, tasks: EvalTasks, name: str, parts: list[dict], seconds: float) -> EvalResult:
+    cat = {k: np.concatenate([p[k] for p in parts], axis=1 if k == "traj" else 0) for k in parts[0]}
+    hz = params.robot.control_hz
+    end = cat["end_step"]
+    trajs = [cat["traj"][:end[i] + 1, i] for i in range(len(end))]
+    path = np.array([navmetrics.path_length(tr[:, :2]) for tr in trajs])
+    final = np.array([tr[-1] for tr in trajs])
+    proxy_step = cat["proxy_step"]
+    px_pose = np.array([trajs[i][s] if s >= 0 else np.full(3, np.nan) for i, s in enumerate(proxy_step)])
+    proxy_success = proxy_step >= 0
+    df = pd.DataFrame({
+        "policy": name,
+        "episode": np.arange(len(tasks)),
+        "goal_id": tasks.goal_id,
+        "start_x": tasks.start_pose[:, 0], "start_y": tasks.start_pose[:, 1], "start_yaw": tasks.start_pose[:, 2],
+        "goal_x": tasks.goal_pose[:, 0], "goal_y": tasks.goal_pose[:, 1], "goal_yaw": tasks.goal_pose[:, 2],
+        "shortest_m": tasks.shortest,
+        "ref_time_s": tasks.shortest / params.robot.vx_max,
+        "success": cat["success"],
+        "steps": end,
+        "time_s": end / hz,
+        "path_m": path,
+        "final_distance_m": np.linalg.norm(final[:, :2] - tasks.goal_pose[:, :2], axis=1),
+        "proxy_success": proxy_success,
+        "proxy_step": proxy_step,
+        "proxy_distance_m": np.linalg.norm(px_pose[:, :2] - tasks.goal_pose[:, :2], axis=1),
+        "final_similarity": cat["final_similarity"],
+        "max_similarity": cat["max_similarity"],
+    })
+    df["agree"] = df["success"] == df["proxy_success"]
+    return EvalResult(df, trajs, seconds)
+
+
+def summarize(df: pd.DataFrame) -> dict[str, float]:
+    """Flat metrics of one policy's episodes."""
+    s = df["success"].to_numpy()
+    return {
+        "success_rate": navmetrics.success_rate(s),
+        "mean_time_s": navmetrics.mean_success_time(s, df["time_s"]),
+        "stl": navmetrics.stl(s, df["time_s"], df["ref_time_s"]),
+        "spl": navmetrics.spl(s, df["path_m"], df["shortest_m"]),
+        "similarity_success_rate": navmetrics.success_rate(df["proxy_success"]),
+        "agreement": float(df["agree"].mean()),
+        "episodes": int(len(df)),
+    }
+
+
+# ---------------------------------------------------------------- one task set, many policies
+class Evaluator:
+    """The world, the tasks and their goal images, built once; then `policy_dir(...)` or
+    `random()` runs a policy on exactly those episodes. Encoders are loaded once per
+    distinct encoder and shared by the checkpoints that use it."""
+
+    def __init__(self, params: Params, root: Path = Path(".")):
+        self.params, self.root = params, Path(root)
+        self.world = World.from_config(params.world)
+        self.tasks = make_tasks(self.world, params)
+        with SimBatch(self.world, params.robot, params.camera, n=1) as sim:
+            self.goal_images = sim.render_at(self.tasks.goal_poses)
+        self._encoders: dict[str, FrameEncoder] = {}
+        self._goals_proxy: Proxy | None = None
+
+    def encoder(self, info: dict) -> FrameEncoder:
+        cfg = encoder_config(info, device=self.params.encode.device, batch_size=self.params.encode.batch_size)
+        key = cfg.model_dump_json()
+        if key not in self._encoders:
+            self._encoders[key] = load_encoder(cfg)
+        return self._encoders[key]
+
+    def goals_proxy(self) -> Proxy:
+        """The proxy from data/goals/ (its encoder, centre and success threshold): for policies
+        that do not see images (state mode, random)."""
+        if self._goals_proxy is None:
+            goals_dir = self.root / "data/goals"
+            stats = json.loads((goals_dir / "stats.json").read_text())
+            with np.load(goals_dir / "goals.npz") as z:
+                center = torch.from_numpy(np.asarray(z["center"], np.float32))
+            center = center if bool(torch.any(center != 0)) else None
+            encoder = self.encoder(stats["encoder"])
+            self._goals_proxy = Proxy(lambda frames, poses: embed_frames(encoder, frames, center),
+                                      float(stats["success_threshold"]), self.params.train.history)
+        return self._goals_proxy
+
+    def runtime(self, policy_dir: Path) -> PolicyRuntime:
+        meta = read_config(policy_dir)
+        image = meta.get("mode", "image") == "image"
+        return PolicyRuntime(policy_dir, encoder=self.encoder(meta.get("encoder") or {}) if image else None)
+
+    def run(self, policy: EvalPolicy, proxy: Proxy, **kwargs) -> EvalResult:
+        return run_episodes(self.world, self.params, self.tasks, policy, proxy, self.goal_images, **kwargs)
+
+    def policy_dir(self, policy_dir: Path, name: str = "policy", **kwargs) -> EvalResult:
+        runtime = self.runtime(Path(policy_dir))
+        policy = checkpoint_policy(runtime, name)
+        if runtime.mode == "image":  # the artifact's own proxy, as Navigator computes it
+            proxy = Proxy(policy.features, runtime.success_threshold, runtime.history)
+        else:
+            proxy = self.goals_proxy()
+        return self.run(policy, proxy, **kwargs)
+
+    def random(self, **kwargs) -> EvalResult:
+        return self.run(random_policy(self.params.evaluate.seed), self.goals_proxy(), **kwargs)

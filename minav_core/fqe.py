@@ -1,0 +1,242 @@
+"""Fitted Q-Evaluation (FQE): an offline value estimate of each policy checkpoint.
+
+Given a frozen policy pi, FQE fits an independent critic Q_w^pi(s, a, g) to the TD target
+
+    y = r + gamma * (1 - done) * Q_w'(s', pi(s', g), g)
+
+on dataset transitions (s, a, s') with goals g drawn uniformly from the valid goal set G,
+the training reward r and terminal flag done (the `relabel.HindsightSampler` of the
+trainer with its goal mixture set to uniform-from-G) and the training discount
+`train.gamma`. The action at s' is the evaluated policy's, never the dataset's: Q_w^pi
+estimates the return of following pi, not of the behaviour policy. w' is a Polyak copy of
+w (rate `fqe.tau`). The critic is the trainer's fused `TwinCritic` with `fqe.members`
+members fitted side by side in one GEMM per layer; each member regresses onto the members'
+mean target (no min: there is no max to correct in policy evaluation), and a value is the
+members' mean. It starts from Q = 0 (zeroed head).
+
+The checkpoint's FQE score is
+
+    score(pi) = mean over s0 in S0, g in G_eval of Q_w^pi(s0, pi(s0, g), g)
+
+- S0: episode-start frames, as the state the dataset builds there (the first frame
+  repeated over the history), min(`fqe.start_states`, episodes) distinct ones drawn with
+  `fqe.seed`;
+- G_eval: `fqe.eval_goals` goal frames drawn uniformly from G with `fqe.seed`;
+- every (s0, g) pair of the cross product counts once. S0 and G_eval are the same for all
+  checkpoints, so the scores are comparable and ranking them ranks the checkpoints.
+
+Anchored fits (cost and comparability). Value propagation from a sparse reward at
+gamma = 0.99 is slow; paying it per checkpoint would cost more than training. So one
+anchor critic is fitted first (`fqe.anchor_steps`) to the uniform mixture of all the
+checkpoints' policies (each step's next actions from a seeded random checkpoint), then
+every checkpoint's fit starts from a copy of that anchor (critic, target and optimizer)
+and runs `fqe.steps` with its own policy on the same seeded batches. The anchor treats
+all checkpoints alike, so no checkpoint is favoured by its place in the order (a chain
+that warm-starts each fit from the previous one made the scores grow with the position in
+the chain), and common batches make the differences between checkpoints low-variance.
+Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the
+trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Protocol, Sequence
+
+import torch
+from torch import nn
+
+from minav_core.checkpoint import CheckpointError, load_policy
+from minav_core.config import Params
+from minav_core.dataset import OfflineData
+from minav_core.relabel import HindsightSampler, stack_indices
+from minav_core.td3bc import TwinCritic, resolve_bf16, resolve_device
+
+
+class Transitions(Protocol):
+    """What FQE reads from a batch (`relabel.Batch` has these). obs = [state, goal] joint."""
+
+    obs: torch.Tensor       # [B, S+G] [s, g]
+    action: torch.Tensor    # [B, 3] dataset action at s
+    next_obs: torch.Tensor  # [B, S+G] [s', g]
+    reward: torch.Tensor    # [B] float
+    done: torch.Tensor      # [B] float, 1 where the episode ends at s'
+
+
+Policy = Callable[[torch.Tensor], torch.Tensor]  # obs [B, S+G] -> action [B, 3] (`Actor.act`)
+Sampler = Callable[[int], Transitions]          # batch size -> batch
+
+
+class FQE:
+    """One FQE learner: an ensemble critic (`q_obs(obs, action) -> [members, B]`, as
+    `td3bc.TwinCritic`), its Polyak target and an optimizer. `fit` continues from the
+    current weights; `copy.deepcopy` clones the whole learner (how fits start from the anchor)."""
+
+    def __init__(self, critic: nn.Module, *, gamma: float, lr: float, tau: float, bf16: bool = False):
+        self.critic = critic
+        self.target = copy.deepcopy(critic).requires_grad_(False)
+        self.device = next(critic.parameters()).device
+        fused = {"fused": True} if self.device.type in ("cpu", "cuda") else {}  # one kernel per step, as the trainer
+        self.opt = torch.optim.Adam(critic.parameters(), lr=lr, **fused)
+        self.gamma, self.tau = gamma, tau
+        self.bf16 = bf16
+
+    def _autocast(self):
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16)
+
+    @torch.no_grad()
+    def td_target(self, policy: Policy, batch: Transitions) -> torch.Tensor:
+        next_action = policy(batch.next_obs).float()  # the evaluated policy's action at s'
+        next_q = self.target.q_obs(batch.next_obs, next_action).float().mean(dim=0)
+        return batch.reward + self.gamma * (1.0 - batch.done) * next_q
+
+    def update(self, policy: Policy, batch: Transitions) -> torch.Tensor:
+        with self._autocast():
+            y = self.td_target(policy, batch)
+            q = self.critic.q_obs(batch.obs, batch.action).float()  # [members, B]
+        loss = (q - y).pow(2).mean(dim=1).sum()
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        self.opt.step()
+        with torch.no_grad():  # Polyak: w' <- w' + tau (w - w')
+            torch._foreach_lerp_(list(self.target.parameters()), list(self.critic.parameters()), self.tau)
+        return loss.detach()
+
+    def fit(self, policy: Policy, sample: Sampler, steps: int, batch_size: int) -> float:
+        """Run `steps` updates; return the mean TD loss (per member) of the last tenth."""
+        losses = torch.stack([self.update(policy, sample(batch_size)) for _ in range(steps)])
+        return float(losses[-max(1, steps // 10):].mean())
+
+    @torch.no_grad()
+    def values(self, policy: Policy, states: torch.Tensor, goals: torch.Tensor, chunk_rows: int = 8192) -> torch.Tensor:
+        """Q_w(s, pi(s, g), g) (members' mean) for every pair of states [S, .] x goals [G, .] -> [S, G]."""
+        n_s, n_g = states.shape[0], goals.shape[0]
+        out = torch.empty(n_s, n_g)
+        per_chunk = max(1, chunk_rows // n_s)
+        for g0 in range(0, n_g, per_chunk):
+            g = goals[g0:g0 + per_chunk]
+            obs = torch.cat([states.repeat(g.shape[0], 1), g.repeat_interleave(n_s, dim=0)], dim=1)  # row i*S + j: state j, goal i
+            with self._autocast():
+                q = self.critic.q_obs(obs, policy(obs).float()).float().mean(dim=0)
+            out[:, g0:g0 + g.shape[0]] = q.view(g.shape[0], n_s).T.cpu()
+        return out
+
+    def score(self, policy: Policy, states: torch.Tensor, goals: torch.Tensor) -> float:
+        """The FQE score: mean of Q_w(s0, pi(s0, g), g) over all start-state x goal pairs."""
+        return float(self.values(policy, states, goals).mean())
+
+
+def mixture(policies: Sequence[Policy], seed: int) -> Policy:
+    """The uniform mixture of policies, drawn per call: each FQE step's targets come from one
+    seeded random member (one actor forward per step, however many checkpoints)."""
+    gen = torch.Generator().manual_seed(seed)
+
+    def act(obs: torch.Tensor) -> torch.Tensor:
+        return policies[int(torch.randint(len(policies), (), generator=gen))](obs)
+
+    return act
+
+
+def score_policies(policies: Sequence[Policy], make_fqe: Callable[[], FQE], make_sampler: Callable[[int], Sampler],
+                   start_states: torch.Tensor, eval_goals: torch.Tensor, steps: int, batch_size: int,
+                   anchor_steps: int, seed: int = 0,
+                   on_scored: Callable[[int, float, float], None] | None = None) -> list[float]:
+    """Anchored FQE scores: fit an anchor to the policies' mixture, then each policy from a copy.
+
+    `make_sampler(seed)` must return a freshly seeded sampler: every policy's fit sees the
+    same batches (seed), the anchor's others (seed + 1)."""
+    anchor = make_fqe()
+    if anchor_steps:
+        anchor.fit(mixture(policies, seed), make_sampler(seed + 1), anchor_steps, batch_size)
+    scores = []
+    for i, policy in enumerate(policies):
+        fqe = copy.deepcopy(anchor)  # critic, target and optimizer state together
+        loss = fqe.fit(policy, make_sampler(seed), steps, batch_size)
+        scores.append(fqe.score(policy, start_states, eval_goals))
+        if on_scored is not None:
+            on_scored(i, scores[-1], loss)
+    return scores
+
+
+# ---------------------------------------------------------------- checkpoints on the offline data
+def uniform_goal_sampler(data: OfflineData, params: Params, seed: int | None = None) -> HindsightSampler:
+    """The trainer's sampler and reward with every critic goal uniform from G (seed: fqe.seed)."""
+    cfg = params.train.model_copy(update={"critic_future": 0.0, "critic_uniform": 1.0, "critic_current": 0.0})
+    return HindsightSampler(data, cfg, seed=params.fqe.seed if seed is None else seed)
+
+
+def start_states(data: OfflineData, history: int, n: int, seed: int) -> torch.Tensor:
+    """min(n, episodes) distinct episode-start states [S, history*D], drawn with `seed`."""
+    starts = torch.unique(data.ep_start)
+    gen = torch.Generator().manual_seed(seed)
+    pick = starts[torch.randperm(starts.numel(), generator=gen)[:n].sort().values]
+    return data.feat[stack_indices(pick.to(data.feat.device), data.ep_start, history)].float().flatten(1)
+
+
+def eval_goals(data: OfflineData, n: int, seed: int) -> torch.Tensor:
+    """n goal features drawn uniformly (with replacement) from the valid goal set G, with `seed`."""
+    gen = torch.Generator().manual_seed(seed + 1)
+    idx = data.goal_index.cpu()[torch.randint(data.goal_index.numel(), (n,), generator=gen)]
+    return data.feat[idx.to(data.feat.device)].float()
+
+
+def make_fqe(params: Params, feature_dim: int, device: torch.device) -> FQE:
+    """A fresh FQE learner sized by params.fqe (projector and LayerNorm as the trainer's critic)."""
+    cfg, train = params.fqe, params.train
+    torch.manual_seed(cfg.seed)
+    critic = TwinCritic(feature_dim, train.history, cfg.hidden, cfg.layers, train.projector, train.layer_norm,
+                        members=cfg.members).to(device)
+    with torch.no_grad():  # start from Q = 0, the value of a sparse 0/1 reward before any evidence
+        critic.head.weight.zero_()
+        critic.head.bias.zero_()
+    return FQE(critic, gamma=train.gamma, lr=cfg.lr, tau=cfg.tau, bf16=resolve_bf16(train.precision, device))
+
+
+def load_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
+                     device: torch.device | str = "cpu") -> list[nn.Module]:
+    """Load every checkpoint (frozen actors on `device`) before any scoring starts, so a
+    missing, corrupt or mismatched one fails at once with an error naming its directory."""
+    actors = []
+    for d in dirs:
+        actor, meta = load_policy(d, device)
+        expected = {"mode": data.mode, "feature_dim": data.feature_dim, "history": params.train.history}
+        for key, want in expected.items():
+            if meta.get(key) != want:
+                raise CheckpointError(f"{d}: config.json {key} is {meta.get(key)!r}, the offline data needs {want!r}")
+        actors.append(actor.requires_grad_(False))
+    return actors
+
+
+@dataclass
+class FQEResult:
+    scores: list[float]  # one per checkpoint, in the given order
+    losses: list[float]  # final mean TD loss of each fit
+    seconds: float  # wall time of fitting and scoring (checkpoint loading excluded)
+    n_start_states: int
+    n_eval_goals: int
+
+
+def score_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
+                      on_scored: Callable[[int, float, float], None] | None = None) -> FQEResult:
+    """Anchored FQE score of every checkpoint directory (see the module docstring)."""
+    device = resolve_device(params.train.device)
+    data = data.to(device)
+    actors = load_checkpoints(dirs, data, params, device)
+    cfg = params.fqe
+    s0 = start_states(data, params.train.history, cfg.start_states, cfg.seed)
+    goals = eval_goals(data, cfg.eval_goals, cfg.seed)
+    losses: list[float] = []
+
+    def record(i: int, score: float, loss: float) -> None:
+        losses.append(loss)
+        if on_scored is not None:
+            on_scored(i, score, loss)
+
+    t0 = time.perf_counter()
+    scores = score_policies([a.act for a in actors], lambda: make_fqe(params, data.feature_dim, device),
+                            lambda seed: uniform_goal_sampler(data, params, seed).sample, s0, goals,
+                            cfg.steps, cfg.batch_size, cfg.anchor_steps, seed=cfg.seed, on_scored=record)
+    return FQEResult(scores, losses, time.perf_counter() - t0, int(s0.shape[0]), int(goals.shape[0]))

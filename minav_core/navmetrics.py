@@ -1,0 +1,69 @@
+"""Navigation metrics over a set of episodes (numpy only).
+
+For N episodes with success S_i in {0, 1}:
+- success rate  SR  = mean S_i
+- STL (success weighted by time length, the paper's eq.)
+      STL = mean S_i * T*_i / max(T_i, T*_i)
+  T_i is the episode's completion time, T*_i a reference time. In simulation T*_i is the
+  shortest path from start to goal on the maze graph (`World.shortest_path_length`) driven
+  at the maximum surge speed: T*_i = l*_i / vx_max.
+- SPL (success weighted by path length, Anderson et al. 2018)
+      SPL = mean S_i * l*_i / max(p_i, l*_i)
+  p_i is the path length the robot travelled, l*_i the shortest-path length.
+- mean time: mean T_i over successful episodes (NaN when none succeeded), as the paper's
+  table reports the completion time of successes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _as_arrays(success, value, reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    s = np.asarray(success, dtype=bool).reshape(-1)
+    v = np.asarray(value, dtype=np.float64).reshape(-1)
+    r = np.asarray(reference, dtype=np.float64).reshape(-1)
+    if not (s.shape == v.shape == r.shape):
+        raise ValueError(f"navmetrics: success, value and reference must have the same length, "
+                         f"got {s.size}, {v.size}, {r.size}")
+    if np.any(r < 0) or np.any(v < 0):
+        raise ValueError("navmetrics: times and path lengths must be non-negative")
+    return s, v, r
+
+
+def _weighted(success, value, reference) -> float:
+    s, v, r = _as_arrays(success, value, reference)
+    if s.size == 0:
+        return float("nan")
+    denom = np.maximum(v, r)
+    # A zero reference and zero value (start on the goal) counts as a perfect ratio.
+    ratio = np.divide(r, denom, out=np.ones_like(r), where=denom > 0)
+    return float(np.mean(s * ratio))
+
+
+def success_rate(success) -> float:
+    s = np.asarray(success, dtype=bool).reshape(-1)
+    return float(s.mean()) if s.size else float("nan")
+
+
+def stl(success, time, ref_time) -> float:
+    """Success weighted by time length: mean S_i * T*_i / max(T_i, T*_i)."""
+    return _weighted(success, time, ref_time)
+
+
+def spl(success, path_len, shortest) -> float:
+    """Success weighted by path length: mean S_i * l*_i / max(p_i, l*_i)."""
+    return _weighted(success, path_len, shortest)
+
+
+def mean_success_time(success, time) -> float:
+    """Mean completion time of the successful episodes (NaN when there are none)."""
+    s = np.asarray(success, dtype=bool).reshape(-1)
+    t = np.asarray(time, dtype=np.float64).reshape(-1)
+    return float(t[s].mean()) if s.any() else float("nan")
+
+
+def path_length(xy: np.ndarray) -> np.ndarray:
+    """Length of polylines xy [..., T, 2] (metres), summed over consecutive steps -> [...]."""
+    xy = np.asarray(xy, dtype=np.float64)
+    return np.linalg.norm(np.diff(xy, axis=-2), axis=-1).sum(axis=-1)

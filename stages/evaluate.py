@@ -1,0 +1,122 @@
+"""evaluate: the shipped policy (data/select/policy/) and the baselines in simulation.
+
+Tasks, episodes and metrics are defined in minav_core/evaluate.py (evaluate.goals x
+evaluate.starts episodes, batched). With evaluate.baselines the same episodes are run by a
+random policy (uniform actions) and by the behaviour-cloning policy at --bc (the trainer
+with its RL term off: an artifact, or a checkpoints directory whose last step_* is used). Writes
+- metrics/eval.json           success_rate, stl, spl, mean_time_s, similarity_success_rate,
+                              agreement, episodes, eval_seconds, plus random_* and bc_* (flat);
+                              mean_time_s is null when no episode succeeded
+- plots/eval_episodes.csv     one row per episode and policy
+- plots/eval_trajectories.png the selected policy's trajectories over the map, goals marked
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from stages.common import params_of, stage, write_metrics
+
+POLICY = Path("data/select/policy")
+BC_POLICY = Path("data/train_bc/checkpoints")
+METRICS = Path("metrics/eval.json")
+EPISODES = Path("plots/eval_episodes.csv")
+TRAJ_PLOT = Path("plots/eval_trajectories.png")
+
+
+def resolve_policy(path: Path) -> Path:
+    """An artifact directory as is; a checkpoints directory -> its last step_* checkpoint."""
+    from minav_core.checkpoint import CONFIG
+
+    if (path / CONFIG).exists() or not path.is_dir():
+        return path  # read_config names what is wrong with it
+    from stages.fqe_select import checkpoint_dirs
+
+    return checkpoint_dirs(path)[-1][1]
+
+
+def _flat(prefix: str, summary: dict) -> dict:
+    """Prefixed flat scalars; NaN (no successes to time) becomes null, valid JSON."""
+    return {f"{prefix}{k}": (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}
+
+
+@stage
+def main(params: Path = Path("params.yaml"),
+         policy: Annotated[Path, typer.Option(help="policy artifact to evaluate")] = POLICY,
+         bc: Annotated[Path, typer.Option(help="behaviour-cloning baseline: artifact or checkpoints dir (last step)")] = BC_POLICY) -> None:
+    import pandas as pd
+    from rich.console import Console
+    from rich.progress import Progress
+    from rich.table import Table
+
+    from minav_core.checkpoint import read_config
+    from minav_core.evaluate import Evaluator, summarize
+
+    p = params_of(params)
+    read_config(policy)  # a missing or corrupt artifact fails before the simulator starts
+    runs = [("", "policy", policy)]
+    if p.evaluate.baselines:
+        if not bc.exists():
+            raise FileNotFoundError(f"{bc}: behaviour-cloning baseline not found (train it with the RL term off, "
+                                    "train.alpha: 0, or set evaluate.baselines: false)")
+        bc = resolve_policy(bc)
+        read_config(bc)
+        runs += [("random_", "random", None), ("bc_", "bc", bc)]
+    evaluator = Evaluator(p)
+    n = len(evaluator.tasks)
+    results, metrics = {}, {}
+    with Progress(transient=True) as bar:
+        for prefix, name, directory in runs:
+            task = bar.add_task(f"evaluate {name}", total=n)
+            advance = lambda k, task=task: bar.advance(task, k)  # noqa: E731
+            res = evaluator.random(progress=advance) if directory is None else \
+                evaluator.policy_dir(directory, name=name, progress=advance)
+            results[name] = res
+            metrics |= _flat(prefix, summarize(res.episodes)) | {f"{prefix}eval_seconds": round(res.seconds, 3)}
+
+    EPISODES.parent.mkdir(parents=True, exist_ok=True)
+    tmp = EPISODES.with_name(EPISODES.name + ".tmp")
+    pd.concat([r.episodes for r in results.values()]).to_csv(tmp, index=False)
+    tmp.replace(EPISODES)
+    _plot_trajectories(evaluator, results["policy"])
+    write_metrics(METRICS, metrics)
+
+    table = Table(title=f"evaluate: {n} episodes in {p.world.name} ({p.evaluate.goals} goals x {p.evaluate.starts} starts)")
+    for col in ("policy", "SR", "time (s)", "STL", "SPL", "proxy SR", "agreement"):
+        table.add_column(col, justify="right")
+    for name, res in results.items():
+        s = summarize(res.episodes)
+        table.add_row(name, f"{s['success_rate']:.0%}", "-" if math.isnan(s["mean_time_s"]) else f"{s['mean_time_s']:.1f}",
+                      f"{s['stl']:.0%}", f"{s['spl']:.0%}", f"{s['similarity_success_rate']:.0%}", f"{s['agreement']:.0%}")
+    Console().print(table)
+
+
+def _plot_trajectories(evaluator, result) -> None:
+    import numpy as np
+
+    from minav_core.sim.draw import draw_points, new_figure, save_figure
+
+    fig, ax = new_figure(evaluator.world)
+    df = result.episodes
+    for ok, tr in zip(df["success"], result.trajectories):
+        ax.plot(tr[:, 0], tr[:, 1], "-", lw=1.0, alpha=0.8, color="#2ca02c" if ok else "#d62728")
+    starts = np.column_stack([df["start_x"], df["start_y"]])
+    draw_points(ax, starts, s=12, color="#555555", zorder=3, label="start")
+    goals = evaluator.tasks.goal_poses
+    draw_points(ax, goals[:, :2], marker="*", s=180, color="#ffbf00", edgecolors="black", zorder=4, label="goal")
+    ax.quiver(goals[:, 0], goals[:, 1], np.cos(goals[:, 2]), np.sin(goals[:, 2]), color="black", zorder=5,
+              scale=25, width=0.004)
+    ax.plot([], [], color="#2ca02c", label="success")
+    ax.plot([], [], color="#d62728", label="failure")
+    sr = df["success"].mean()
+    ax.set_title(f"evaluation trajectories: SR {sr:.0%} over {len(df)} episodes")
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    save_figure(fig, TRAJ_PLOT)
+
+
+if __name__ == "__main__":
+    typer.run(main)

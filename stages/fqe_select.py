@@ -1,0 +1,187 @@
+"""fqe-select: FQE-score every training checkpoint, ship the best as data/select/policy/.
+
+Reads data/train/checkpoints/step_*/ (in step order), the offline data (trajectory and
+embedding shards, data/goals/) and params.fqe; the score is defined in minav_core/fqe.py
+(mean FQE value over episode-start states x uniform goals). Writes
+- data/select/policy/       the highest-scoring checkpoint, copied byte for byte (atomically)
+- plots/fqe_scores.csv      step, fqe_score, fqe_loss, rank (+ success_rate, stl, spl, ...
+                            when fqe.measure_sr)
+- plots/fqe_scores.png      FQE score per step, the selected one marked
+- metrics/fqe.json          selected_step, selected_fqe, checkpoints, fqe_seconds; with
+                            fqe.measure_sr also spearman_fqe_sr (null when undefined: one
+                            checkpoint or a constant SR), selected_sr, best_sr, best_sr_step
+- plots/fqe_vs_sr.png       FQE score vs ground-truth SR per checkpoint (with fqe.measure_sr;
+                            otherwise a note that it was not measured)
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+from stages.common import params_of, stage, write_metrics
+
+CHECKPOINTS = Path("data/train/checkpoints")
+SELECTED = Path("data/select/policy")
+METRICS = Path("metrics/fqe.json")
+TABLE = Path("plots/fqe_scores.csv")
+SCORE_PLOT = Path("plots/fqe_scores.png")
+SR_PLOT = Path("plots/fqe_vs_sr.png")
+STEP_DIR = re.compile(r"^step_(\d+)$")
+
+
+class SelectError(ValueError):
+    """No checkpoints, or a checkpoint directory that is not named step_<number>."""
+
+
+def checkpoint_dirs(root: Path = CHECKPOINTS) -> list[tuple[int, Path]]:
+    """(step, directory) of every step_* checkpoint, in step order."""
+    if not root.is_dir():
+        raise SelectError(f"{root}: checkpoint directory not found (run train first)")
+    found = []
+    for d in root.iterdir():
+        if d.name.startswith("step_"):
+            m = STEP_DIR.match(d.name)
+            if m is None or not d.is_dir():
+                raise SelectError(f"{d}: expected a directory named step_<number>")
+            found.append((int(m.group(1)), d))
+    if not found:
+        raise SelectError(f"{root}: no step_* checkpoints (run train first)")
+    return sorted(found)
+
+
+def select_best(steps: list[int], scores: list[float]) -> int:
+    """Index of the highest score (the earliest step among ties). NaN scores never win."""
+    import numpy as np
+
+    s = np.asarray(scores, dtype=float)
+    if not np.isfinite(s).any():
+        raise SelectError(f"every FQE score is NaN/Inf (steps {steps}); check fqe.lr and the data")
+    return int(np.nanargmax(np.where(np.isfinite(s), s, np.nan)))
+
+
+def ship(src: Path, dst: Path = SELECTED) -> Path:
+    """Copy the selected checkpoint to `dst` atomically (the previous artifact survives a kill)."""
+    from minav_core.store import atomic_dir
+
+    with atomic_dir(dst) as tmp:
+        shutil.copytree(src, tmp, dirs_exist_ok=True)
+    return dst
+
+
+@stage
+def main(params: Path = Path("params.yaml")) -> None:
+    import numpy as np
+    import pandas as pd
+    from rich.progress import Progress
+
+    from minav_core import fqe
+    from minav_core.dataset import load_offline_data
+
+    p = params_of(params)
+    found = checkpoint_dirs()
+    steps, dirs = [s for s, _ in found], [d for _, d in found]
+    data = load_offline_data(p)
+    with Progress(transient=True) as bar:
+        task = bar.add_task("FQE", total=len(dirs))
+        result = fqe.score_checkpoints(dirs, data, p, on_scored=lambda i, score, loss: bar.advance(task))
+    table = pd.DataFrame({"step": steps, "fqe_score": result.scores, "fqe_loss": result.losses})
+    table["rank"] = table["fqe_score"].rank(ascending=False, method="min").astype(int)
+    best = select_best(steps, result.scores)
+    metrics = {"selected_step": steps[best], "selected_fqe": float(result.scores[best]), "checkpoints": len(dirs),
+               "fqe_seconds": round(result.seconds, 3), "fqe_start_states": result.n_start_states,
+               "fqe_eval_goals": result.n_eval_goals}
+
+    if p.fqe.measure_sr:
+        from scipy.stats import spearmanr
+
+        from minav_core.evaluate import Evaluator, summarize
+
+        evaluator = Evaluator(p)
+        rows = [summarize(evaluator.policy_dir(d, name=d.name).episodes) for d in dirs]
+        for key in ("success_rate", "stl", "spl", "similarity_success_rate"):
+            table[key] = [r[key] for r in rows]
+        sr = table["success_rate"].to_numpy()
+        # Undefined (null) with one checkpoint or when every checkpoint has the same SR.
+        defined = len(dirs) > 1 and np.ptp(sr) > 0 and np.ptp(table["fqe_score"]) > 0
+        rho = float(spearmanr(table["fqe_score"], sr).statistic) if defined else None
+        metrics |= {"spearman_fqe_sr": rho, "selected_sr": float(sr[best]),
+                    "best_sr": float(sr.max()), "best_sr_step": int(steps[int(np.argmax(sr))])}
+        _plot_fqe_vs_sr(table, best, rho)
+    else:
+        _plot_sr_not_measured()
+
+    ship(dirs[best])
+    TABLE.parent.mkdir(parents=True, exist_ok=True)
+    tmp = TABLE.with_name(TABLE.name + ".tmp")
+    table.to_csv(tmp, index=False)
+    tmp.replace(TABLE)
+    _plot_scores(table, best)
+    write_metrics(METRICS, metrics)
+    extra = ""
+    if p.fqe.measure_sr:
+        rho = metrics["spearman_fqe_sr"]
+        extra = (f"; SR {metrics['selected_sr']:.0%} (best {metrics['best_sr']:.0%} at step {metrics['best_sr_step']}), "
+                 f"Spearman FQE-SR {'undefined' if rho is None else f'{rho:.2f}'}")
+    print(f"fqe-select: {len(dirs)} checkpoints scored in {result.seconds:.1f} s; selected step {steps[best]} "
+          f"(FQE {result.scores[best]:.4f}) -> {SELECTED}{extra}")
+
+
+def _plot_scores(table, best: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from minav_core.sim.draw import save_figure
+
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    ax.plot(table["step"], table["fqe_score"], "o-", color="#4c72b0", label="FQE score")
+    ax.plot(table["step"][best], table["fqe_score"][best], "*", ms=16, color="#c44e52", label="selected")
+    ax.set_xlabel("training step")
+    ax.set_ylabel("FQE score (mean Q over starts x goals)")
+    ax.legend()
+    save_figure(fig, SCORE_PLOT)
+
+
+def _plot_fqe_vs_sr(table, best: int, rho: float | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from minav_core.sim.draw import save_figure
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    sc = ax.scatter(table["fqe_score"], 100 * table["success_rate"], c=table["step"], cmap="viridis")
+    ax.scatter(table["fqe_score"][best], 100 * table["success_rate"][best], marker="*", s=250,
+               facecolors="none", edgecolors="#c44e52", label="FQE-selected")
+    fig.colorbar(sc, ax=ax, label="training step")
+    ax.set_xlabel("FQE score")
+    ax.set_ylabel("ground-truth success rate (%)")
+    ax.set_title("Spearman rank correlation " + ("undefined (constant SR)" if rho is None else f"{rho:.2f}"))
+    ax.legend()
+    save_figure(fig, SR_PLOT)
+
+
+def _plot_sr_not_measured() -> None:
+    """The declared plot when SR is not measured: says so (and how to measure it)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from minav_core.sim.draw import save_figure
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.text(0.5, 0.5, "success rate per checkpoint not measured\n(set fqe.measure_sr: true)", ha="center",
+            va="center", transform=ax.transAxes)
+    ax.set_axis_off()
+    save_figure(fig, SR_PLOT)
+
+
+if __name__ == "__main__":
+    import typer
+
+    typer.run(main)

@@ -1,0 +1,127 @@
+"""STL, SPL and success rate on hand-made episodes, checked against the formulas by hand."""
+
+import math
+
+import numpy as np
+import pytest
+
+from minav_core import navmetrics
+
+
+# Four episodes: fast success, slow success, failure, success faster than the reference.
+SUCCESS = [1, 1, 0, 1]
+TIME = [10.0, 40.0, 40.0, 4.0]       # T_i, seconds
+REF_TIME = [8.0, 10.0, 5.0, 5.0]     # T*_i
+PATH = [5.0, 12.0, 9.0, 2.0]         # p_i, metres
+SHORTEST = [4.0, 4.0, 2.5, 2.5]      # l*_i
+
+
+def test_stl_matches_hand_computation():
+    # (8/10 + 10/40 + 0 + 5/5) / 4
+    expected = (0.8 + 0.25 + 0.0 + 1.0) / 4
+    assert navmetrics.stl(SUCCESS, TIME, REF_TIME) == pytest.approx(expected)
+
+
+def test_spl_matches_hand_computation():
+    # (4/5 + 4/12 + 0 + 2.5/max(2, 2.5)) / 4
+    expected = (0.8 + 1 / 3 + 0.0 + 1.0) / 4
+    assert navmetrics.spl(SUCCESS, PATH, SHORTEST) == pytest.approx(expected)
+
+
+def test_success_rate_and_mean_time():
+    assert navmetrics.success_rate(SUCCESS) == pytest.approx(0.75)
+    assert navmetrics.mean_success_time(SUCCESS, TIME) == pytest.approx((10 + 40 + 4) / 3)
+    assert math.isnan(navmetrics.mean_success_time([0, 0], [1.0, 2.0]))
+
+
+def test_all_failures_score_zero_and_perfect_runs_score_one():
+    assert navmetrics.stl([0, 0], [1.0, 2.0], [1.0, 2.0]) == 0.0
+    assert navmetrics.spl([1, 1], [3.0, 2.0], [3.0, 2.0]) == pytest.approx(1.0)
+
+
+def test_mismatched_lengths_are_rejected():
+    with pytest.raises(ValueError, match="same length"):
+        navmetrics.stl([1, 0], [1.0], [1.0, 2.0])
+
+
+def test_path_length_of_polylines():
+    xy = np.array([[[0, 0], [3, 4], [3, 4], [3, 5]],
+                   [[1, 1], [1, 1], [1, 1], [1, 1]]], dtype=float)
+    np.testing.assert_allclose(navmetrics.path_length(xy), [6.0, 0.0])
+
+
+# ---------------------------------------------------------------- measured episodes
+@pytest.fixture(scope="module")
+def room():
+    """The empty 8 m room, a 32-px camera and the random CNN for the proxy."""
+    import torch
+
+    from minav_core.config import EncodeConfig, Params
+    from minav_core.deploy import embed_frames
+    from minav_core.encoders import load_encoder
+    from minav_core.evaluate import EvalTasks, Proxy
+    from minav_core.sim.world import World
+
+    params = Params.model_validate({
+        "world": {"name": "simple"}, "camera": {"width": 32, "height": 32},
+        "collect": {"shards": [{"name": "s0", "seed": 0, "minutes": 1}]},
+        "evaluate": {"max_steps": 12, "success_distance": 0.5, "success_heading_deg": 45.0}})
+    world = World.from_config(params.world)
+    # Two goals straight ahead of their starts (2 m along +x, 2 m along +y; cell centres, so the
+    # graph's shortest path is the straight line), and the same two with the robot facing away.
+    goals = np.array([[4.5, 4.5, 0.0], [5.5, 5.5, np.pi / 2]])
+    starts = np.array([[2.5, 4.5, 0.0], [5.5, 3.5, np.pi / 2], [2.5, 4.5, np.pi], [5.5, 3.5, -np.pi / 2]])
+    goal_id = np.array([0, 1, 0, 1])
+    shortest = np.asarray(world.shortest_path_length(starts[:, :2], goals[goal_id, :2]))
+    tasks = EvalTasks(goal_id, goals[goal_id], starts, shortest, goals)
+    encoder = load_encoder(EncodeConfig(model="random-cnn", feature="grid", grid=2, input_height=32, input_width=32))
+    torch.set_num_threads(1)
+    proxy = Proxy(lambda frames, poses: embed_frames(encoder, frames, None), threshold=0.99, history=4)
+    return params, world, tasks, proxy
+
+
+def _drive_forward():
+    from minav_core.evaluate import EvalPolicy
+
+    return EvalPolicy("forward", lambda stack, goal: np.tile([1.0, 0.0, 0.0], (goal.shape[0], 1)), None)
+
+
+def test_evaluated_episodes_follow_the_metric_definitions(room):
+    from minav_core.evaluate import run_episodes, summarize
+    from minav_core.sim.robot import SimBatch
+
+    params, world, tasks, proxy = room
+    with SimBatch(world, params.robot, params.camera, n=1) as sim:
+        goal_images = sim.render_at(tasks.goal_poses)
+    result = run_episodes(world, params, tasks, _drive_forward(), proxy, goal_images, batch=4)
+    df = result.episodes
+    assert list(df["success"]) == [True, True, False, False]  # facing the goal: reached; facing away: not
+    assert (df["steps"][2:] == params.evaluate.max_steps).all()
+    np.testing.assert_allclose(df["time_s"], df["steps"] / params.robot.control_hz)
+    np.testing.assert_allclose(df["ref_time_s"], df["shortest_m"] / params.robot.vx_max)
+    np.testing.assert_allclose(df["shortest_m"][:2], [2.0, 2.0], atol=1e-9)  # one straight line each
+    # Forward at <= vx_max: reaching 0.5 m short of the goal takes at least (l* - 0.5) / vx_max.
+    assert (df["time_s"][:2] >= (df["shortest_m"][:2] - 0.5) / params.robot.vx_max).all()
+    assert (df["final_distance_m"][:2] <= 0.5).all() and (df["final_distance_m"][2:] > 0.5).all()
+    for tr, path in zip(result.trajectories, df["path_m"]):
+        assert path == pytest.approx(navmetrics.path_length(tr[:, :2]))
+    m = summarize(df)
+    assert m["success_rate"] == 0.5
+    assert m["stl"] == pytest.approx(navmetrics.stl(df["success"], df["time_s"], df["ref_time_s"]))
+    assert m["spl"] == pytest.approx(navmetrics.spl(df["success"], df["path_m"], df["shortest_m"]))
+    assert 0 < m["spl"] <= 0.5 and 0 < m["stl"] <= 0.5
+    assert m["agreement"] == pytest.approx(np.mean(df["success"] == df["proxy_success"]))
+
+
+def test_batched_episodes_equal_one_robot_at_a_time(room):
+    from minav_core.evaluate import run_episodes
+    from minav_core.sim.robot import SimBatch
+
+    params, world, tasks, proxy = room
+    with SimBatch(world, params.robot, params.camera, n=1) as sim:
+        goal_images = sim.render_at(tasks.goal_poses)
+    batched = run_episodes(world, params, tasks, _drive_forward(), proxy, goal_images, batch=3)  # 3 + 1 padded
+    single = run_episodes(world, params, tasks, _drive_forward(), proxy, goal_images, batch=1)
+    cols = ["success", "steps", "path_m", "final_distance_m"]
+    pd_equal = batched.episodes[cols].reset_index(drop=True).equals(single.episodes[cols].reset_index(drop=True))
+    assert pd_equal, (batched.episodes[cols], single.episodes[cols])

@@ -1,0 +1,168 @@
+"""fqe-select and the shipped artifact.
+
+- selection picks the highest FQE score, and the shipped directory is that checkpoint;
+- the artifact round-trips through `Navigator`: the same commands as the actor run by hand
+  on the same encoder features, and `reached` is the similarity proxy;
+- a corrupt or missing checkpoint stops fqe-select with one line naming it.
+"""
+
+from __future__ import annotations
+
+import filecmp
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from minav_core.checkpoint import load_policy, save_policy
+from minav_core.config import EncodeConfig
+from minav_core.deploy import Navigator
+from minav_core.encoders import load_encoder
+from minav_core.goals import apply_center
+from minav_core.policy import Actor, ActorSpec
+from stages import fqe_select
+from tests._corridor import CENTRES, write_corridor
+
+HISTORY = 2
+STEPS = (10, 20, 30)
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def _actor(feature_dim: int, seed: int, last_init: float = 0.5) -> Actor:
+    torch.manual_seed(seed)
+    return Actor(ActorSpec(feature_dim=feature_dim, history=HISTORY, hidden=16, layers=1, projector=0,
+                           layer_norm=True, last_init=last_init))
+
+
+def _meta(step: int, feature_dim: int, encoder: dict, **extra) -> dict:
+    return {"step": step, "mode": "image", "encoder": encoder, "thresholds": {"reward": 0.9, "success": 0.9},
+            "robot": {"vx_max": 0.5, "vy_max": 0.25, "w_max": 1.0, "control_hz": 2.0, "smooth_hz": 20.0},
+            "world": "corridor", **extra}
+
+
+@pytest.fixture
+def corridor(tmp_path, monkeypatch):
+    """Corridor shards + goals, three checkpoints from differently seeded actors, run from tmp_path."""
+    params = write_corridor(tmp_path, {"s0": 6}, length=40, train={"history": HISTORY})
+    raw = yaml.safe_load(params.read_text())
+    raw["fqe"] = {"steps": 30, "batch_size": 32, "hidden": 16, "layers": 1, "start_states": 6, "eval_goals": 8}
+    params.write_text(yaml.safe_dump(raw))
+    for i, step in enumerate(STEPS):
+        save_policy(tmp_path / f"data/train/checkpoints/step_{step:06d}", _actor(len(CENTRES), seed=i),
+                    _meta(step, len(CENTRES), {"id": "corridor-bumps"}))
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def test_select_best_takes_the_highest_finite_score():
+    assert fqe_select.select_best([1, 2, 3, 4], [0.1, 0.7, 0.3, 0.7]) == 1  # ties: the earliest
+    assert fqe_select.select_best([1, 2, 3], [float("nan"), 0.2, 0.1]) == 1
+    with pytest.raises(ValueError, match="NaN"):
+        fqe_select.select_best([1, 2], [float("nan"), float("inf")])
+
+
+def test_fqe_select_ships_the_highest_scoring_checkpoint(corridor):
+    fqe_select.main(corridor / "params.yaml")
+    table = np.genfromtxt(corridor / "plots/fqe_scores.csv", delimiter=",", names=True)
+    metrics = json.loads((corridor / "metrics/fqe.json").read_text())
+    best = int(np.argmax(table["fqe_score"]))
+    assert list(table["step"]) == list(STEPS)
+    assert metrics["selected_step"] == int(table["step"][best])
+    assert math.isclose(metrics["selected_fqe"], table["fqe_score"][best], rel_tol=1e-6)
+    assert len(set(np.round(table["fqe_score"], 6))) == len(STEPS)  # the checkpoints were told apart
+    shipped, source = corridor / "data/select/policy", corridor / f"data/train/checkpoints/step_{metrics['selected_step']:06d}"
+    assert filecmp.cmpfiles(shipped, source, ["config.json", "model.safetensors"], shallow=False)[0] == \
+        ["config.json", "model.safetensors"]
+    assert (corridor / "plots/fqe_scores.png").stat().st_size > 0
+
+
+def test_fqe_scores_are_deterministic(corridor):
+    fqe_select.main(corridor / "params.yaml")
+    first = (corridor / "plots/fqe_scores.csv").read_text()
+    fqe_select.main(corridor / "params.yaml")
+    assert (corridor / "plots/fqe_scores.csv").read_text() == first
+
+
+@pytest.mark.parametrize("damage,expected", [
+    ("weights", "model.safetensors is corrupt"),
+    ("config", "missing config.json"),
+    ("shape", "does not match the actor"),
+])
+def test_a_corrupt_checkpoint_is_named(corridor, capsys, damage, expected):
+    bad = corridor / "data/train/checkpoints/step_000020"
+    if damage == "weights":
+        (bad / "model.safetensors").write_bytes(b"\x00garbage")
+    elif damage == "config":
+        (bad / "config.json").unlink()
+    else:
+        save_policy(bad, _actor(len(CENTRES) + 1, seed=0), _meta(20, len(CENTRES), {"id": "corridor-bumps"}))
+        cfg = json.loads((bad / "config.json").read_text())
+        cfg["actor"]["feature_dim"] = cfg["feature_dim"] = len(CENTRES)
+        (bad / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(SystemExit) as exc:
+        fqe_select.main(corridor / "params.yaml")
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "step_000020" in err and expected in err, err
+    assert not (corridor / "data/select/policy").exists()  # nothing shipped from a failed run
+
+
+def test_missing_checkpoints_are_named(corridor, capsys):
+    import shutil
+
+    shutil.rmtree(corridor / "data/train/checkpoints")
+    with pytest.raises(SystemExit):
+        fqe_select.main(corridor / "params.yaml")
+    assert "data/train/checkpoints" in capsys.readouterr().err
+
+
+def test_artifact_round_trips_through_navigator(tmp_path):
+    cfg = EncodeConfig(model="random-cnn", feature="grid", grid=2, input_height=32, input_width=32, seed=3)
+    encoder = load_encoder(cfg)
+    dim = encoder.info["dim"]
+    rng = np.random.default_rng(0)
+    frames = rng.integers(0, 256, (5, 32, 32, 3), dtype=np.uint8)
+    goal = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    emb, _ = encoder.encode(np.concatenate([frames, goal[None]]))
+    center = emb.mean(axis=0)
+    actor = _actor(dim, seed=7)
+    ckpt = save_policy(tmp_path / "data/train/checkpoints/step_000010", actor,
+                       _meta(10, dim, encoder.info, center=center))
+    shipped = fqe_select.ship(ckpt, tmp_path / "data/select/policy")
+
+    # By hand: float16-rounded embeddings (as the shards store them), centred, stacked
+    # (the first frame repeated), the actor loaded back from the artifact.
+    feats = apply_center(torch.from_numpy(emb.astype(np.float16).astype(np.float32)), torch.from_numpy(center))
+    loaded, meta = load_policy(shipped)
+    nav = Navigator(shipped)
+    assert nav.control_hz == 2.0 and nav.runtime.history == HISTORY
+    for t in range(len(frames)):
+        command, reached = nav.act(frames[t], goal)
+        stack = feats[[max(t - 1, 0), t]]
+        with torch.no_grad():
+            expected = loaded(stack.reshape(1, -1), feats[-1:])[0].numpy()
+            direct = actor(stack.reshape(1, -1), feats[-1:])[0].numpy()
+        np.testing.assert_allclose(command, expected, atol=1e-6)
+        np.testing.assert_allclose(command, direct, atol=1e-6)
+        s = float((stack @ feats[-1]).mean())
+        assert nav.last_similarity == pytest.approx(s, abs=1e-5)
+        assert reached == (s >= meta["thresholds"]["success"])
+        assert command.dtype == np.float32 and np.all(np.abs(command) <= 1)
+    nav.reset()  # a new episode: the history restarts from the next frame
+    command, _ = nav.act(frames[3], goal)
+    with torch.no_grad():
+        expected = loaded(feats[[3, 3]].reshape(1, -1), feats[-1:])[0].numpy()
+    np.testing.assert_allclose(command, expected, atol=1e-6)
+    # Reaching the goal: the goal image itself, held for a full history, scores S = 1.
+    nav.reset()
+    assert nav.act(goal, goal)[1] is True
