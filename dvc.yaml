@@ -46,7 +46,7 @@ stages:
       cmd: minav encode ${item.name}
       deps:
         - data/traj/${item.name}.zarr
-        - minav_core/encoders.py
+        - minav_core/encoders
         - stages/encode.py
       params:
         - encode
@@ -63,6 +63,8 @@ stages:
     params:
       - collect.shards
       - filter_goals
+      - evaluate.success_distance
+      - evaluate.success_heading_deg
     outs:
       - data/goals
     metrics:
@@ -99,6 +101,28 @@ stages:
           x: step
           cache: false
 
+  train-bc:
+    # the behaviour-cloning baseline of the evaluation table: same data, actor and goals, RL term off
+    cmd: minav train --bc
+    deps:
+      - data/emb
+      - data/traj
+      - data/goals
+      - minav_core/dataset.py
+      - minav_core/relabel.py
+      - minav_core/td3bc.py
+      - minav_core/policy.py
+      - minav_core/checkpoint.py
+      - stages/train.py
+    params:
+      - collect.shards
+      - train
+    outs:
+      - data/train_bc/checkpoints
+    metrics:
+      - metrics/train_bc.json:
+          cache: false
+
   fqe-select:
     cmd: minav fqe-select
     deps:
@@ -126,6 +150,7 @@ stages:
     cmd: minav evaluate
     deps:
       - data/select/policy
+      - data/train_bc/checkpoints
       - minav_core/evaluate.py
       - minav_core/deploy.py
       - minav_core/navmetrics.py

@@ -43,7 +43,7 @@ encode:
   model: random-cnn     # built-in (random-cnn, thumbnail), a local directory, or a hub id
   revision: null        # hub revision for hub ids
   feature: grid         # cls | mean | grid
-  grid: 4               # pooling grid for feature: grid
+  grid: 2               # pooling grid for feature: grid (2x2 ties 4x4 on place recall at a quarter of the size)
   input_height: 128     # model input, a multiple of the patch size
   input_width: 128
   batch_size: 128
@@ -61,6 +61,9 @@ filter_goals:
   far_steps: 40
   reward_threshold: 0.8   # used when calibrate is false (the paper's delta_done)
   success_threshold: 0.75 # used when calibrate is false (the paper's success proxy)
+  calib_near_quantile: 0.5          # calibrated reward threshold: this quantile of near-pair similarity ...
+  calib_success_near_quantile: 0.25 # calibrated success threshold: this quantile of near pairs ...
+  calib_far_quantile: 0.99          # ... and never below this quantile of far-pair similarity
 
 train:
   mode: image           # image | state (ground-truth pose features, diagnostic)
@@ -77,8 +80,11 @@ train:
   lr_critic: 0.0003
   lr_decay: false
   grad_clip: 10.0
+  weight_decay: 0.0     # AdamW decoupled weight decay
+  log_every: 50         # steps between logged curve points and NaN/Inf checks
+  threads: 1            # CPU threads: small GEMMs gain little from 2, and shared cores make spin-waits collapse
   gamma: 0.99
-  tau: 0.005
+  tau: 0.02            # faster targets spread the sparse goal reward 4x sooner (measured: SR 0.02 -> 0.32 at 4k steps)
   policy_noise: 0.2
   noise_clip: 0.5
   policy_freq: 2
@@ -97,15 +103,17 @@ train:
   seed: 0
 
 fqe:
-  steps: 1000
-  batch_size: 256
+  steps: 200            # FQE steps per checkpoint, each from a copy of the anchor
+  anchor_steps: 1000    # steps of the shared anchor fit to the mixture of all checkpoints
+  batch_size: 128
   hidden: 256
   layers: 2
-  lr: 0.0003
-  tau: 0.005
-  start_states: 512
-  eval_goals: 64
-  measure_sr: false
+  lr: 0.001
+  tau: 0.3              # fast FQE target: values must propagate in few steps
+  members: 1            # FQE critics fitted together; targets and score average them
+  start_states: 512     # scored start states: episode-start frames
+  eval_goals: 64        # scored goals: uniform from the valid goal set
+  measure_sr: false     # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
   seed: 0
 
 evaluate:
@@ -115,6 +123,7 @@ evaluate:
   min_start_distance: 1.0
   success_distance: 0.5
   success_heading_deg: 45.0
+  goal_clearance: 0.35  # goal poses this far from walls and obstacles, metres
   baselines: true
   batch: 25
   seed: 1000

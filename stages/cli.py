@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import typer
 
-from stages import collect, coverage, encode, evaluate, filter_goals, fqe_select, train
+from stages import collect, collect_robot, coverage, encode, evaluate, filter_goals, fqe_select, ingest, navigate, train
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="MINav: image-goal navigation from autonomous exploration, as a DVC pipeline.")
@@ -20,6 +20,9 @@ app.command("filter-goals", help="Valid goal set by SSD, centring and thresholds
 app.command("train", help="Goal-conditioned TD3+BC with hindsight relabeling -> data/train/checkpoints/.")(train.main)
 app.command("fqe-select", help="Score every checkpoint by FQE and ship the best -> data/select/policy/.")(fqe_select.main)
 app.command("evaluate", help="Evaluate the selected policy and baselines in simulation -> metrics/eval.json.")(evaluate.main)
+app.command("ingest", help="Import a recorded real-robot log (ROS bag or frames folder) -> data/traj/<name>.zarr.")(ingest.main)
+app.command("collect-robot", help="Collect an exploration shard through a robot driver (ROS 2 or the simulator).")(collect_robot.main)
+app.command("navigate", help="Drive a robot to a goal image with a shipped policy, at the policy rate.")(navigate.main)
 
 
 if __name__ == "__main__":

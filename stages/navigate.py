@@ -1,0 +1,150 @@
+"""`minav navigate`: run a shipped policy on a robot until the goal image looks reached.
+
+    minav navigate --policy data/select/policy --goal goal.png --robot ros2 --max-steps 80
+    minav navigate --policy data/select/policy --robot sim --eval-task 0     # the evaluation's task 0
+
+With --robot sim the simulator of params.yaml stands in for the robot: it starts at --start
+"x,y,yaw" or at evaluation task --eval-task's start (tasks as `minav evaluate` draws them),
+and without --goal the goal image is rendered at that task's goal pose; the ground-truth
+outcome is printed next to the proxy's. Every step goes to --log as one JSON line; the
+summary gives the per-step latency (encode + policy) on this machine.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import platform
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from stages.common import params_of, stage
+
+
+class RobotKind(str, enum.Enum):
+    sim = "sim"
+    ros2 = "ros2"
+
+
+class NavigateError(ValueError):
+    """Bad command-line input to navigate: a missing goal, a malformed pose, an unknown task."""
+
+
+def _parse_pose(text: str) -> list[float]:
+    try:
+        pose = [float(v) for v in text.split(",")]
+    except ValueError:
+        pose = []
+    if len(pose) != 3:
+        raise NavigateError(f"--start '{text}': expected x,y,yaw (metres, metres, radians)")
+    return pose
+
+
+def _load_goal(path: Path, params) -> "np.ndarray":  # noqa: F821
+    from minav_core.importers.images import encoded_image_to_rgb, fit_frame
+
+    if not path.is_file():
+        raise NavigateError(f"--goal {path}: image not found")
+    try:
+        rgb = encoded_image_to_rgb(path.read_bytes())
+    except ValueError as exc:
+        raise NavigateError(f"--goal {path}: {exc}") from None
+    return fit_frame(rgb, params.camera.width, params.camera.height, params.ingest.fit)
+
+
+def _cpu_name() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+@stage
+def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (config.json + model.safetensors)")],
+         goal: Annotated[Path | None, typer.Option(help="goal image (PNG/JPEG); sim: default the task's goal view")] = None,
+         robot: Annotated[RobotKind, typer.Option(help="sim: the simulator of params.yaml; ros2: live topics (params ros2)")] = RobotKind.sim,
+         max_steps: Annotated[int, typer.Option(min=1, help="policy steps before giving up")] = 80,
+         start: Annotated[str, typer.Option(help="sim: start pose x,y,yaw (default: the task's start)")] = "",
+         eval_task: Annotated[int, typer.Option(min=0, help="sim: index into the evaluation's tasks (goal x start)")] = 0,
+         log: Annotated[Path, typer.Option(help="JSON lines, one per step")] = Path("logs/navigate.jsonl"),
+         device: Annotated[str, typer.Option(help="torch device for encoder and actor")] = "cpu",
+         threads: Annotated[int, typer.Option(min=0, help="torch CPU threads (0: torch's default)")] = 0,
+         params: Path = Path("params.yaml")) -> None:
+    import numpy as np
+    import torch
+
+    from minav_core.deploy import Navigator
+    from minav_core.drivers.navigate import navigate
+
+    p = params_of(params)
+    if threads:
+        torch.set_num_threads(threads)
+    navigator = Navigator(policy, device=device)
+    if abs(navigator.control_hz - p.robot.control_hz) > 1e-9:
+        raise NavigateError(f"{policy}: trained at {navigator.control_hz:g} Hz, robot.control_hz is {p.robot.control_hz:g}")
+
+    goal_pose = None
+    if robot is RobotKind.sim:
+        from minav_core.evaluate import make_tasks
+        from minav_core.sim.robot import SimRobot
+        from minav_core.sim.world import World
+
+        world = World.from_config(p.world)
+        tasks = make_tasks(world, p)
+        if eval_task >= len(tasks):
+            raise NavigateError(f"--eval-task {eval_task}: the evaluation has {len(tasks)} tasks (evaluate.goals x starts)")
+        bot = SimRobot(world, p.robot, p.camera)
+        bot.reset(np.asarray(_parse_pose(start)) if start else tasks.start_pose[eval_task])
+        if goal is None:
+            goal_pose = tasks.goal_pose[eval_task]
+            goal_image = bot.batch.render_at(goal_pose[None])[0]
+        else:
+            goal_image = _load_goal(goal, p)
+        close = bot.close
+        where = f"sim {p.world.name}, start {np.round(bot.pose, 2).tolist()}"
+    else:
+        if goal is None:
+            raise NavigateError("--goal is required with --robot ros2")
+        from minav_core.drivers.ros2 import connect_ros2
+
+        goal_image = _load_goal(goal, p)
+        bot, connection = connect_ros2(p)
+        close = connection.close
+        where = bot.description
+
+    log.parent.mkdir(parents=True, exist_ok=True)
+    print(f"navigate: {policy} on {where}, up to {max_steps} steps at {p.robot.control_hz:g} Hz -> {log}")
+    with log.open("w") as out:
+        def on_step(record: dict) -> None:
+            out.write(json.dumps(record) + "\n")
+            out.flush()
+            print(f"  step {record['step']:3d}  command {record['command']}  similarity {record['similarity']:+.3f}"
+                  f"  {record['latency_ms']:6.1f} ms{'  reached' if record['reached'] else ''}")
+
+        try:
+            result = navigate(bot, navigator, goal_image, max_steps, on_step=on_step)
+        finally:
+            close()
+
+    outcome = f"reached (proxy) after {result.steps} steps" if result.reached else f"not reached in {result.steps} steps"
+    if goal_pose is not None:
+        from minav_core.relabel import pose_reached
+
+        final = torch.as_tensor(np.asarray(result.records[-1]["pose"]), dtype=torch.float64)
+        gt = bool(pose_reached(final, torch.as_tensor(goal_pose, dtype=torch.float64),
+                               p.evaluate.success_distance, p.evaluate.success_heading_deg))
+        dist = float(np.hypot(*(final[:2].numpy() - goal_pose[:2])))
+        outcome += f"; ground truth: {'success' if gt else 'failure'}, {dist:.2f} m from the goal pose"
+    lat, cpu = result.latency_ms, result.cpu_ms
+    print(f"navigate: {outcome}. Latency per step (encode + policy): median {np.median(lat):.1f} ms, "
+          f"p90 {np.percentile(lat, 90):.1f} ms wall-clock, median {np.median(cpu):.1f} ms CPU time, over {lat.size} "
+          f"steps on {_cpu_name()} ({device}, {torch.get_num_threads()} threads); period {1e3 / p.robot.control_hz:.0f} ms")
+
+
+if __name__ == "__main__":
+    typer.run(main)

@@ -1,0 +1,135 @@
+"""`minav navigate` in the simulator: the loop's stopping rules, its log and latency report.
+
+The artifact is a real, untrained one (the built-in thumbnail encoder and a fresh actor,
+saved with checkpoint.save_policy): these tests check the deployment loop, not what a
+policy has learned.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from minav_core.checkpoint import save_policy
+from minav_core.config import EncodeConfig, Params
+from minav_core.deploy import Navigator
+from minav_core.drivers.navigate import navigate
+from minav_core.encoders import load_encoder
+from minav_core.policy import Actor, ActorSpec
+from minav_core.sim.robot import SimRobot
+from minav_core.sim.world import World
+from tests.pipeline_params import tiny_params
+
+
+@pytest.fixture(scope="module")
+def artifact(tmp_path_factory):
+    params = Params.model_validate(tiny_params())
+    encoder = load_encoder(EncodeConfig(model="thumbnail", feature="grid", grid=4, input_height=32, input_width=32,
+                                        device="cpu"))
+    actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0,
+                            layer_norm=False, last_init=0.5))
+    r = params.robot
+    meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.99, "success": 0.99},
+            "robot": {"vx_max": r.vx_max, "vy_max": r.vy_max, "w_max": r.w_max, "control_hz": r.control_hz,
+                      "smooth_hz": r.smooth_hz}, "world": params.world.name}
+    return save_policy(tmp_path_factory.mktemp("policy") / "policy", actor, meta)
+
+
+@pytest.fixture()
+def sim():
+    params = Params.model_validate(tiny_params())
+    world = World.from_config(params.world)
+    with SimRobot(world, params.robot, params.camera) as robot:
+        robot.reset(world.sample_free_poses(np.random.default_rng(0), 1, clearance=0.5)[0])
+        yield robot
+
+
+def test_goal_in_view_is_reached_at_once(artifact, sim):
+    result = navigate(sim, Navigator(artifact), sim.observe().copy(), max_steps=5)
+    assert result.reached and result.steps == 0 and len(result.records) == 1
+    assert result.records[0]["similarity"] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_step_limit_ends_a_run_that_never_looks_like_the_goal(artifact, sim):
+    start = sim.pose.copy()
+    goal = sim.batch.render_at((start + np.array([0.0, 0.0, np.pi]))[None])[0]  # the view behind the robot
+    result = navigate(sim, Navigator(artifact), goal, max_steps=4)
+    assert not result.reached and result.steps == 4 and len(result.records) == 5
+    assert [r["step"] for r in result.records] == [0, 1, 2, 3, 4]
+    assert all(r["similarity"] < 0.99 and r["latency_ms"] > 0 for r in result.records)
+    assert not np.allclose(result.records[-1]["pose"], start)  # the commands moved the robot
+    np.testing.assert_allclose(result.records[0]["pose"], start, atol=1e-4)
+    assert "executed" in result.records[0] and result.median_latency_ms > 0
+
+
+def test_navigate_in_the_simulator_follows_the_evaluation_episode(artifact):
+    """From an evaluation task's start towards its goal image, the deployment loop (one robot,
+    Navigator) drives the same trajectory as the batched evaluator on that task."""
+    from minav_core.evaluate import Evaluator
+
+    params = Params.model_validate(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 1, "batch": 2}))
+    evaluator = Evaluator(params)
+    expected = evaluator.policy_dir(artifact).trajectories
+    world, tasks = evaluator.world, evaluator.tasks
+    with SimRobot(world, params.robot, params.camera) as robot:
+        for i in range(len(tasks)):
+            robot.reset(tasks.start_pose[i])
+            goal = evaluator.goal_images[tasks.goal_id[i]]
+            result = navigate(robot, Navigator(artifact), goal, max_steps=len(expected[i]) - 1)
+            poses = np.array([r["pose"] for r in result.records])
+            np.testing.assert_allclose(poses, expected[i], atol=2e-3)
+
+
+def test_navigate_stage_logs_every_step_and_reports_latency(artifact, tmp_path, monkeypatch, capsys):
+    from stages.navigate import main
+
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(tiny_params()))
+    monkeypatch.chdir(tmp_path)
+    main(policy=artifact, max_steps=3, eval_task=1, log=tmp_path / "nav.jsonl")
+    out = capsys.readouterr().out
+    lines = [json.loads(line) for line in (tmp_path / "nav.jsonl").read_text().splitlines()]
+    assert 1 <= len(lines) <= 4 and set(lines[0]) >= {"step", "command", "similarity", "latency_ms", "pose"}
+    assert "Latency per step (encode + policy): median" in out and "ground truth:" in out
+
+
+def test_navigate_stage_rejects_a_bad_goal_in_one_line(artifact, tmp_path, monkeypatch, capsys):
+    from stages.navigate import main
+
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(tiny_params()))
+    (tmp_path / "goal.png").write_bytes(b"not an image")
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        main(policy=artifact, goal=tmp_path / "goal.png", max_steps=3)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 1 and err.count("\n") == 1 and "goal.png: not a decodable PNG/JPEG image" in err
+
+
+TRAINED = os.environ.get("MINAV_TRAINED_POLICY")
+
+
+@pytest.mark.skipif(not TRAINED, reason="needs a trained artifact: MINAV_TRAINED_POLICY=<policy dir> "
+                                        "MINAV_TRAINED_PARAMS=<the params.yaml it was trained with>")
+def test_trained_policy_reaches_an_evaluation_goal():
+    """A pipeline's shipped policy, run by the deployment loop from the evaluation's starts, stops
+    (on the similarity proxy) within the ground-truth success radius of at least one goal."""
+    from minav_core.config import load_params
+    from minav_core.evaluate import Evaluator
+    from minav_core.relabel import pose_reached
+    import torch
+
+    params = load_params(os.environ.get("MINAV_TRAINED_PARAMS", "params.yaml"))
+    evaluator = Evaluator(params)
+    tasks, cfg = evaluator.tasks, params.evaluate
+    navigator = Navigator(TRAINED)
+    reached = []
+    with SimRobot(evaluator.world, params.robot, params.camera) as robot:
+        for i in range(len(tasks)):
+            robot.reset(tasks.start_pose[i])
+            result = navigate(robot, navigator, evaluator.goal_images[tasks.goal_id[i]], cfg.max_steps)
+            final = torch.tensor(result.records[-1]["pose"], dtype=torch.float64)
+            goal = torch.as_tensor(tasks.goal_pose[i], dtype=torch.float64)
+            reached.append(result.reached and bool(pose_reached(final, goal, cfg.success_distance,
+                                                                cfg.success_heading_deg)))
+    assert any(reached), f"no evaluation task reached (proxy stop within the success radius) in {len(tasks)}"

@@ -1,0 +1,93 @@
+"""The DVC pipeline end to end on a tiny params set, in a temporary git repository.
+
+Covers: a full `dvc repro`, a no-op rerun, adding a shard reruns only that shard's collect
+and encode, and a kill -9 in the middle of collect leaves no partial shard and the rerun
+succeeds.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.pipeline_params import ROOT, tiny_params
+
+COPY = ["dvc.yaml", "minav_core", "stages"]
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
+    env["MUJOCO_GL"] = "egl"
+    return env
+
+
+def _run(repo: Path, *args: str) -> str:
+    out = subprocess.run(args, cwd=repo, env=_env(), capture_output=True, text=True)
+    assert out.returncode == 0, f"{args} failed:\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}"
+    return out.stdout + out.stderr
+
+
+@pytest.fixture(scope="module")
+def repo(tmp_path_factory) -> Path:
+    repo = tmp_path_factory.mktemp("pipeline")
+    for name in COPY:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, repo / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy(src, repo / name)
+    (repo / "params.yaml").write_text(yaml.safe_dump(tiny_params(), sort_keys=False))
+    _run(repo, "git", "init", "-q")
+    _run(repo, "dvc", "init", "-q")
+    _run(repo, "dvc", "config", "core.analytics", "false")
+    _run(repo, "git", "add", "-A")
+    _run(repo, "git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "tiny pipeline")
+    return repo
+
+
+def _ran_stages(log: str) -> set[str]:
+    return {line.split("'")[1] for line in log.splitlines() if line.startswith("Running stage '")}
+
+
+def test_full_repro_then_noop(repo):
+    log = _run(repo, "dvc", "repro")
+    assert {"collect@0", "encode@0", "train", "evaluate"} <= _ran_stages(log)
+    for metrics in ["collect", "goals", "train", "fqe", "eval"]:
+        assert (repo / "metrics" / f"{metrics}.json").exists()
+    assert (repo / "data/select/policy/model.safetensors").exists()
+    assert _ran_stages(_run(repo, "dvc", "repro")) == set()
+
+
+def test_adding_a_shard_runs_only_that_shard(repo):
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["collect"]["shards"].append({"name": "s1", "seed": 1, "minutes": 0.5})
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    ran = _ran_stages(_run(repo, "dvc", "repro"))
+    assert "collect@1" in ran and "encode@1" in ran
+    assert "collect@0" not in ran and "encode@0" not in ran
+
+
+def test_kill_during_collect_then_rerun(repo):
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["collect"]["shards"].append({"name": "s2", "seed": 2, "minutes": 2.0})
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    proc = subprocess.Popen(["dvc", "repro", "collect@2"], cwd=repo, env=_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    tmp = repo / "data/traj/s2.zarr.tmp"
+    deadline = time.time() + 120
+    while not tmp.exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (repo / "data/traj/s2.zarr").exists()
+    _run(repo, "dvc", "repro", "collect@2")
+    assert (repo / "data/traj/s2.zarr").exists() and not tmp.exists()
