@@ -23,6 +23,34 @@ stages:
       outs:
         - data/traj/${item.name}.zarr
 
+  ingest:
+    # real-robot logs (ROS bags or frame folders) -> the same trajectory shards, without pose
+    foreach: ${ingest.shards}
+    do:
+      cmd: minav ingest ${item.source} --name ${item.name}
+      deps:
+        - ${item.source}
+        - minav_core/importers
+        - stages/ingest.py
+      params:
+        - camera.width
+        - camera.height
+        - robot.vx_max
+        - robot.vy_max
+        - robot.w_max
+        - robot.control_hz
+        - collect.frame_chunk
+        - ingest.image_topic
+        - ingest.command_topic
+        - ingest.match_tolerance
+        - ingest.max_gap
+        - ingest.min_episode_steps
+        - ingest.fit
+        - ingest.frames_dir
+        - ingest.commands_csv
+      outs:
+        - data/traj/${item.name}.zarr
+
   coverage:
     cmd: minav coverage
     deps:
@@ -53,6 +81,20 @@ stages:
       outs:
         - data/emb/${item.name}.zarr
 
+  encode-real:
+    # the encode stage for imported shards (DVC cannot iterate over two lists in one stage)
+    foreach: ${ingest.shards}
+    do:
+      cmd: minav encode ${item.name}
+      deps:
+        - data/traj/${item.name}.zarr
+        - minav_core/encoders
+        - stages/encode.py
+      params:
+        - encode
+      outs:
+        - data/emb/${item.name}.zarr
+
   filter-goals:
     cmd: minav filter-goals
     deps:
@@ -62,6 +104,7 @@ stages:
       - stages/filter_goals.py
     params:
       - collect.shards
+      - ingest.shards
       - filter_goals
       - evaluate.success_distance
       - evaluate.success_heading_deg
@@ -90,6 +133,7 @@ stages:
       - stages/train.py
     params:
       - collect.shards
+      - ingest.shards
       - train
     outs:
       - data/train/checkpoints
@@ -116,6 +160,7 @@ stages:
       - stages/train.py
     params:
       - collect.shards
+      - ingest.shards
       - train
     outs:
       - data/train_bc/checkpoints

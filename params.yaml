@@ -127,3 +127,24 @@ evaluate:
   baselines: true
   batch: 25
   seed: 1000
+
+ingest:                 # real-robot logs imported as trajectory shards (see README "Real robot")
+  shards: []            # [{name: lab0, source: bags/lab0}, ...]: ROS 1/2 bags or frame folders
+  image_topic: /camera/image_raw   # sensor_msgs/Image or CompressedImage
+  command_topic: /cmd_vel          # geometry_msgs/Twist or TwistStamped
+  match_tolerance: 0.1  # seconds between a policy tick and its frame (< half a period)
+  max_gap: 1.0          # seconds of command silence that end an episode
+  min_episode_steps: 8  # shorter runs between gaps are dropped
+  fit: center_crop      # center_crop | stretch: how frames reach camera width x height
+  frames_dir: frames    # folder import: <timestamp_ns>.png/.jpg
+  commands_csv: commands.csv  # folder import: t (s) or t_ns, vx, vy, wz
+
+ros2:                   # live ROS 2 topics for collect-robot and navigate --robot ros2
+  image_topic: /camera/image_raw
+  image_type: raw       # raw | compressed
+  command_topic: /cmd_vel
+  scan_topic: /scan     # LaserScan for the collision guard (never the policy)
+  scan_yaw_deg: 0.0     # scanner zero angle from the robot's forward axis
+  scan_x_offset: 0.0    # scanner ahead of the body centre, metres
+  sensor_timeout: 1.0   # seconds: older frames or scans stop the robot
+  node_name: minav

@@ -82,7 +82,7 @@ NoiseKind = Literal["pink_uniform", "pink_gaussian", "white_uniform", "white_gau
 
 
 class CollectConfig(Section):
-    shards: list[ShardConfig] = Field(min_length=1)  # one immutable trajectory store each
+    shards: list[ShardConfig] = Field(default_factory=list)  # one immutable trajectory store each (simulator)
     episode_steps: int = Field(300, ge=8)  # policy steps per episode before a reset
     noise: NoiseKind = "pink_uniform"  # exploration noise process
     beta: float = Field(1.0, ge=0, le=3)  # power-law exponent of coloured noise (1 = pink)
@@ -259,6 +259,19 @@ class Params(Section):
     evaluate: EvalConfig = EvalConfig()
     ingest: IngestConfig = IngestConfig()  # optional: importing real-robot logs
     ros2: Ros2Config = Ros2Config()  # optional: live ROS 2 topics for collection and deployment
+
+    def shard_names(self) -> list[str]:
+        """Every trajectory shard, in the global frame order: simulated, then imported."""
+        return [s.name for s in self.collect.shards] + [s.name for s in self.ingest.shards]
+
+    @model_validator(mode="after")
+    def _some_shards(self) -> "Params":
+        names = self.shard_names()
+        if not names:
+            raise ValueError("collect.shards: list at least one shard (or import one under ingest.shards)")
+        if len(set(names)) != len(names):
+            raise ValueError("collect.shards and ingest.shards: shard names must be unique across both")
+        return self
 
 
 def _format_error(path: Path, err: ValidationError) -> str:

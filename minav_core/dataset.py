@@ -1,6 +1,6 @@
 """The offline dataset in memory: per-frame features, actions, episode bounds, goal set.
 
-Frames are concatenated over shards in the order of `collect.shards` (the global frame
+Frames are concatenated over shards in the order of `Params.shard_names()` (the global frame
 index of docs/interfaces.md). Image mode: features are the encoder embeddings, centred
 (subtract `center`, renormalize) when filter-goals stored a non-zero center. State mode
 (diagnostic, simulation only): per-frame features from the pose,
@@ -107,7 +107,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
     """Read every shard named in params (in order) plus data/goals/ into memory."""
     cfg = params.train
     root = Path(root)
-    names = [s.name for s in params.collect.shards]
+    names = params.shard_names()
     need_pose = cfg.mode == "state" or cfg.reward == "ground_truth"
     actions, starts, ends, poses, embs = [], [], [], [], []
     encoder_attrs: dict = {}

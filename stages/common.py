@@ -42,7 +42,7 @@ def write_metrics(path: str | Path, metrics: dict) -> None:
 
 
 def shard_names(params: Params) -> list[str]:
-    return [s.name for s in params.collect.shards]
+    return params.shard_names()
 
 
 def traj_path(name: str) -> Path:

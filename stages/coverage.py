@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stages.common import params_of, shard_names, stage, traj_path, write_metrics
+from stages.common import params_of, stage, traj_path, write_metrics
 
 METRICS = Path("metrics/collect.json")
 PLOT = Path("plots/collect_trajectories.png")
@@ -22,7 +22,7 @@ def main(params: Path = Path("params.yaml")) -> None:
 
     p = params_of(params)
     poses, actions, ends, offset = [], [], [], 0
-    for name in shard_names(p):
+    for name in [s.name for s in p.collect.shards]:  # simulated shards: the pose is known
         shard = open_trajectory_shard(traj_path(name))
         if shard.pose is None:
             raise StoreError(f"{shard.path}: no 'pose' array; coverage needs ground-truth poses (simulation)")

@@ -60,7 +60,7 @@ def main(shard: str, params: Path = Path("params.yaml")) -> None:
 
     p = params_of(params)
     if shard not in shard_names(p):
-        raise ValueError(f"{params}: shard '{shard}' is not listed in collect.shards ({', '.join(shard_names(p))})")
+        raise ValueError(f"{params}: shard '{shard}' is not listed in collect.shards or ingest.shards ({', '.join(shard_names(p))})")
     traj = store.open_trajectory_shard(traj_path(shard))
     encoder = load_encoder(p.encode)
     n, dim, batch = len(traj), encoder.info["dim"], p.encode.batch_size

@@ -2,7 +2,7 @@
 
 Everything computed over the whole dataset lives here, after the per-shard encode: the SSD
 quantile, the centring mean and the calibrated similarity thresholds. Global frame indices run
-over the shards in the order of `collect.shards`.
+over the shards in the order of `Params.shard_names()` (collect.shards, then ingest.shards).
 """
 
 from __future__ import annotations

@@ -33,6 +33,8 @@ def test_shipped_params_validate():
         (lambda r: r["world"].update(name="custom", custom_map=[]), "world"),
         (lambda r: r["filter_goals"].update(ssd_threshold=0.02), "filter_goals"),
         (lambda r: r.update(evalute={}), "evalute"),
+        (lambda r: r["collect"].update(shards=[]), "collect.shards"),
+        (lambda r: r["ingest"].update(shards=[{"name": "s0", "source": "bags/x"}]), "unique"),
     ],
 )
 def test_bad_value_names_the_key(tmp_path, mutate, key):
