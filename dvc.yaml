@@ -176,10 +176,27 @@ stages:
       - data/traj
       - data/goals
       - minav_core/fqe.py
+      - minav_core/dataset.py
+      - minav_core/relabel.py
+      - minav_core/td3bc.py
+      - minav_core/checkpoint.py
+      - minav_core/policy.py
+      - minav_core/evaluate.py
+      - minav_core/deploy.py
+      - minav_core/navmetrics.py
+      - minav_core/sim
       - stages/fqe_select.py
     params:
+      - collect.shards
+      - ingest.shards
       - fqe
       - train
+      - world
+      - camera
+      - robot
+      - evaluate
+      - encode.device
+      - encode.batch_size
     outs:
       - data/select/policy
     metrics:
@@ -188,7 +205,11 @@ stages:
     plots:
       - plots/fqe_scores.csv:
           x: step
-          y: fqe
+          y: fqe_score
+          cache: false
+      - plots/fqe_scores.png:
+          cache: false
+      - plots/fqe_vs_sr.png:
           cache: false
 
   evaluate:
@@ -196,15 +217,25 @@ stages:
     deps:
       - data/select/policy
       - data/train_bc/checkpoints
+      - data/goals
       - minav_core/evaluate.py
       - minav_core/deploy.py
       - minav_core/navmetrics.py
+      - minav_core/policy.py
+      - minav_core/checkpoint.py
+      - minav_core/encoders
+      - minav_core/goals.py
+      - minav_core/relabel.py
+      - minav_core/sim
       - stages/evaluate.py
     params:
       - world
       - camera
       - robot
       - evaluate
+      - train.history
+      - encode.device
+      - encode.batch_size
     metrics:
       - metrics/eval.json:
           cache: false
@@ -222,3 +253,6 @@ artifacts:
     labels:
       - image-goal-navigation
       - td3bc
+    meta:
+      format: minav-policy/1
+      framework: pytorch

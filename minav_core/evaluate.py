@@ -31,6 +31,7 @@ similarity_success_rate, agreement (see `navmetrics`).
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -212,8 +213,6 @@ def run_episodes(world: World, params: Params, tasks: EvalTasks, policy: EvalPol
                  goal_images: np.ndarray, batch: int | None = None,
                  progress: Callable[[int], None] = lambda n: None) -> EvalResult:
     """Run every task's episode, `batch` simulators at a time (evaluate.batch by default)."""
-    import time
-
     batch = min(batch or params.evaluate.batch, len(tasks))
     goal_px_all = proxy.features(goal_images, tasks.goal_poses)
     goal_feat_all = None
