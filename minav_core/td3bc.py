@@ -230,6 +230,8 @@ class TD3BC:
         if self.bf16:  # cast the observations once, not in every network that reads them
             batch = replace(batch, obs=batch.obs.bfloat16(), next_obs=batch.next_obs.bfloat16(),
                             actor_obs=batch.actor_obs.bfloat16())
+        if self.bc_only:  # behaviour cloning: no critic, the actor imitates every step
+            return self._bc_update(batch)
         with self._autocast():
             c_loss, q = self.critic_loss(batch)
         self.critic_opt.zero_grad(set_to_none=True)

@@ -15,6 +15,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -50,8 +51,8 @@ def policy_meta(params, data) -> dict:
 
 @stage
 def main(params: Path = Path("params.yaml"),
-         bc: bool = typer.Option(False, help="behaviour-cloning baseline: the same actor and data, RL term off "
-                                            "(-> data/train_bc/, metrics/train_bc.json)")) -> None:
+         bc: Annotated[bool, typer.Option(help="behaviour-cloning baseline: the same actor and data, RL term off "
+                                               "(-> data/train_bc/, metrics/train_bc.json)")] = False) -> None:
     """Train the policy; save checkpoints, curves and metrics/train.json."""
     import torch
     from dvclive import Live

@@ -211,3 +211,15 @@ def test_train_stage_writes_checkpoints_curves_and_metrics(tmp_path, monkeypatch
     assert curve[0].split("\t")[:2] == ["step", "critic_loss"] and len(curve) == 1 + 4
     _, meta = load_policy(tmp_path / "data/train/checkpoints/step_000020")
     assert meta["thresholds"]["reward"] == 0.9 and meta["robot"]["control_hz"] == 2.0 and meta["mode"] == "image"
+
+
+def test_bc_baseline_trains_the_actor_alone_into_its_own_run(tmp_path, monkeypatch):
+    from stages import train as stage
+
+    write_corridor(tmp_path, {"a": 2}, length=40, train=dict(SMALL, steps=10, save_every=10, log_every=5))
+    monkeypatch.chdir(tmp_path)
+    stage.main(tmp_path / "params.yaml", bc=True)
+    assert [d.name for d in (tmp_path / "data/train_bc/checkpoints").iterdir()] == ["step_000010"]
+    assert not (tmp_path / "data/train").exists()
+    metrics = json.loads((tmp_path / "metrics/train_bc.json").read_text())
+    assert metrics["critic_loss"] == 0 and metrics["bc_mse"] > 0
