@@ -82,7 +82,7 @@ train:
   grad_clip: 10.0
   weight_decay: 0.0     # AdamW decoupled weight decay
   log_every: 50         # steps between logged curve points and NaN/Inf checks
-  threads: 1            # CPU threads: small GEMMs gain little from 2, and shared cores make spin-waits collapse
+  threads: 1            # torch CPU threads of train, fqe-select, evaluate, encode: small GEMMs gain little from 2, and shared cores make spin-waits collapse
   gamma: 0.99
   tau: 0.02            # faster targets spread the sparse goal reward 4x sooner (measured: SR 0.02 -> 0.32 at 4k steps)
   policy_noise: 0.2

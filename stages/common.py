@@ -32,6 +32,15 @@ def params_of(path: Path) -> Params:
     return load_params(path)
 
 
+def limit_threads(params: Params) -> None:
+    """Use train.threads CPU threads for torch (0 = torch's default): on small shared CPUs,
+    extra threads spin while descheduled and run many times slower."""
+    if params.train.threads:
+        import torch
+
+        torch.set_num_threads(params.train.threads)
+
+
 def write_metrics(path: str | Path, metrics: dict) -> None:
     """Flat JSON scalars, written atomically so a kill never leaves half a file."""
     path = Path(path)

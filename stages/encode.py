@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from stages.common import emb_path, params_of, shard_names, stage, traj_path
+from stages.common import emb_path, limit_threads, params_of, shard_names, stage, traj_path
 
 
 def _prepared_batches(traj, encoder, batch: int):
@@ -59,6 +59,8 @@ def main(shard: str, params: Path = Path("params.yaml")) -> None:
     from minav_core.encoders import load_encoder
 
     p = params_of(params)
+
+    limit_threads(p)
     if shard not in shard_names(p):
         raise ValueError(f"{params}: shard '{shard}' is not listed in collect.shards or ingest.shards ({', '.join(shard_names(p))})")
     traj = store.open_trajectory_shard(traj_path(shard))

@@ -19,7 +19,7 @@ from typing import Annotated
 
 import typer
 
-from stages.common import params_of, stage, write_metrics
+from stages.common import limit_threads, params_of, stage, write_metrics
 
 POLICY = Path("data/select/policy")
 BC_POLICY = Path("data/train_bc/checkpoints")
@@ -57,6 +57,8 @@ def main(params: Path = Path("params.yaml"),
     from minav_core.evaluate import Evaluator, summarize
 
     p = params_of(params)
+
+    limit_threads(p)
     read_config(policy)  # a missing or corrupt artifact fails before the simulator starts
     runs = [("", "policy", policy)]
     if p.evaluate.baselines:

@@ -20,7 +20,7 @@ import re
 import shutil
 from pathlib import Path
 
-from stages.common import params_of, stage, write_metrics
+from stages.common import limit_threads, params_of, stage, write_metrics
 
 CHECKPOINTS = Path("data/train/checkpoints")
 SELECTED = Path("data/select/policy")
@@ -80,6 +80,8 @@ def main(params: Path = Path("params.yaml")) -> None:
     from minav_core.dataset import load_offline_data
 
     p = params_of(params)
+
+    limit_threads(p)
     found = checkpoint_dirs()
     steps, dirs = [s for s, _ in found], [d for _, d in found]
     data = load_offline_data(p)
