@@ -283,18 +283,23 @@ def _format_error(path: Path, err: ValidationError) -> str:
     return f"{path}: {key}: {msg}"
 
 
-def load_params(path: str | Path = "params.yaml") -> Params:
-    """Read and validate params.yaml; raise ParamsError with one line naming the key."""
+def load_model(path: str | Path, model: type[BaseModel], what: str):
+    """Read a YAML file into a pydantic `model`; ParamsError with one line naming the key."""
     path = Path(path)
     try:
         raw = yaml.safe_load(path.read_text())
     except FileNotFoundError:
-        raise ParamsError(f"{path}: not found (expected the pipeline's params.yaml)") from None
+        raise ParamsError(f"{path}: not found (expected {what})") from None
     except yaml.YAMLError as exc:
         raise ParamsError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
     if not isinstance(raw, dict):
         raise ParamsError(f"{path}: expected a mapping of sections at the top level")
     try:
-        return Params.model_validate(raw)
+        return model.model_validate(raw)
     except ValidationError as err:
         raise ParamsError(_format_error(path, err)) from None
+
+
+def load_params(path: str | Path = "params.yaml") -> Params:
+    """Read and validate params.yaml; raise ParamsError with one line naming the key."""
+    return load_model(path, Params, "the pipeline's params.yaml")

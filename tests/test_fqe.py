@@ -21,14 +21,6 @@ GAMMA = 0.9
 RIGHT, LEFT = 0.5, -0.5
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny networks: one thread is fastest, and on a shared machine several threads thrash."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
 
 def step(s, a):
     return (s + np.where(np.asarray(a) > 0, 1, -1)).clip(0, N - 1)

@@ -30,13 +30,6 @@ HISTORY = 2
 STEPS = (10, 20, 30)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
 
 def _actor(feature_dim: int, seed: int, last_init: float = 0.5) -> Actor:
     torch.manual_seed(seed)

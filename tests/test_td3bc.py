@@ -20,14 +20,6 @@ from tests._corridor import corridor_x, features, write_corridor
 SMALL = dict(hidden=32, layers=2, batch_size=64, precision="fp32")
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Small GEMMs: one thread is as fast and does not spin-wait on a shared CPU."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
 
 def random_batch(cfg: TrainConfig, dim: int, seed: int = 0) -> Batch:
     g = torch.Generator().manual_seed(seed)

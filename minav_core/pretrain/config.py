@@ -5,10 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-import yaml
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, model_validator
 
-from minav_core.config import CameraConfig, GoalsConfig, ParamsError, RobotConfig, Section, _format_error
+from minav_core.config import CameraConfig, GoalsConfig, RobotConfig, Section, load_model
 from minav_core.pretrain.worlds import HELDOUT_SEEDS, PRETRAIN_SEEDS
 
 
@@ -119,16 +118,4 @@ class PretrainParams(Section):
 
 def load_pretrain_params(path: str | Path = "pretrain/params.yaml") -> PretrainParams:
     """Read and validate pretrain/params.yaml; ParamsError with one line naming the key."""
-    path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ParamsError(f"{path}: not found (expected the pretraining params file)") from None
-    except yaml.YAMLError as exc:
-        raise ParamsError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
-    if not isinstance(raw, dict):
-        raise ParamsError(f"{path}: expected a mapping of sections at the top level")
-    try:
-        return PretrainParams.model_validate(raw)
-    except ValidationError as err:
-        raise ParamsError(_format_error(path, err)) from None
+    return load_model(path, PretrainParams, "the pretraining params file")
