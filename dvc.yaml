@@ -75,6 +75,7 @@ stages:
       deps:
         - data/traj/${item.name}.zarr
         - minav_core/encoders
+        - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
         - stages/encode.py
       params:
         - encode
@@ -89,6 +90,7 @@ stages:
       deps:
         - data/traj/${item.name}.zarr
         - minav_core/encoders
+        - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
         - stages/encode.py
       params:
         - encode
