@@ -100,7 +100,7 @@ class CollectConfig(Section):
 
 # ---------------------------------------------------------------- encode / goals
 class EncodeConfig(Section):
-    model: str = "minav-sim-encoder"  # hub id, local directory, or a built-in ("random-cnn", "thumbnail")
+    model: str = "random-cnn"  # hub id, local directory, or a built-in ("random-cnn", "thumbnail")
     revision: str | None = None  # hub revision for hub ids
     feature: Literal["cls", "mean", "grid"] = "cls"  # CLS token, mean patch token, or patch tokens pooled to grid x grid
     grid: int = Field(4, ge=1, le=16)  # pooling grid for feature == grid
