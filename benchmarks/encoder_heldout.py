@@ -8,7 +8,7 @@ them is a pretraining world. Encoders, all through `load_encoder` (the encode st
 encoder under test with each feature (cls, mean, grid 4x4), a randomly initialised DINOv3 of the
 same configuration, `random-cnn` and `thumbnail`. Per encoder: recall@1 of a perturbed view
 (<= 0.25 m, <= 15 deg) against a database of 600 views per world, AUC of near (< 0.5 m, < 45 deg)
-vs far (> 2 m) pairs, images/s (measured side by side in this run), and on a pink-noise
+vs far (> 2 m) pairs, images/s (median of 3 interleaved rounds over 512 views), and on a pink-noise
 exploration of `standard` (seed 0: the first steps of the pipeline's shard s0) the precision of
 the similarity-reward threshold that `calibrate_thresholds` derives without pose.
 Writes <out>/heldout.csv, heldout.json and cosine_vs_distance.png.
@@ -42,6 +42,7 @@ def main() -> None:
     ap.add_argument("--explore-steps", type=int, help="steps of the standard exploration, 0 = skip (default: heldout.explore_steps)")
     ap.add_argument("--only", default="", help="comma-separated encoder labels (default: all)")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--speed-rounds", type=int, default=3, help="interleaved timing rounds per encoder")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     out = Path(args.out)
@@ -52,7 +53,7 @@ def main() -> None:
     sizes = {k: v for k, v in (("n_db", args.n_db), ("n_query", args.n_query), ("explore_steps", args.explore_steps))
              if v is not None}
     p = p.model_copy(update={"heldout": p.heldout.model_copy(update=sizes)})
-    rows, curves = heldout_table(args.model, p, labels)
+    rows, curves = heldout_table(args.model, p, labels, speed_rounds=args.speed_rounds)
 
     import pandas as pd
 

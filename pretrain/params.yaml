@@ -49,7 +49,7 @@ train:
   weight_decay: 0.05
   warmup: 0.05
   grad_clip: 1.0
-  precision: fp32       # measured: bf16 autocast is slower here (17 vs 22 images/s fwd+bwd)
+  precision: fp32       # bf16 autocast measured slower under load (17 vs 22 images/s), faster idle (176 vs 129)
   threads: 2
   log_every: 25
   seed: 0

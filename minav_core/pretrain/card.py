@@ -72,7 +72,8 @@ worlds; recall@1 of a perturbed view (<= 0.25 m, <= 15 deg) against 600 database
 world, AUC of near (< 0.5 m, < 45 deg) vs far (> 2 m) pairs, embeddings centred on the
 database mean as the pipeline does; reward precision: the share of frame pairs of a
 pink-noise exploration of `standard` above the calibrated reward threshold that are truly
-within 0.5 m and 45 deg. Images/s: encoding on the shared CPU, side by side in one run.
+within 0.5 m and 45 deg. Images/s: encoding 512 views on the shared CPU, median of 3 rounds
+interleaved over the encoders.
 
 {_table(heldout)}
 """

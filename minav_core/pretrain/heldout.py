@@ -100,25 +100,28 @@ def builtin_world_configs(names=("simple", "standard", "complex", "medium"), tex
     return {n: WorldConfig(name=n, texture_seed=texture_seed) for n in names}
 
 
-def evaluate_encoder(encode_cfg, view_sets: list[ViewSet]) -> dict:
-    """Encode every view set through `load_encoder` (the encode stage's path); per-world metrics,
-    their mean, and encoding throughput (images/s over all views)."""
-    import time
-
-    from minav_core.encoders import load_encoder
-
-    encoder = load_encoder(encode_cfg)
-    encoder.encode(view_sets[0].frames[:encode_cfg.batch_size])  # warm-up, not timed
-    per_world, seconds, images = {}, 0.0, 0
-    for views in view_sets:
-        t0 = time.perf_counter()
-        emb, _ = encoder.encode(views.frames)
-        seconds += time.perf_counter() - t0
-        images += len(views.frames)
-        per_world[views.world] = place_metrics(emb, views)
-    return {"info": encoder.info, "worlds": per_world, "images_per_s": images / max(seconds, 1e-9),
+def evaluate_encoder(encoder, view_sets: list[ViewSet]) -> dict:
+    """Per-world metrics of a loaded FrameEncoder (the encode stage's path) and their means."""
+    per_world = {views.world: place_metrics(encoder.encode(views.frames)[0], views) for views in view_sets}
+    return {"worlds": per_world,
             "recall_at_1": float(np.mean([m["recall_at_1"] for m in per_world.values()])),
             "auc": float(np.mean([m["auc"] for m in per_world.values()]))}
+
+
+def interleaved_throughput(encoders: dict, frames: np.ndarray, rounds: int = 3) -> dict[str, float]:
+    """Median images/s per encoder over `rounds` rounds that visit every encoder in turn on the same
+    frames, so a load change on a shared machine hits all encoders alike."""
+    import time
+
+    for enc in encoders.values():
+        enc.encode(frames[:32])  # warm-up
+    times: dict[str, list[float]] = {label: [] for label in encoders}
+    for _ in range(rounds):
+        for label, enc in encoders.items():
+            t0 = time.perf_counter()
+            enc.encode(frames)
+            times[label].append(len(frames) / (time.perf_counter() - t0))
+    return {label: float(np.median(v)) for label, v in times.items()}
 
 
 def comparison_configs(model: str, random_dir: str, size: int) -> dict:
@@ -138,14 +141,14 @@ def comparison_configs(model: str, random_dir: str, size: int) -> dict:
     }
 
 
-def reward_precision(encode_cfg, explore_data) -> dict:
-    """On an exploration (frames, episode_ends, pose): the reward threshold that `calibrate_thresholds`
-    derives without pose, and its precision / recall against true nearness (< 0.5 m, < 45 deg)."""
+def reward_precision(encoder, explore_data) -> dict:
+    """With a loaded FrameEncoder, on an exploration (frames, episode_ends, pose): the reward threshold
+    that `calibrate_thresholds` derives without pose, and its precision / recall against true
+    nearness (< 0.5 m, < 45 deg)."""
     from minav_core.config import GoalsConfig
-    from minav_core.encoders import load_encoder
     from minav_core.goals import calibrate_thresholds, threshold_precision_recall
 
-    emb, _ = load_encoder(encode_cfg).encode(explore_data.frames)
+    emb, _ = encoder.encode(explore_data.frames)
     center = embedding_center(emb)
     thresholds = calibrate_thresholds(emb, explore_data.episode_ends, GoalsConfig(), center=center)
     pr = threshold_precision_recall(emb, explore_data.pose, {"reward": thresholds["reward_threshold"]}, center=center)
@@ -153,15 +156,17 @@ def reward_precision(encode_cfg, explore_data) -> dict:
             "reward_recall": pr["reward_recall"]}
 
 
-def heldout_table(model: str, params, labels: list[str] | None = None,
-                  log=print) -> tuple[list[dict], dict[str, np.ndarray]]:
-    """Rows (one per encoder: mean and per-world recall@1 and AUC, images/s, reward precision on an
-    exploration of `standard`) and mean cosine-vs-distance curves, on the built-in worlds and the
-    procedural held-out worlds of `params` (PretrainParams; sizes from `params.heldout`)."""
+def heldout_table(model: str, params, labels: list[str] | None = None, speed_frames: int = 512,
+                  speed_rounds: int = 3, log=print) -> tuple[list[dict], dict[str, np.ndarray]]:
+    """Rows (one per encoder: mean and per-world recall@1 and AUC, images/s by `interleaved_throughput`
+    on `speed_frames` views, reward precision on an exploration of `standard`) and mean
+    cosine-vs-distance curves, on the built-in worlds and the procedural held-out worlds of `params`
+    (PretrainParams; sizes from `params.heldout`)."""
     import tempfile
 
     from minav_core.collect import explore
     from minav_core.config import CollectConfig, ShardConfig
+    from minav_core.encoders import load_encoder
     from minav_core.pretrain.train import build_model
     from minav_core.pretrain.worlds import world_config
     from minav_core.sim.world import World
@@ -179,16 +184,21 @@ def heldout_table(model: str, params, labels: list[str] | None = None,
     with tempfile.TemporaryDirectory() as random_dir:
         build_model(params.model, seed=12345).save_pretrained(random_dir)
         configs = comparison_configs(model, random_dir, params.model.input_size)
-        for label in labels or list(configs):
+        labels = labels or list(configs)
+        for label in labels:
             if label not in configs:
                 raise ValueError(f"heldout: unknown encoder label '{label}' (expected one of {', '.join(configs)})")
-            res = evaluate_encoder(configs[label], view_sets)
+        encoders = {label: load_encoder(configs[label]) for label in labels}
+        speed = interleaved_throughput(encoders, np.concatenate([v.frames for v in view_sets])[:speed_frames],
+                                       speed_rounds)
+        for label, encoder in encoders.items():
+            res = evaluate_encoder(encoder, view_sets)
             row = {"encoder": label, "recall_at_1": res["recall_at_1"], "auc": res["auc"],
-                   "images_per_s": res["images_per_s"], "dim": res["info"]["dim"]}
+                   "images_per_s": speed[label], "dim": encoder.info["dim"]}
             for name, m in res["worlds"].items():
                 row[f"recall_at_1/{name}"], row[f"auc/{name}"] = m["recall_at_1"], m["auc"]
             if explore_data is not None:
-                row.update(reward_precision(configs[label], explore_data))
+                row.update(reward_precision(encoder, explore_data))
             rows.append(row)
             curves[label] = np.nanmean([m["curve"] for m in res["worlds"].values()], axis=0)
             log(f"{label}: recall@1 {row['recall_at_1']:.3f}  AUC {row['auc']:.3f}  {row['images_per_s']:.0f} images/s")
