@@ -40,10 +40,10 @@ collect:
   frame_chunk: 256      # frames per Zarr chunk
 
 encode:
-  model: random-cnn     # built-in (random-cnn, thumbnail), a local directory, or a hub id
+  model: minav_core/assets/sim_encoder  # the project's pretrained ViT (pretrain/); or random-cnn, thumbnail, a local directory, a hub id
   revision: null        # hub revision for hub ids
-  feature: grid         # cls | mean | grid
-  grid: 2               # pooling grid for feature: grid (2x2 ties 4x4 on place recall at a quarter of the size)
+  feature: cls          # cls | mean | grid (CLS: best held-out near/far AUC, 192-d, so training runs fast)
+  grid: 2               # pooling grid for feature: grid (random-cnn: 2x2 ties 4x4 on place recall at a quarter of the size)
   input_height: 128     # model input, a multiple of the patch size
   input_width: 128
   batch_size: 128
@@ -69,9 +69,9 @@ train:
   mode: image           # image | state (ground-truth pose features, diagnostic)
   reward: similarity    # similarity | ground_truth (diagnostic)
   history: 4
-  steps: 5000
+  steps: 10000          # rung 1 (pose + true reward) SR 0.14/0.50/0.72/0.68 at 3k/6k/9k/12k steps
   batch_size: 256
-  save_every: 500
+  save_every: 1000
   hidden: 256
   layers: 3
   projector: 0
@@ -88,7 +88,7 @@ train:
   policy_noise: 0.2
   noise_clip: 0.5
   policy_freq: 2
-  actor_loss: normalized
+  actor_loss: raw       # the paper's -Q + 0.001 BC: rung 1 SR 0.50/0.36 (2 seeds) vs normalized 0.08/0.24 at 6k steps
   bc_lambda: 0.001
   alpha: 2.5
   actor_last_init: 0.001

@@ -140,9 +140,9 @@ class TrainConfig(Section):
     mode: Literal["image", "state"] = "image"  # state: ground-truth pose features (diagnostic, simulation only)
     reward: Literal["similarity", "ground_truth"] = "similarity"  # ground_truth: pose within distance/heading (diagnostic)
     history: int = Field(4, ge=1, le=16)  # stacked frames per state
-    steps: int = Field(5000, ge=1)  # gradient steps
+    steps: int = Field(10000, ge=1)  # gradient steps
     batch_size: int = Field(256, ge=2)
-    save_every: int = Field(500, ge=1)  # checkpoint period, steps
+    save_every: int = Field(1000, ge=1)  # checkpoint period, steps
     hidden: int = Field(256, ge=8)  # MLP width
     layers: int = Field(3, ge=1, le=8)  # hidden layers per MLP
     projector: int = Field(0, ge=0)  # width of the shared per-frame projector (0 = none)
@@ -159,7 +159,7 @@ class TrainConfig(Section):
     policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
     noise_clip: float = Field(0.5, ge=0)
     policy_freq: int = Field(2, ge=1)  # actor and target update every this many critic steps
-    actor_loss: Literal["raw", "normalized"] = "normalized"  # raw: -Q + lambda*BC (paper); normalized: -alpha*Q/mean|Q| + BC (TD3+BC)
+    actor_loss: Literal["raw", "normalized"] = "raw"  # raw: -Q + lambda*BC (paper); normalized: -alpha*Q/mean|Q| + BC (TD3+BC)
     bc_lambda: float = Field(0.001, ge=0)  # paper's BC weight in the raw form
     alpha: float = Field(2.5, ge=0)  # TD3+BC alpha in the normalized form
     actor_last_init: float = Field(1e-3, gt=0)  # uniform init scale of the actor's last layer

@@ -5,8 +5,8 @@ Reads data/emb, data/traj and data/goals; writes data/train/checkpoints/step_XXX
 under dvclive/train and metrics/train.json.
 
 Profiles. Paper (GPU laptop): batch_size 1024, 50,000 steps, save_every 1000 (sizes unstated).
-CPU default (params.yaml / TrainConfig): batch_size 256, 5,000 steps, save_every 500,
-3 x 256 MLPs, tau 0.02, normalized actor loss, one thread, bf16 autocast where the CPU has it.
+CPU default (params.yaml / TrainConfig): batch_size 256, 10,000 steps, save_every 1000,
+3 x 256 MLPs, tau 0.02, the paper's raw actor loss, one thread, bf16 autocast where the CPU has it.
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """The DVC pipeline end to end on a tiny params set, in a temporary git repository.
 
 Covers: a full `dvc repro`, a no-op rerun, adding a shard reruns only that shard's collect
-and encode, and a kill -9 in the middle of collect leaves no partial shard and the rerun
-succeeds.
+and encode, a kill -9 in the middle of collect leaves no partial shard and the rerun
+succeeds, and a kill -9 during encode or train is followed by a rerun whose outputs equal
+those of an uninterrupted run.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import json
 import time
 from pathlib import Path
 
@@ -91,3 +93,68 @@ def test_kill_during_collect_then_rerun(repo):
     assert not (repo / "data/traj/s2.zarr").exists()
     _run(repo, "dvc", "repro", "collect@2")
     assert (repo / "data/traj/s2.zarr").exists() and not tmp.exists()
+
+
+def _start(repo: Path, *args: str) -> subprocess.Popen:
+    return subprocess.Popen(args, cwd=repo, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def _lock_outs(repo: Path, stage: str) -> dict:
+    """The md5 of each output of a stage, as dvc.lock records them."""
+    lock = yaml.safe_load((repo / "dvc.lock").read_text())["stages"][stage]
+    return {out["path"]: out["md5"] for out in lock["outs"]}
+
+
+def _deterministic(metrics_file: Path) -> dict:
+    """A metrics file without its wall-clock figures."""
+    metrics = json.loads(metrics_file.read_text())
+    return {k: v for k, v in metrics.items() if "seconds" not in k and "per_s" not in k}
+
+
+def test_kill_during_encode_then_rerun_matches(repo):
+    _run(repo, "dvc", "repro")
+    reference = _lock_outs(repo, "encode@0")
+    proc = _start(repo, "dvc", "repro", "-f", "-s", "encode@0")
+    assert proc.stdout is not None
+    for line in proc.stdout:  # kill once DVC has removed the old output and started the stage
+        if line.startswith("Running stage 'encode@0'"):
+            time.sleep(0.5)
+            break
+    _kill(proc)
+    assert not (repo / "data/emb/s0.zarr").exists(), "a killed encode left an embedding store in place"
+    _run(repo, "dvc", "repro")
+    assert _lock_outs(repo, "encode@0") == reference
+
+
+def test_kill_during_train_then_rerun_matches(repo):
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["train"].update(steps=600, save_every=20)  # long enough to be killed mid-run
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    _run(repo, "dvc", "repro")
+    reference = {"train": _deterministic(repo / "metrics/train.json"), "eval": _deterministic(repo / "metrics/eval.json"),
+                 "outs": _lock_outs(repo, "train")}
+    started = time.time()
+    proc = _start(repo, "dvc", "repro", "-f", "-s", "train")
+    first = repo / "data/train/checkpoints/step_000020"
+
+    def written_by_this_run() -> bool:
+        try:
+            return first.stat().st_mtime >= started
+        except FileNotFoundError:
+            return False
+
+    deadline = started + 120
+    while not written_by_this_run() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    _kill(proc)
+    assert first.exists() and not (repo / "data/train/checkpoints/step_000600").exists(), "train was not killed mid-run"
+    _run(repo, "dvc", "repro")
+    assert _deterministic(repo / "metrics/train.json") == reference["train"]
+    assert _deterministic(repo / "metrics/eval.json") == reference["eval"]
+    assert _lock_outs(repo, "train") == reference["outs"]
