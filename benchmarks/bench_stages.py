@@ -34,8 +34,9 @@ def timed_repro(args: list[str]) -> tuple[list[tuple[str, float]], float]:
     """Run `dvc repro ARGS`, streaming its output; (stage, seconds) in run order, total seconds."""
     t0 = time.perf_counter()
     marks: list[tuple[str, float]] = []
-    proc = subprocess.Popen(["dvc", "repro", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    bin_dir = str(Path(sys.executable).parent)  # the environment's dvc and minav, as `make` puts them on PATH
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"), "PATH": bin_dir + os.pathsep + os.environ["PATH"]}
+    proc = subprocess.Popen(["dvc", "repro", *args], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     assert proc.stdout is not None
     for line in proc.stdout:
         sys.stdout.write(line)
