@@ -4,8 +4,9 @@
     python scripts/exp_table.py --readme           # ... and rewrites the README's exp-table block
     dvc exp show --json > exps.json && python scripts/exp_table.py --json exps.json
 
-One row per experiment (and one for the baseline commit): the parameters it changed from the
-baseline (what `dvc exp run -S ...` set), then the evaluation metrics from metrics/eval.json
+One row per experiment, one for the workspace (the last `dvc repro`) and one for the baseline
+commit when its metrics are in git: the parameters each changed from the baseline (what
+`dvc exp run -S ...` set), then the evaluation metrics from metrics/eval.json
 (ground-truth success rate, STL, the random and BC baselines) and the FQE-selected step.
 """
 
@@ -61,11 +62,14 @@ def _short(value: Any) -> str:
 def rows_from_exp_show(data: list[dict]) -> list[dict[str, str]]:
     """The baseline commit(s) and their experiments, as table rows (strings)."""
     rows = []
+    commits = [c for c in data if c.get("rev") != "workspace"]
     for commit in data:
-        if commit.get("rev") == "workspace":
-            continue
-        base = _params(commit)
-        entries = [(commit.get("name") or commit["rev"][:7], commit, True)]
+        if commit.get("rev") == "workspace":  # the last `dvc repro`, compared with the commit it sits on
+            base = _params(commits[0]) if commits else _params(commit)
+            entries = [("workspace", commit, False)]
+        else:
+            base = _params(commit)
+            entries = [(commit.get("name") or commit["rev"][:7], commit, True)]
         for exp in commit.get("experiments") or []:
             for rev in exp.get("revs") or []:
                 entries.append((exp.get("name") or rev.get("name") or rev["rev"][:7], rev, False))
