@@ -30,6 +30,8 @@ COLUMNS = [  # (header, metrics file, key, format)
     ("random SR", "metrics/eval.json", "random_success_rate", "{:.0%}"),
     ("BC SR", "metrics/eval.json", "bc_success_rate", "{:.0%}"),
     ("selected step", "metrics/fqe.json", "selected_step", "{:.0f}"),
+    ("best checkpoint SR", "metrics/fqe.json", "best_sr", "{:.0%}"),  # only with fqe.measure_sr
+    ("Spearman FQE-SR", "metrics/fqe.json", "spearman_fqe_sr", "{:.2f}"),
     ("frames", "metrics/collect.json", "frames", "{:.0f}"),
 ]
 
