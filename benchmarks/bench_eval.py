@@ -23,7 +23,7 @@ fqe-select does; prints both wall times and their ratio (the issue's budget: <= 
 from __future__ import annotations
 
 import argparse
-import platform
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,12 +31,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-
-def _cpu() -> str:
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return platform.processor()
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import cpu_model  # noqa: E402
 
 
 def _fresh_policy(params, directory: Path) -> Path:
@@ -110,7 +106,7 @@ def bench_eval(params, policy: Path | None, episodes: int | None) -> None:
     print(f"\nevaluation: {n} episodes, max {params.evaluate.max_steps} steps, world {params.world.name}, camera "
           f"{params.camera.width}x{params.camera.height}, encoder {params.encode.model} at "
           f"{params.encode.input_height}x{params.encode.input_width}; policy {policy}")
-    print(f"machine: {_cpu()}, torch threads {torch.get_num_threads()}")
+    print(f"machine: {cpu_model()}, torch threads {torch.get_num_threads()}")
     print(f"{'variant':34s} {'seconds':>8s} {'robot-steps':>11s} {'steps/s':>8s} {'vs batched':>10s} {'SR':>5s}")
     base = rows[0][1]
     for label, sec, total, succ, _ in rows:
@@ -149,7 +145,7 @@ def bench_fqe(params) -> None:
     k = len(dirs)
     fqe_steps = k * params.fqe.steps + params.fqe.anchor_steps
     print(f"\nFQE vs training on {data.n_frames} frames ({data.mode} mode, D={data.feature_dim}), device {device}, "
-          f"bf16 {trainer.bf16}, torch threads {torch.get_num_threads()}, {_cpu()}")
+          f"bf16 {trainer.bf16}, torch threads {torch.get_num_threads()}, {cpu_model()}")
     print(f"training: {cfg.steps} steps (batch {cfg.batch_size}), {k} checkpoints: {train_s:.1f} s "
           f"({cfg.steps / train_s:.0f} steps/s)")
     print(f"FQE: {params.fqe.anchor_steps} anchor steps + {k} checkpoints x {params.fqe.steps} steps, batch "
