@@ -103,8 +103,8 @@ train:
   seed: 0
 
 fqe:
-  steps: 200            # FQE steps per checkpoint, each from a copy of the anchor
-  anchor_steps: 1000    # steps of the shared anchor fit to the mixture of all checkpoints
+  steps: 1000           # FQE steps per checkpoint, each from a copy of the anchor (200: Spearman 0.22-0.26 vs true SR on rung 1; 1000: 0.81-0.92)
+  anchor_steps: 2000    # steps of the shared anchor fit to the mixture of all checkpoints
   batch_size: 128
   hidden: 256
   layers: 2

@@ -184,8 +184,8 @@ class TrainConfig(Section):
 
 
 class FQEConfig(Section):
-    steps: int = Field(200, ge=1)  # FQE gradient steps per checkpoint, each from a copy of the anchor
-    anchor_steps: int = Field(1000, ge=0)  # steps of the shared anchor fit to the mixture of all checkpoints
+    steps: int = Field(1000, ge=1)  # FQE gradient steps per checkpoint, each from a copy of the anchor
+    anchor_steps: int = Field(2000, ge=0)  # steps of the shared anchor fit to the mixture of all checkpoints
     batch_size: int = Field(128, ge=2)  # transitions per FQE step
     hidden: int = Field(256, ge=8)  # FQE critic MLP width
     layers: int = Field(2, ge=1, le=8)  # FQE critic hidden layers
