@@ -2,8 +2,8 @@
 
 Covers: a full `dvc repro`, a no-op rerun, adding a shard reruns only that shard's collect
 and encode, a kill -9 in the middle of collect leaves no partial shard and the rerun
-succeeds, and a kill -9 during encode or train is followed by a rerun whose outputs equal
-those of an uninterrupted run.
+succeeds, changing a train parameter reruns train onward and nothing upstream, and a kill -9
+during encode or train is followed by a rerun whose outputs equal those of an uninterrupted run.
 """
 
 from __future__ import annotations
@@ -136,7 +136,12 @@ def test_kill_during_train_then_rerun_matches(repo):
     params = yaml.safe_load((repo / "params.yaml").read_text())
     params["train"].update(steps=600, save_every=20)  # long enough to be killed mid-run
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    _run(repo, "dvc", "repro")
+    _run(repo, "dvc", "repro")  # earlier tests' shards first, so the next run changes train params only
+    params["train"].update(seed=1)
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    ran = _ran_stages(_run(repo, "dvc", "repro"))
+    assert {"train", "fqe-select", "evaluate"} <= ran
+    assert not any(name.split("@")[0] in {"collect", "encode", "filter-goals", "coverage"} for name in ran), ran
     reference = {"train": _deterministic(repo / "metrics/train.json"), "eval": _deterministic(repo / "metrics/eval.json"),
                  "outs": _lock_outs(repo, "train")}
     started = time.time()
