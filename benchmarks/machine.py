@@ -3,18 +3,11 @@
 from __future__ import annotations
 
 import os
-import platform
 from pathlib import Path
 
+from minav_core.machine import cpu_model
 
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
+__all__ = ["cpu_model", "describe_machine", "replace_block"]
 
 
 def describe_machine() -> str:

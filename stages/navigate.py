@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import enum
 import json
-import platform
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from minav_core.machine import cpu_model
 from stages.common import params_of, stage
 
 
@@ -52,16 +52,6 @@ def _load_goal(path: Path, params) -> "np.ndarray":  # noqa: F821
     except ValueError as exc:
         raise NavigateError(f"--goal {path}: {exc}") from None
     return fit_frame(rgb, params.camera.width, params.camera.height, params.ingest.fit)
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 @stage
@@ -143,7 +133,7 @@ def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (c
     lat, cpu = result.latency_ms, result.cpu_ms
     print(f"navigate: {outcome}. Latency per step (encode + policy): median {np.median(lat):.1f} ms, "
           f"p90 {np.percentile(lat, 90):.1f} ms wall-clock, median {np.median(cpu):.1f} ms CPU time, over {lat.size} "
-          f"steps on {_cpu_name()} ({device}, {torch.get_num_threads()} threads); period {1e3 / p.robot.control_hz:.0f} ms")
+          f"steps on {cpu_model()} ({device}, {torch.get_num_threads()} threads); period {1e3 / p.robot.control_hz:.0f} ms")
 
 
 if __name__ == "__main__":
