@@ -47,6 +47,13 @@ def retrieval_error(feat: torch.Tensor, pose: torch.Tensor, ep_start: torch.Tens
             "within_0.5m": float((err < 0.5).float().mean()), "heading_median_deg": float(dyaw.median())}
 
 
+def joint_obs(data, t: torch.Tensor, goal: torch.Tensor, history: int) -> torch.Tensor:
+    """[stacked frames of t, goal frame] features, as the actor and critic read them."""
+    from minav_core.relabel import stack_indices
+
+    return torch.cat([data.feat[stack_indices(t, data.ep_start, history)].float().flatten(1), data.feat[goal].float()], 1)
+
+
 def train(params, overrides: dict, steps: int):
     from minav_core.dataset import load_offline_data
     from minav_core.relabel import HindsightSampler
@@ -63,12 +70,10 @@ def train(params, overrides: dict, steps: int):
 def value_ranking(trainer, data, history: int, pairs: int = 4000) -> float:
     from scipy.stats import spearmanr
 
-    from minav_core.relabel import stack_indices
-
     g = torch.Generator().manual_seed(0)
     t = torch.randint(data.n_frames, (pairs,), generator=g)
     goal = torch.randint(data.n_frames, (pairs,), generator=g)
-    obs = torch.cat([data.feat[stack_indices(t, data.ep_start, history)].float().flatten(1), data.feat[goal].float()], 1)
+    obs = joint_obs(data, t, goal, history)
     with torch.no_grad():
         v = trainer.critic.q_obs(obs, trainer.actor.act(obs)).min(dim=0).values
     dist = torch.linalg.vector_norm(data.pose[t, :2] - data.pose[goal, :2], dim=1)
@@ -77,7 +82,7 @@ def value_ranking(trainer, data, history: int, pairs: int = 4000) -> float:
 
 def image_actor_on_pose_critic(params, pose_tr, pose_data, image_data, steps: int):
     """Part 4: an image actor maximizing the frozen pose critic (same frames, same goals)."""
-    from minav_core.relabel import HindsightSampler, stack_indices
+    from minav_core.relabel import HindsightSampler
     from minav_core.td3bc import TD3BC
 
     cfg = params.train.model_copy(update={"mode": "image", "reward": "ground_truth"})
@@ -86,12 +91,13 @@ def image_actor_on_pose_critic(params, pose_tr, pose_data, image_data, steps: in
     critic, sampler, h = pose_tr.critic.requires_grad_(False), HindsightSampler(image_data, cfg), cfg.history
 
     def obs(data, t, goal):
-        return torch.cat([data.feat[stack_indices(t, data.ep_start, h)].float().flatten(1), data.feat[goal].float()], 1)
+        return joint_obs(data, t, goal, h)
 
     for _ in range(steps):
         t, _, goal = sampler.sample_indices(cfg.batch_size)
         a = actor.act(obs(image_data, t, goal))
-        loss = -critic.q_obs(obs(pose_data, t, goal), a, m=1)[0].mean() + cfg.bc_lambda * (a - image_data.actions[t]).pow(2).sum(1).mean()
+        bc = (a - image_data.actions[t]).pow(2).sum(1).mean()
+        loss = -critic.q_obs(obs(pose_data, t, goal), a, m=1)[0].mean() + cfg.bc_lambda * bc
         opt.zero_grad(set_to_none=True)
         loss.backward()
         torch.nn.utils.clip_grad_norm_(actor.parameters(), cfg.grad_clip)
@@ -132,26 +138,29 @@ def main() -> None:
 
     encoder, bank, bank_pose = load_encoder(params.encode), image_data.feat.float(), image_data.pose.float()
     norm = pose_data.state_norm
-    act = lambda stack, goal: pose_tr.actor(stack.flatten(1).float(), goal.float()).numpy()  # noqa: E731
-
-    def retrieved(frames, poses):
-        e = embed_frames(encoder, frames, image_data.center, "cpu").float()
-        return pose_features(bank_pose[(e @ bank.T).argmax(dim=1)], norm)
-
     image_actor, q = image_actor_on_pose_critic(params, pose_tr, pose_data, image_data, steps)
-    image_feats = lambda frames, poses: embed_frames(encoder, frames, image_data.center, "cpu").float()  # noqa: E731
-    image_act = lambda stack, goal: image_actor(stack.flatten(1).float(), goal.float()).numpy()  # noqa: E731
 
-    evaluator = Evaluator(params)
-    sr = {}
-    for name, feats in (("true pose", lambda frames, poses: pose_features(torch.from_numpy(np.asarray(poses)), norm)),
-                        ("retrieved pose", retrieved)):
+    def image_feats(frames, poses):
+        return embed_frames(encoder, frames, image_data.center, "cpu").float()
+
+    def actor_fn(actor):
+        return lambda stack, goal: actor(stack.flatten(1).float(), goal.float()).numpy()
+
+    def true_pose(frames, poses):
+        return pose_features(torch.from_numpy(np.asarray(poses)), norm)
+
+    def retrieved_pose(frames, poses):  # the pose of the most similar dataset frame
+        return pose_features(bank_pose[(image_feats(frames, poses) @ bank.T).argmax(dim=1)], norm)
+
+    runs = {"pose policy fed the true pose": (pose_tr.actor, true_pose),
+            "pose policy fed the retrieved pose": (pose_tr.actor, retrieved_pose),
+            "image actor trained on the pose critic": (image_actor, image_feats)}
+    evaluator, sr = Evaluator(params), {}
+    for name, (actor, feats) in runs.items():
         with torch.no_grad():
-            s = summarize(evaluator.run(EvalPolicy(name, act, feats, params.train.history), evaluator.goals_proxy()).episodes)
+            policy = EvalPolicy(name, actor_fn(actor), feats, params.train.history)
+            s = summarize(evaluator.run(policy, evaluator.goals_proxy()).episodes)
         sr[name] = (s["success_rate"], s["stl"], s["episodes"])
-    with torch.no_grad():
-        s = summarize(evaluator.run(EvalPolicy("image actor", image_act, image_feats, params.train.history),
-                                    evaluator.goals_proxy()).episodes)
 
     enc = image_data.encoder
     lines = [
@@ -167,9 +176,7 @@ def main() -> None:
         f"{loc['heading_median_deg']:.1f} deg |",
         f"| Spearman V(s, g) vs -distance, pose critic | {rho['pose']:.2f} |",
         f"| Spearman V(s, g) vs -distance, image critic | {rho['image']:.2f} |",
-    ] + [f"| pose policy fed the {k}: SR / STL ({n} episodes) | {a:.0%} / {b:.0%} |" for k, (a, b, n) in sr.items()] + [
-        f"| image actor trained on the pose critic: SR / STL ({s['episodes']} episodes) | {s['success_rate']:.0%} / "
-        f"{s['stl']:.0%} |",
+    ] + [f"| {k}: SR / STL ({n} episodes) | {a:.0%} / {b:.0%} |" for k, (a, b, n) in sr.items()] + [
         f"| pose critic's mean Q on training pairs: image actor / pose actor / random actions | {q['q_image']:.3f} / "
         f"{q['q_pose']:.3f} / {q['q_random']:.3f} |",
         f"| image actor: share of the pose actor's Q advantage over random / turns the same way | "
