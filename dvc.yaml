@@ -121,16 +121,46 @@ stages:
       - plots/ssd_extremes.png:
           cache: false
 
+  distance:
+    # the distance embedding of frames (label-free): train reads features through it
+    cmd: minav distance
+    deps:
+      - data/emb
+      - data/traj
+      - data/goals
+      - minav_core/dataset.py
+      - minav_core/distance.py
+      - minav_core/policy.py
+      - stages/distance.py
+    params:
+      - collect.shards
+      - ingest.shards
+      - distance
+      - train.mode
+      - train.reward
+      - train.gt_distance
+      - train.gt_heading_deg
+      - train.device
+      - train.precision
+      - train.threads
+    outs:
+      - data/distance
+    metrics:
+      - metrics/distance.json:
+          cache: false
+
   train:
     cmd: minav train
     deps:
       - data/emb
       - data/traj
       - data/goals
+      - data/distance
       - minav_core/dataset.py
       - minav_core/relabel.py
       - minav_core/td3bc.py
       - minav_core/policy.py
+      - minav_core/distance.py
       - minav_core/checkpoint.py
       - stages/train.py
     params:
@@ -154,10 +184,12 @@ stages:
       - data/emb
       - data/traj
       - data/goals
+      - data/distance
       - minav_core/dataset.py
       - minav_core/relabel.py
       - minav_core/td3bc.py
       - minav_core/policy.py
+      - minav_core/distance.py
       - minav_core/checkpoint.py
       - stages/train.py
     params:

@@ -65,6 +65,15 @@ filter_goals:
   calib_success_near_quantile: 0.25 # calibrated success threshold: this quantile of near pairs ...
   calib_far_quantile: 0.99          # ... and never below this quantile of far-pair similarity
 
+distance:               # the distance embedding of frames, learned before train (minav_core/distance.py)
+  dim: 32               # embedded size per frame (0 = off: train on the encoder's features)
+  steps: 40000          # expectile-TD steps
+  width: 512            # MLP width
+  batch_size: 256
+  expectile: 0.95       # > 0.5: values follow the best recorded futures
+  gamma: 0.99           # discount, and p of the geometric future goals
+  seed: 0
+
 train:
   mode: image           # image | state (ground-truth pose features, diagnostic)
   reward: similarity    # similarity | ground_truth (diagnostic)

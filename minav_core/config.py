@@ -183,6 +183,18 @@ class TrainConfig(Section):
         return self
 
 
+class DistanceConfig(Section):
+    """The distance embedding learned before training (distance.py; image mode only)."""
+
+    dim: int = Field(32, ge=0)  # k: embedded size per frame (0 = off: train on the encoder's features)
+    steps: int = Field(40000, ge=1)  # expectile-TD steps
+    width: int = Field(512, ge=8)  # MLP width
+    batch_size: int = Field(256, ge=2)
+    expectile: float = Field(0.95, gt=0.5, lt=1)  # > 0.5: values follow the best recorded futures
+    gamma: float = Field(0.99, gt=0, lt=1)  # discount, and p of the geometric future goals
+    seed: int = Field(0, ge=0)
+
+
 class FQEConfig(Section):
     steps: int = Field(1000, ge=1)  # FQE gradient steps per checkpoint, each from a copy of the anchor
     anchor_steps: int = Field(2000, ge=0)  # steps of the shared anchor fit to the mixture of all checkpoints
@@ -254,6 +266,7 @@ class Params(Section):
     collect: CollectConfig
     encode: EncodeConfig = EncodeConfig()
     filter_goals: GoalsConfig = GoalsConfig()
+    distance: DistanceConfig = DistanceConfig()
     train: TrainConfig = TrainConfig()
     fqe: FQEConfig = FQEConfig()
     evaluate: EvalConfig = EvalConfig()

@@ -7,11 +7,13 @@ trainer (`td3bc.py`) builds its networks from the same pieces. Shapes:
 
 Features fed to the actor are made by `embedding_features` (image mode: centred, unit-norm
 encoder embeddings) or `pose_features` (state mode: normalized x, y, cos yaw, sin yaw).
+An actor may carry a frozen `FrameEmbedding` (the learned distance embedding of
+`distance.py`), applied to every frame and the goal before anything else.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import torch
 from torch import nn
@@ -65,6 +67,19 @@ class FrameProjector(nn.Module):
         return self.net(frames)
 
 
+class FrameEmbedding(nn.Module):
+    """Per-frame MLP D -> w -> w -> k (LayerNorm, GELU): the distance embedding phi, in which
+    Euclidean distance between two frames estimates the steps between them (`distance.py`)."""
+
+    def __init__(self, feature_dim: int, width: int, dim: int):
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(feature_dim, width), nn.LayerNorm(width), nn.GELU(),
+                                 nn.Linear(width, width), nn.LayerNorm(width), nn.GELU(), nn.Linear(width, dim))
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:  # [..., D] -> [..., k]
+        return self.net(frames.float())
+
+
 @dataclass(frozen=True)
 class ActorSpec:
     """Everything needed to rebuild an Actor (stored in the checkpoint's config.json)."""
@@ -76,6 +91,8 @@ class ActorSpec:
     projector: int  # 0 = none
     layer_norm: bool
     last_init: float = 1e-3  # uniform init scale of the last layer (only used when building fresh)
+    embedding: int = 0  # k of a frozen FrameEmbedding D -> k applied first (0 = none)
+    embedding_width: int = 0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -88,6 +105,8 @@ class Actor(nn.Module):
         super().__init__()
         self.spec = spec
         d, h = spec.feature_dim, spec.history
+        self.embedding = FrameEmbedding(d, spec.embedding_width, spec.embedding).requires_grad_(False) if spec.embedding else None
+        d = spec.embedding or d
         self.projector = FrameProjector(d, spec.projector) if spec.projector else None
         per_frame = spec.projector or d
         self.net = mlp((h + 1) * per_frame, spec.hidden, spec.layers, ACTION_DIM, spec.layer_norm)
@@ -97,8 +116,11 @@ class Actor(nn.Module):
 
     def pre_tanh(self, obs: torch.Tensor) -> torch.Tensor:
         """obs = [state, goal] [B, (history+1)*D] -> pre-tanh action [B, 3]."""
-        if self.projector is not None:
-            obs = self.projector(obs.reshape(obs.shape[0], self.spec.history + 1, self.spec.feature_dim)).flatten(1)
+        if self.embedding is not None or self.projector is not None:
+            frames = obs.reshape(obs.shape[0], self.spec.history + 1, self.spec.feature_dim)
+            for module in (self.embedding, self.projector):
+                frames = frames if module is None else module(frames)
+            obs = frames.flatten(1)
         return self.net(obs)
 
     def act(self, obs: torch.Tensor) -> torch.Tensor:
@@ -106,3 +128,17 @@ class Actor(nn.Module):
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         return self.act(torch.cat([state, goal], dim=-1))
+
+
+def with_embedding(actor: Actor, embedding: FrameEmbedding) -> Actor:
+    """The deployable actor on raw frame features: `embedding` (frozen) in front of `actor`,
+    which was trained on the embedded features."""
+    first = embedding.net[0]
+    spec = replace(actor.spec, feature_dim=first.in_features, embedding=actor.spec.feature_dim,
+                   embedding_width=first.out_features)
+    full = Actor(spec).to(first.weight.device)
+    full.embedding.load_state_dict(embedding.state_dict())
+    full.net.load_state_dict(actor.net.state_dict())
+    if actor.projector is not None:
+        full.projector.load_state_dict(actor.projector.state_dict())
+    return full.eval()

@@ -122,10 +122,14 @@ def pose_reached(pose: torch.Tensor, goal_pose: torch.Tensor, distance: float, h
 class HindsightSampler:
     """Draws relabelled batches from an OfflineData (all tensors on the data's device)."""
 
-    def __init__(self, data: OfflineData, cfg: TrainConfig, seed: int | None = None):
+    def __init__(self, data: OfflineData, cfg: TrainConfig, seed: int | None = None,
+                 obs_feat: torch.Tensor | None = None):
+        """obs_feat [N, D'] (default data.feat): the per-frame features the observations are
+        made of (the distance embedding's); rewards always score data.feat."""
         if cfg.reward == "ground_truth" and data.pose is None:
             raise ValueError("train.reward=ground_truth needs poses in the trajectory shards")
         self.data, self.cfg = data, cfg
+        self.obs_feat = data.feat if obs_feat is None else obs_feat
         self.device = data.feat.device
         self.starts = transition_starts(data.ep_end)
         if self.starts.numel() == 0:
@@ -139,21 +143,22 @@ class HindsightSampler:
         return t, critic_goals(t, self.data, self.cfg, self.gen), uniform_goals(batch_size, self.data.goal_index, self.gen)
 
     def reward(self, t: torch.Tensor, next_frames: torch.Tensor, goal_idx: torch.Tensor) -> torch.Tensor:
-        """r(s_{t+1}, g) in {0, 1} as float [B]."""
+        """r(s_{t+1}, g) in {0, 1} as float [B]; next_frames [B, H]: the indices of s_{t+1}."""
+        feat = self.data.feat
         if self.cfg.reward == "ground_truth":
             pose = self.data.pose
             hit = pose_reached(pose[t + 1], pose[goal_idx], self.cfg.gt_distance, self.cfg.gt_heading_deg)
         else:
-            hit = stacked_similarity(next_frames, self.data.feat[goal_idx]) >= self.data.reward_threshold
+            hit = stacked_similarity(feat[next_frames], feat[goal_idx]) >= self.data.reward_threshold
         return hit.float()
 
     def sample(self, batch_size: int) -> Batch:
         t, g, ga = self.sample_indices(batch_size)
-        h, feat = self.cfg.history, self.data.feat
+        h, feat = self.cfg.history, self.obs_feat
         frames = stack_indices(t + 1, self.data.ep_start, h + 1)  # f_{t-H+1} .. f_{t+1}
         gather = lambda idx: feat[idx].float().flatten(1)  # noqa: E731  [B, k] -> [B, k*D]
         next_obs = gather(torch.cat([frames[:, 1:], g[:, None]], dim=1))
-        r = self.reward(t, next_obs[:, :-feat.shape[1]].view(batch_size, h, -1), g)
+        r = self.reward(t, frames[:, 1:], g)
         return Batch(
             obs=gather(torch.cat([frames[:, :h], g[:, None]], dim=1)),
             action=self.data.actions[t],

@@ -1,7 +1,8 @@
 """train: goal-conditioned TD3+BC with hindsight relabelling on the offline shards.
 
-Reads data/emb, data/traj and data/goals; writes data/train/checkpoints/step_XXXXXX/
-(minav-policy directories, every train.save_every steps and at the end), training curves
+Reads data/emb, data/traj, data/goals and data/distance (image features are embedded by the
+distance embedding, and every checkpoint carries it in front of the actor); writes
+data/train/checkpoints/step_XXXXXX/ (minav-policy directories, every train.save_every steps and at the end), training curves
 under dvclive/train and metrics/train.json.
 
 Profiles. Paper (GPU laptop): batch_size 1024, 50,000 steps, save_every 1000 (sizes unstated).
@@ -26,6 +27,7 @@ RUNS = {  # run name -> (checkpoints, curves, metrics)
     "bc": (Path("data/train_bc/checkpoints"), Path("dvclive/train_bc"), Path("metrics/train_bc.json")),
 }
 CHECKPOINTS, CURVES, METRICS = RUNS["td3bc"]
+DISTANCE = Path("data/distance")  # the distance stage's embedding (or "off")
 
 
 def checkpoint_dir(step: int, checkpoints: Path = CHECKPOINTS) -> Path:
@@ -60,6 +62,8 @@ def main(params: Path = Path("params.yaml"),
 
     from minav_core.checkpoint import save_policy
     from minav_core.dataset import load_offline_data
+    from minav_core.distance import embed_features, load_embedding
+    from minav_core.policy import with_embedding
     from minav_core.relabel import HindsightSampler
     from minav_core.td3bc import TD3BC, TrainingDiverged, resolve_device, train_loop
 
@@ -70,8 +74,10 @@ def main(params: Path = Path("params.yaml"),
     if device.type == "cpu" and cfg.threads:
         torch.set_num_threads(cfg.threads)
     data = load_offline_data(p).to(device)
-    sampler = HindsightSampler(data, cfg)
-    trainer = TD3BC(cfg, data.feature_dim, device)
+    embedding = load_embedding(DISTANCE, device) if data.mode == "image" else None
+    obs_feat = None if embedding is None else embed_features(embedding, data.feat)
+    sampler = HindsightSampler(data, cfg, obs_feat=obs_feat)
+    trainer = TD3BC(cfg, sampler.obs_feat.shape[1], device)
     meta = policy_meta(p, data)
 
     shutil.rmtree(checkpoints, ignore_errors=True)  # checkpoints of an earlier run are stale
@@ -79,7 +85,8 @@ def main(params: Path = Path("params.yaml"),
     saved: list[Path] = []
 
     def save(step: int) -> None:
-        saved.append(save_policy(checkpoint_dir(step, checkpoints), trainer.actor, {**meta, "step": step}))
+        actor = trainer.actor if embedding is None else with_embedding(trainer.actor, embedding)
+        saved.append(save_policy(checkpoint_dir(step, checkpoints), actor, {**meta, "step": step}))
 
     live = Live(str(curves), save_dvc_exp=False, dvcyaml=None)
 
@@ -91,8 +98,9 @@ def main(params: Path = Path("params.yaml"),
         bar.set_postfix(critic=f"{stats['critic_loss']:.4f}", q=f"{stats['q_mean']:.3f}", sat=f"{stats['saturated']:.2f}")
 
     precision = "bf16" if trainer.bf16 else "fp32"
+    features = "raw features" if embedding is None else f"distance embedding {data.feature_dim} -> {obs_feat.shape[1]}"
     print(f"train: {data.n_frames} frames in {data.n_episodes} episodes, {data.goal_index.numel()} goals, "
-          f"mode={data.mode}, reward={cfg.reward}, {device.type}/{precision}", file=sys.stderr)
+          f"mode={data.mode}, reward={cfg.reward}, {features}, {device.type}/{precision}", file=sys.stderr)
     t0 = time.perf_counter()
     with tqdm(total=cfg.steps, desc="train", unit="step", file=sys.stderr, mininterval=1.0) as bar:
         try:

@@ -40,7 +40,7 @@ def rollout(rng: np.random.Generator, episodes: int, length: int) -> tuple[np.nd
 
 def write_corridor(root: Path, shards: dict[str, int], length: int = 100, seed: int = 0,
                    goal_filter=lambda x: np.ones_like(x, bool), reward_threshold: float = 0.9,
-                   center: np.ndarray | None = None, train: dict | None = None) -> Path:
+                   center: np.ndarray | None = None, train: dict | None = None, distance: dict | None = None) -> Path:
     """Write shards {name: episodes}, data/goals/ and params.yaml under root; return the params path."""
     rng = np.random.default_rng(seed)
     xs = []
@@ -59,7 +59,7 @@ def write_corridor(root: Path, shards: dict[str, int], length: int = 100, seed: 
     (root / "data/goals/stats.json").write_text(json.dumps(
         {"reward_threshold": reward_threshold, "success_threshold": reward_threshold, "encoder": {"id": "corridor-bumps"}}))
     params = {"collect": {"shards": [{"name": n, "seed": i, "minutes": 1} for i, n in enumerate(shards)]},
-              "train": train or {}}
+              "train": train or {}, "distance": distance or {}}
     path = root / "params.yaml"
     path.write_text(yaml.safe_dump(params))
     return path

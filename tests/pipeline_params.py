@@ -12,6 +12,7 @@ def tiny_params(**overrides) -> dict:
     raw["camera"].update(width=32, height=32)
     raw["collect"].update(shards=[{"name": "s0", "seed": 0, "minutes": 0.5}], episode_steps=20, frame_chunk=16)
     raw["encode"].update(model="random-cnn", feature="grid", input_height=32, input_width=32, batch_size=32)
+    raw["distance"].update(dim=4, steps=20, width=16, batch_size=32)
     raw["train"].update(steps=40, batch_size=32, save_every=20, hidden=32, layers=2)
     raw["fqe"].update(steps=10, anchor_steps=20, batch_size=32, hidden=32, start_states=8, eval_goals=4)
     raw["evaluate"].update(goals=2, starts=1, max_steps=4, batch=2)

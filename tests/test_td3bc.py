@@ -193,11 +193,13 @@ def test_nan_in_a_batch_stops_training_and_keeps_the_last_good_checkpoint(tmp_pa
 
 # ---------------------------------------------------------------- the stage
 def test_train_stage_writes_checkpoints_curves_and_metrics(tmp_path, monkeypatch):
-    from stages import train as stage
+    from stages import distance, train as stage
 
-    write_corridor(tmp_path, {"a": 2, "b": 1}, length=40, train=dict(SMALL, steps=20, save_every=10, log_every=5))
+    write_corridor(tmp_path, {"a": 2, "b": 1}, length=40, train=dict(SMALL, steps=20, save_every=10, log_every=5),
+                   distance=dict(dim=4, steps=10, width=16, batch_size=32))
     monkeypatch.chdir(tmp_path)
     (tmp_path / "data/train/checkpoints/step_999999").mkdir(parents=True)  # stale, from an earlier run
+    distance.main(tmp_path / "params.yaml")
     stage.main(tmp_path / "params.yaml")
     ckpts = sorted(d.name for d in (tmp_path / "data/train/checkpoints").iterdir())
     assert ckpts == ["step_000010", "step_000020"]
@@ -208,14 +210,20 @@ def test_train_stage_writes_checkpoints_curves_and_metrics(tmp_path, monkeypatch
     assert curve[0].split("\t")[:2] == ["step", "critic_loss"] and len(curve) == 1 + 4
     _, meta = load_policy(tmp_path / "data/train/checkpoints/step_000020")
     assert meta["thresholds"]["reward"] == 0.9 and meta["robot"]["control_hz"] == 2.0 and meta["mode"] == "image"
+    actor, _ = load_policy(tmp_path / "data/train/checkpoints/step_000020")
+    assert actor.spec.embedding == 4 and actor.spec.feature_dim == 16  # the embedding rides in front of the actor
+    assert json.loads((tmp_path / "metrics/distance.json").read_text())["embedding_distance_spearman"] > -1
 
 
 def test_bc_baseline_trains_the_actor_alone_into_its_own_run(tmp_path, monkeypatch):
-    from stages import train as stage
+    from stages import distance, train as stage
 
-    write_corridor(tmp_path, {"a": 2}, length=40, train=dict(SMALL, steps=10, save_every=10, log_every=5))
+    write_corridor(tmp_path, {"a": 2}, length=40, train=dict(SMALL, steps=10, save_every=10, log_every=5),
+                   distance=dict(dim=0))
     monkeypatch.chdir(tmp_path)
+    distance.main(tmp_path / "params.yaml")  # off: the actor reads the raw features
     stage.main(tmp_path / "params.yaml", bc=True)
+    assert load_policy(tmp_path / "data/train_bc/checkpoints/step_000010")[0].spec.embedding == 0
     assert [d.name for d in (tmp_path / "data/train_bc/checkpoints").iterdir()] == ["step_000010"]
     assert not (tmp_path / "data/train").exists()
     metrics = json.loads((tmp_path / "metrics/train_bc.json").read_text())

@@ -1,0 +1,43 @@
+"""distance: learn the distance embedding of frames (minav_core/distance.py) -> data/distance/.
+
+Reads data/emb, data/traj and data/goals (the reward threshold); writes data/distance/
+(config.json + embedding.safetensors; "off" when distance.dim is 0 or train.mode is state)
+and metrics/distance.json. Its own stage, so that train parameters rerun train only.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from stages.common import limit_threads, params_of, stage, write_metrics
+
+OUT, METRICS = Path("data/distance"), Path("metrics/distance.json")
+
+
+@stage
+def main(params: Path = Path("params.yaml")) -> None:
+    """Fit the distance embedding; save it and metrics/distance.json."""
+    from tqdm import tqdm
+
+    from minav_core.dataset import load_offline_data
+    from minav_core.distance import fit_embedding, save_embedding
+    from minav_core.td3bc import resolve_device
+
+    p = params_of(params)
+    cfg = p.distance
+    limit_threads(p)
+    if cfg.dim == 0 or p.train.mode == "state":
+        save_embedding(OUT, None, {})
+        write_metrics(METRICS, {"dim": 0})
+        print(f"distance: off ({'distance.dim is 0' if cfg.dim == 0 else 'train.mode is state'})", file=sys.stderr)
+        return
+    data = load_offline_data(p).to(resolve_device(p.train.device))
+    with tqdm(total=cfg.steps, desc="distance", unit="step", file=sys.stderr, mininterval=1.0) as bar:
+        fit = fit_embedding(data, cfg, p.train, progress=bar.update)
+    stats = {"dim": cfg.dim, "steps": cfg.steps, **{k: v for k, v in fit.stats.items() if v is not None}}
+    save_embedding(OUT, fit.embedding, stats)
+    write_metrics(METRICS, stats)
+    rho = fit.stats["embedding_distance_spearman"]
+    print(f"distance: {cfg.steps} steps in {stats['embedding_seconds']:.0f} s, {data.feature_dim} -> {cfg.dim}"
+          + ("" if rho is None else f"; Spearman V vs -true distance {rho:.2f} (poses measure only)"), file=sys.stderr)
