@@ -210,6 +210,7 @@ stages:
       - data/traj
       - data/goals
       - minav_core/fqe.py
+      - minav_core/distance.py
       - minav_core/dataset.py
       - minav_core/relabel.py
       - minav_core/td3bc.py

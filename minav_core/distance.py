@@ -13,6 +13,8 @@ What (label-free; Hilbert representations, Park et al. 2024). Learn phi: D -> k 
 by expectile TD on the offline frames, the value of reaching g as minus the steps to it:
 
     y = -(1 - hit(s, g)) + gamma * (1 - hit(s, g)) * V'(s_next, g)
+    y = max(y, -(1 - gamma^k) / (1 - gamma))                 (goal k frames ahead in s's episode:
+                                                             the recording is a path of k steps)
     loss = |tau - 1[y < V'(s, g)]| * (y - V(s, g))^2        (expectile tau > 0.5: the
                                                              best of the recorded futures)
 
@@ -119,17 +121,21 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
     starts, hit, feat = transition_starts(data.ep_end), hit_fn(data, train), data.feat
     bf16 = resolve_bf16(train.precision, device)
+    horizon = 1 / (1 - cfg.gamma)  # |V| never exceeds it
     t0, loss = time.perf_counter(), torch.zeros(())
     for _ in range(cfg.steps):
         t = starts[torch.randint(starts.numel(), (cfg.batch_size,), generator=gen, device=device)]
         u = torch.rand(t.numel(), generator=gen, device=device)
-        g = torch.where(u < CURRENT_GOALS, t, future_goals(t, data.ep_end, cfg.gamma, gen))
-        g = torch.where(u >= 1 - UNIFORM_GOALS, torch.randint(data.n_frames, t.shape, generator=gen, device=device), g)
+        future = torch.where(u < CURRENT_GOALS, t, future_goals(t, data.ep_end, cfg.gamma, gen))
+        uniform = u >= 1 - UNIFORM_GOALS
+        g = torch.where(uniform, torch.randint(data.n_frames, t.shape, generator=gen, device=device), future)
+        floor = torch.where(uniform, -horizon, -(1 - cfg.gamma ** (g - t).float()) / (1 - cfg.gamma))
         done = hit(t, g).float()
         s, s_next, goal = feat[t].float(), feat[t + 1].float(), feat[g].float()
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
             with torch.no_grad():
                 y = -(1 - done) + cfg.gamma * (1 - done) * value(target, s_next, goal)
+                y = torch.maximum(y, floor)
                 weight = torch.where(y >= value(target, s, goal), cfg.expectile, 1 - cfg.expectile)
             loss = (weight * (y - value(phi, s, goal)).pow(2)).mean()
         opt.zero_grad(set_to_none=True)

@@ -34,7 +34,8 @@ and runs `fqe.steps` with its own policy on the same seeded batches. The anchor 
 all checkpoints alike, so no checkpoint is favoured by its place in the order (a chain
 that warm-starts each fit from the previous one made the scores grow with the position in
 the chain), and common batches make the differences between checkpoints low-variance.
-Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the
+Checkpoints that carry the distance embedding (`distance.py`) are split from it: the
+critic is fitted on embedded features, as the trainer's was. Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the
 trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
 """
 
@@ -52,6 +53,8 @@ from torch import nn
 from minav_core.checkpoint import CheckpointError, load_policy
 from minav_core.config import Params
 from minav_core.dataset import OfflineData
+from minav_core.distance import embed_features
+from minav_core.policy import FrameEmbedding, split_embedding
 from minav_core.relabel import HindsightSampler, stack_indices
 from minav_core.td3bc import TwinCritic, resolve_bf16, resolve_device
 
@@ -162,25 +165,42 @@ def score_policies(policies: Sequence[Policy], make_fqe: Callable[[], FQE], make
 
 
 # ---------------------------------------------------------------- checkpoints on the offline data
-def uniform_goal_sampler(data: OfflineData, params: Params, seed: int | None = None) -> HindsightSampler:
+def uniform_goal_sampler(data: OfflineData, params: Params, seed: int | None = None,
+                         obs_feat: torch.Tensor | None = None) -> HindsightSampler:
     """The trainer's sampler and reward with every critic goal uniform from G (seed: fqe.seed)."""
     cfg = params.train.model_copy(update={"critic_future": 0.0, "critic_uniform": 1.0, "critic_current": 0.0})
-    return HindsightSampler(data, cfg, seed=params.fqe.seed if seed is None else seed)
+    return HindsightSampler(data, cfg, seed=params.fqe.seed if seed is None else seed, obs_feat=obs_feat)
 
 
-def start_states(data: OfflineData, history: int, n: int, seed: int) -> torch.Tensor:
-    """min(n, episodes) distinct episode-start states [S, history*D], drawn with `seed`."""
+def start_states(data: OfflineData, history: int, n: int, seed: int, feat: torch.Tensor | None = None) -> torch.Tensor:
+    """min(n, episodes) distinct episode-start states [S, history*D], drawn with `seed`
+    (features: `feat`, default data.feat)."""
+    feat = data.feat if feat is None else feat
     starts = torch.unique(data.ep_start)
     gen = torch.Generator().manual_seed(seed)
     pick = starts[torch.randperm(starts.numel(), generator=gen)[:n].sort().values]
-    return data.feat[stack_indices(pick.to(data.feat.device), data.ep_start, history)].float().flatten(1)
+    return feat[stack_indices(pick.to(feat.device), data.ep_start, history)].float().flatten(1)
 
 
-def eval_goals(data: OfflineData, n: int, seed: int) -> torch.Tensor:
+def eval_goals(data: OfflineData, n: int, seed: int, feat: torch.Tensor | None = None) -> torch.Tensor:
     """n goal features drawn uniformly (with replacement) from the valid goal set G, with `seed`."""
+    feat = data.feat if feat is None else feat
     gen = torch.Generator().manual_seed(seed + 1)
     idx = data.goal_index.cpu()[torch.randint(data.goal_index.numel(), (n,), generator=gen)]
-    return data.feat[idx.to(data.feat.device)].float()
+    return feat[idx.to(feat.device)].float()
+
+
+def shared_embedding(actors: Sequence[nn.Module], dirs: Sequence[Path]) -> tuple[FrameEmbedding | None, list[nn.Module]]:
+    """Split the distance embedding off every actor (`policy.split_embedding`): FQE then fits
+    its critic on embedded features, as the trainer did. All must carry the same one (or none)."""
+    split = [split_embedding(a) for a in actors]
+    first = split[0][0]
+    for d, (emb, _) in zip(dirs, split):
+        same = (emb is None and first is None) or (emb is not None and first is not None and all(
+            torch.equal(a, b) for a, b in zip(emb.state_dict().values(), first.state_dict().values())))
+        if not same:
+            raise CheckpointError(f"{d}: its distance embedding differs from {dirs[0]}'s (checkpoints of different runs?)")
+    return first, [inner for _, inner in split]
 
 
 def make_fqe(params: Params, feature_dim: int, device: torch.device) -> FQE:
@@ -224,10 +244,12 @@ def score_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
     """Anchored FQE score of every checkpoint directory (see the module docstring)."""
     device = resolve_device(params.train.device)
     data = data.to(device)
-    actors = load_checkpoints(dirs, data, params, device)
+    embedding, actors = shared_embedding(load_checkpoints(dirs, data, params, device), dirs)
+    feat = data.feat if embedding is None else embed_features(embedding, data.feat)
+    obs_feat = None if embedding is None else feat
     cfg = params.fqe
-    s0 = start_states(data, params.train.history, cfg.start_states, cfg.seed)
-    goals = eval_goals(data, cfg.eval_goals, cfg.seed)
+    s0 = start_states(data, params.train.history, cfg.start_states, cfg.seed, feat)
+    goals = eval_goals(data, cfg.eval_goals, cfg.seed, feat)
     losses: list[float] = []
 
     def record(i: int, score: float, loss: float) -> None:
@@ -236,7 +258,7 @@ def score_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
             on_scored(i, score, loss)
 
     t0 = time.perf_counter()
-    scores = score_policies([a.act for a in actors], lambda: make_fqe(params, data.feature_dim, device),
-                            lambda seed: uniform_goal_sampler(data, params, seed).sample, s0, goals,
+    scores = score_policies([a.act for a in actors], lambda: make_fqe(params, feat.shape[1], device),
+                            lambda seed: uniform_goal_sampler(data, params, seed, obs_feat).sample, s0, goals,
                             cfg.steps, cfg.batch_size, cfg.anchor_steps, seed=cfg.seed, on_scored=record)
     return FQEResult(scores, losses, time.perf_counter() - t0, int(s0.shape[0]), int(goals.shape[0]))

@@ -142,3 +142,15 @@ def with_embedding(actor: Actor, embedding: FrameEmbedding) -> Actor:
     if actor.projector is not None:
         full.projector.load_state_dict(actor.projector.state_dict())
     return full.eval()
+
+
+def split_embedding(actor: Actor) -> tuple[FrameEmbedding | None, Actor]:
+    """The inverse of `with_embedding`: (its embedding or None, the actor on embedded features)."""
+    if actor.embedding is None:
+        return None, actor
+    inner = Actor(replace(actor.spec, feature_dim=actor.spec.embedding, embedding=0, embedding_width=0))
+    inner.to(next(actor.net.parameters()).device)
+    inner.net.load_state_dict(actor.net.state_dict())
+    if actor.projector is not None:
+        inner.projector.load_state_dict(actor.projector.state_dict())
+    return actor.embedding, inner.eval().requires_grad_(False)

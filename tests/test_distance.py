@@ -10,7 +10,7 @@ from minav_core.config import DistanceConfig, TrainConfig, load_params
 from minav_core.dataset import load_offline_data
 from minav_core.distance import (EmbeddingError, distance_spearman, embed_features, fit_embedding, load_embedding,
                                  save_embedding)
-from minav_core.policy import Actor, ActorSpec, FrameEmbedding, with_embedding
+from minav_core.policy import Actor, ActorSpec, FrameEmbedding, split_embedding, with_embedding
 from minav_core.relabel import HindsightSampler
 from tests._corridor import write_corridor
 
@@ -49,6 +49,9 @@ def test_actor_with_embedding_reads_raw_features(corridor, fit):
     inside = embed_features(fit.embedding, raw.flatten(0, 1)).reshape(10, -1)
     torch.testing.assert_close(full.act(raw.flatten(1)), inner.act(inside))
     assert full.spec.feature_dim == corridor.feature_dim and not any(p.requires_grad for p in full.embedding.parameters())
+    embedding, back = split_embedding(full)  # what FQE fits its critic on
+    assert embedding is full.embedding and back.spec == inner.spec
+    torch.testing.assert_close(back.act(inside), inner.act(inside))
 
 
 def test_sampler_observes_embedded_features_and_rewards_raw_ones(corridor, fit):
@@ -77,3 +80,18 @@ def test_bad_embedding_artifacts_fail_naming_the_file(tmp_path, fit):
     (d / "config.json").write_text('{"format": "something-else", "dim": 4}')
     with pytest.raises(EmbeddingError, match="format is 'something-else'"):
         load_embedding(d)
+
+
+def test_fqe_splits_one_shared_embedding_and_refuses_two(fit):
+    from pathlib import Path
+
+    from minav_core.checkpoint import CheckpointError
+    from minav_core.fqe import shared_embedding
+
+    inner = Actor(ActorSpec(feature_dim=SMALL.dim, history=2, hidden=16, layers=2, projector=0, layer_norm=True))
+    other = FrameEmbedding(fit.embedding.net[0].in_features, SMALL.width, SMALL.dim)
+    same = [with_embedding(inner, fit.embedding) for _ in range(2)]
+    embedding, actors = shared_embedding(same, [Path("a"), Path("b")])
+    assert embedding is same[0].embedding and all(a.spec.feature_dim == SMALL.dim for a in actors)
+    with pytest.raises(CheckpointError, match="b: its distance embedding differs"):
+        shared_embedding([same[0], with_embedding(inner, other)], [Path("a"), Path("b")])
