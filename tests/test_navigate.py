@@ -1,12 +1,13 @@
 """`minav navigate` in the simulator: the loop's stopping rules, its log and latency report.
 
-The artifact is a real, untrained one (the built-in thumbnail encoder and a fresh actor,
-saved with checkpoint.save_policy): these tests check the deployment loop, not what a
-policy has learned.
+The artifact of most tests is a real, untrained one (the built-in thumbnail encoder and a
+fresh actor, saved with checkpoint.save_policy): they check the deployment loop. The last
+one runs the default pipeline's shipped policy (tests/assets/default_policy) to a goal.
 """
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -106,30 +107,33 @@ def test_navigate_stage_rejects_a_bad_goal_in_one_line(artifact, tmp_path, monke
     assert exit_info.value.code == 1 and err.count("\n") == 1 and "goal.png: not a decodable PNG/JPEG image" in err
 
 
-TRAINED = os.environ.get("MINAV_TRAINED_POLICY")
+ROOT = Path(__file__).resolve().parents[1]
+# The policy `dvc repro` ships on the default params.yaml (standard world, the sim encoder, the
+# distance embedding; SR 10% over the evaluation's 50 tasks), copied from data/select/policy.
+# Regenerate after a change to the defaults: dvc repro && cp -r data/select/policy tests/assets/default_policy
+DEFAULT_POLICY = ROOT / "tests/assets/default_policy"
 
 
-@pytest.mark.skipif(not TRAINED, reason="needs a trained artifact: MINAV_TRAINED_POLICY=<policy dir> "
-                                        "MINAV_TRAINED_PARAMS=<the params.yaml it was trained with>")
-def test_trained_policy_reaches_an_evaluation_goal():
-    """A pipeline's shipped policy, run by the deployment loop from the evaluation's starts, stops
-    (on the similarity proxy) within the ground-truth success radius of at least one goal."""
+def test_trained_policy_reaches_an_evaluation_goal(monkeypatch):
+    """The default pipeline's shipped policy, run by the deployment loop from the evaluation's
+    starts, stops (on the similarity proxy) within the ground-truth success radius of a goal.
+    MINAV_TRAINED_POLICY / MINAV_TRAINED_PARAMS point it at another artifact and its params."""
     from minav_core.config import load_params
     from minav_core.evaluate import Evaluator
     from minav_core.relabel import pose_reached
     import torch
 
-    params = load_params(os.environ.get("MINAV_TRAINED_PARAMS", "params.yaml"))
+    monkeypatch.chdir(ROOT)  # the artifact names its encoder by the repository path
+    params = load_params(os.environ.get("MINAV_TRAINED_PARAMS", str(ROOT / "params.yaml")))
     evaluator = Evaluator(params)
     tasks, cfg = evaluator.tasks, params.evaluate
-    navigator = Navigator(TRAINED)
-    reached = []
+    navigator = Navigator(os.environ.get("MINAV_TRAINED_POLICY", str(DEFAULT_POLICY)))
     with SimRobot(evaluator.world, params.robot, params.camera) as robot:
         for i in range(len(tasks)):
             robot.reset(tasks.start_pose[i])
             result = navigate(robot, navigator, evaluator.goal_images[tasks.goal_id[i]], cfg.max_steps)
             final = torch.tensor(result.records[-1]["pose"], dtype=torch.float64)
             goal = torch.as_tensor(tasks.goal_pose[i], dtype=torch.float64)
-            reached.append(result.reached and bool(pose_reached(final, goal, cfg.success_distance,
-                                                                cfg.success_heading_deg)))
-    assert any(reached), f"no evaluation task reached (proxy stop within the success radius) in {len(tasks)}"
+            if result.reached and bool(pose_reached(final, goal, cfg.success_distance, cfg.success_heading_deg)):
+                return  # task i: reached, and stopped there by the proxy
+    pytest.fail(f"no evaluation task reached (proxy stop within the success radius) in {len(tasks)}")
