@@ -1,0 +1,67 @@
+"""Distance-embedding speed: fit_embedding steps/s in fp32 and bf16 autocast, side by side.
+
+Rounds interleave the two precisions on the same synthetic data (unit-norm random features in
+300-frame episodes, the default sizes), and the script prints each precision's median over the
+rounds and the ratio of the medians:
+
+    python benchmarks/bench_distance.py                  # 192-d, 7,200 frames, 5 rounds of 300 steps
+    python benchmarks/bench_distance.py --dim 384 --rounds 3
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from minav_core.config import DistanceConfig, TrainConfig
+from minav_core.dataset import OfflineData, episode_bounds
+from minav_core.distance import fit_embedding
+from minav_core.td3bc import bf16_supported
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import describe_machine  # noqa: E402
+
+
+def synthetic(frames: int, dim: int, episode: int) -> OfflineData:
+    gen = torch.Generator().manual_seed(0)
+    feat = torch.nn.functional.normalize(torch.randn(frames, dim, generator=gen), dim=1)
+    start, end = episode_bounds(torch.arange(episode, frames + 1, episode).numpy())
+    return OfflineData(feat=feat, actions=torch.zeros(frames, 3), ep_start=torch.from_numpy(start),
+                       ep_end=torch.from_numpy(end), goal_index=torch.arange(frames), pose=None,
+                       reward_threshold=0.9, success_threshold=0.9)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dim", type=int, default=192, help="per-frame feature dimension D")
+    ap.add_argument("--frames", type=int, default=7200)
+    ap.add_argument("--steps", type=int, default=300, help="timed steps per measurement")
+    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    data = synthetic(args.frames, args.dim, 300)
+    cfg = DistanceConfig(steps=args.steps)
+    precisions = ["fp32"] + (["bf16"] if bf16_supported(torch.device("cpu")) else [])
+    rates: dict[str, list[float]] = {p: [] for p in precisions}
+    for _ in range(args.rounds):
+        for precision in precisions:
+            t0 = time.perf_counter()
+            fit_embedding(data, cfg, TrainConfig(precision=precision))
+            rates[precision].append(args.steps / (time.perf_counter() - t0))
+    print(describe_machine(), f"D={args.dim}, {args.frames} frames, batch {cfg.batch_size}, width {cfg.width}, "
+          f"k={cfg.dim}, {args.threads} thread(s), {args.rounds} rounds of {args.steps} steps")
+    medians = {p: statistics.median(r) for p, r in rates.items()}
+    for p, m in medians.items():
+        print(f"{p}: median {m:.1f} steps/s (rounds: {', '.join(f'{r:.1f}' for r in rates[p])})")
+    if "bf16" in medians:
+        print(f"bf16 / fp32: {medians['bf16'] / medians['fp32']:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
