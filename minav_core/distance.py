@@ -64,8 +64,13 @@ class EmbeddingFit:
 
 
 def value(phi: FrameEmbedding, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """V = -||phi(a) - phi(b)|| (the epsilon keeps the gradient finite at a = b)."""
-    return -((phi(a) - phi(b)).float().pow(2).sum(-1) + 1e-8).sqrt()
+    """V = -||phi(a) - phi(b)||."""
+    return embedded_value(phi(a), phi(b))
+
+
+def embedded_value(za: torch.Tensor, zb: torch.Tensor) -> torch.Tensor:
+    """-||za - zb|| on embedded frames (the epsilon keeps the gradient finite at za = zb)."""
+    return -((za - zb).float().pow(2).sum(-1) + 1e-8).sqrt()
 
 
 def hit_fn(data: OfflineData, cfg: TrainConfig) -> Callable[[torch.Tensor, torch.Tensor], torch.Tensor]:
@@ -133,10 +138,11 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
         done = hit(t, g).float()
         s, s_next, goal = feat[t].float(), feat[t + 1].float(), feat[g].float()
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-            with torch.no_grad():
-                y = -(1 - done) + cfg.gamma * (1 - done) * value(target, s_next, goal)
+            with torch.no_grad():  # the target's goal embedding serves both of its values
+                z_goal = target(goal)
+                y = -(1 - done) + cfg.gamma * (1 - done) * embedded_value(target(s_next), z_goal)
                 y = torch.maximum(y, floor)
-                weight = torch.where(y >= value(target, s, goal), cfg.expectile, 1 - cfg.expectile)
+                weight = torch.where(y >= embedded_value(target(s), z_goal), cfg.expectile, 1 - cfg.expectile)
             loss = (weight * (y - value(phi, s, goal)).pow(2)).mean()
         opt.zero_grad(set_to_none=True)
         loss.backward()

@@ -35,8 +35,8 @@ all checkpoints alike, so no checkpoint is favoured by its place in the order (a
 that warm-starts each fit from the previous one made the scores grow with the position in
 the chain), and common batches make the differences between checkpoints low-variance.
 Checkpoints that carry the distance embedding (`distance.py`) are split from it: the
-critic is fitted on embedded features, as the trainer's was. Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the
-trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
+critic is fitted on embedded features, as the trainer's was. Adam is fused as in the
+trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
 """
 
 from __future__ import annotations
@@ -194,11 +194,11 @@ def shared_embedding(actors: Sequence[nn.Module], dirs: Sequence[Path]) -> tuple
     """Split the distance embedding off every actor (`policy.split_embedding`): FQE then fits
     its critic on embedded features, as the trainer did. All must carry the same one (or none)."""
     split = [split_embedding(a) for a in actors]
+    weights = lambda emb: None if emb is None else list(emb.state_dict().values())  # noqa: E731
     first = split[0][0]
     for d, (emb, _) in zip(dirs, split):
-        same = (emb is None and first is None) or (emb is not None and first is not None and all(
-            torch.equal(a, b) for a, b in zip(emb.state_dict().values(), first.state_dict().values())))
-        if not same:
+        a, b = weights(emb), weights(first)
+        if (a is None) != (b is None) or (a is not None and not all(torch.equal(x, y) for x, y in zip(a, b))):
             raise CheckpointError(f"{d}: its distance embedding differs from {dirs[0]}'s (checkpoints of different runs?)")
     return first, [inner for _, inner in split]
 

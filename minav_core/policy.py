@@ -130,27 +130,30 @@ class Actor(nn.Module):
         return self.act(torch.cat([state, goal], dim=-1))
 
 
+def _with_spec(actor: Actor, spec: ActorSpec, device: torch.device) -> Actor:
+    """A new Actor with `spec` and `actor`'s trained layers (projector and MLP)."""
+    out = Actor(spec).to(device)
+    out.net.load_state_dict(actor.net.state_dict())
+    if actor.projector is not None:
+        out.projector.load_state_dict(actor.projector.state_dict())
+    return out.eval()
+
+
 def with_embedding(actor: Actor, embedding: FrameEmbedding) -> Actor:
     """The deployable actor on raw frame features: `embedding` (frozen) in front of `actor`,
     which was trained on the embedded features."""
     first = embedding.net[0]
     spec = replace(actor.spec, feature_dim=first.in_features, embedding=actor.spec.feature_dim,
                    embedding_width=first.out_features)
-    full = Actor(spec).to(first.weight.device)
+    full = _with_spec(actor, spec, first.weight.device)
     full.embedding.load_state_dict(embedding.state_dict())
-    full.net.load_state_dict(actor.net.state_dict())
-    if actor.projector is not None:
-        full.projector.load_state_dict(actor.projector.state_dict())
-    return full.eval()
+    return full
 
 
 def split_embedding(actor: Actor) -> tuple[FrameEmbedding | None, Actor]:
     """The inverse of `with_embedding`: (its embedding or None, the actor on embedded features)."""
     if actor.embedding is None:
         return None, actor
-    inner = Actor(replace(actor.spec, feature_dim=actor.spec.embedding, embedding=0, embedding_width=0))
-    inner.to(next(actor.net.parameters()).device)
-    inner.net.load_state_dict(actor.net.state_dict())
-    if actor.projector is not None:
-        inner.projector.load_state_dict(actor.projector.state_dict())
-    return actor.embedding, inner.eval().requires_grad_(False)
+    spec = replace(actor.spec, feature_dim=actor.spec.embedding, embedding=0, embedding_width=0)
+    inner = _with_spec(actor, spec, next(actor.net.parameters()).device)
+    return actor.embedding, inner.requires_grad_(False)

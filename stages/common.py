@@ -54,6 +54,9 @@ def shard_names(params: Params) -> list[str]:
     return params.shard_names()
 
 
+DISTANCE_DIR = Path("data/distance")  # the distance stage's embedding (or "off"), read by train
+
+
 def traj_path(name: str) -> Path:
     return Path("data/traj") / f"{name}.zarr"
 

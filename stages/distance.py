@@ -10,9 +10,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from stages.common import limit_threads, params_of, stage, write_metrics
+from stages.common import DISTANCE_DIR, limit_threads, params_of, stage, write_metrics
 
-OUT, METRICS = Path("data/distance"), Path("metrics/distance.json")
+METRICS = Path("metrics/distance.json")
 
 
 @stage
@@ -28,7 +28,7 @@ def main(params: Path = Path("params.yaml")) -> None:
     cfg = p.distance
     limit_threads(p)
     if cfg.dim == 0 or p.train.mode == "state":
-        save_embedding(OUT, None, {})
+        save_embedding(DISTANCE_DIR, None, {})
         write_metrics(METRICS, {"dim": 0})
         print(f"distance: off ({'distance.dim is 0' if cfg.dim == 0 else 'train.mode is state'})", file=sys.stderr)
         return
@@ -36,7 +36,7 @@ def main(params: Path = Path("params.yaml")) -> None:
     with tqdm(total=cfg.steps, desc="distance", unit="step", file=sys.stderr, mininterval=1.0) as bar:
         fit = fit_embedding(data, cfg, p.train, progress=bar.update)
     stats = {"dim": cfg.dim, "steps": cfg.steps, **{k: v for k, v in fit.stats.items() if v is not None}}
-    save_embedding(OUT, fit.embedding, stats)
+    save_embedding(DISTANCE_DIR, fit.embedding, stats)
     write_metrics(METRICS, stats)
     rho = fit.stats["embedding_distance_spearman"]
     print(f"distance: {cfg.steps} steps in {stats['embedding_seconds']:.0f} s, {data.feature_dim} -> {cfg.dim}"

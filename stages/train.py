@@ -2,8 +2,8 @@
 
 Reads data/emb, data/traj, data/goals and data/distance (image features are embedded by the
 distance embedding, and every checkpoint carries it in front of the actor); writes
-data/train/checkpoints/step_XXXXXX/ (minav-policy directories, every train.save_every steps and at the end), training curves
-under dvclive/train and metrics/train.json.
+data/train/checkpoints/step_XXXXXX/ (minav-policy directories, every train.save_every steps
+and at the end), training curves under dvclive/train and metrics/train.json.
 
 Profiles. Paper (GPU laptop): batch_size 1024, 50,000 steps, save_every 1000 (sizes unstated).
 CPU default (params.yaml / TrainConfig): batch_size 256, 10,000 steps, save_every 1000,
@@ -20,14 +20,13 @@ from typing import Annotated
 
 import typer
 
-from stages.common import params_of, stage, write_metrics
+from stages.common import DISTANCE_DIR, params_of, stage, write_metrics
 
 RUNS = {  # run name -> (checkpoints, curves, metrics)
     "td3bc": (Path("data/train/checkpoints"), Path("dvclive/train"), Path("metrics/train.json")),
     "bc": (Path("data/train_bc/checkpoints"), Path("dvclive/train_bc"), Path("metrics/train_bc.json")),
 }
 CHECKPOINTS, CURVES, METRICS = RUNS["td3bc"]
-DISTANCE = Path("data/distance")  # the distance stage's embedding (or "off")
 
 
 def checkpoint_dir(step: int, checkpoints: Path = CHECKPOINTS) -> Path:
@@ -74,7 +73,7 @@ def main(params: Path = Path("params.yaml"),
     if device.type == "cpu" and cfg.threads:
         torch.set_num_threads(cfg.threads)
     data = load_offline_data(p).to(device)
-    embedding = load_embedding(DISTANCE, device) if data.mode == "image" else None
+    embedding = load_embedding(DISTANCE_DIR, device) if data.mode == "image" else None
     obs_feat = None if embedding is None else embed_features(embedding, data.feat)
     sampler = HindsightSampler(data, cfg, obs_feat=obs_feat)
     trainer = TD3BC(cfg, sampler.obs_feat.shape[1], device)
