@@ -30,10 +30,10 @@ from typing import Callable, Iterable
 
 import torch
 from torch import nn
-from torch.nn import functional as F
 
 from minav_core.config import TrainConfig
-from minav_core.policy import ACTION_DIM, Actor, ActorSpec
+from minav_core.critic import TwinCritic
+from minav_core.policy import Actor, ActorSpec
 from minav_core.relabel import Batch
 
 SATURATION = 0.99  # |action| above this counts as a saturated tanh
@@ -41,88 +41,6 @@ SATURATION = 0.99  # |action| above this counts as a saturated tanh
 
 class TrainingDiverged(RuntimeError):
     """A loss became NaN or Inf; training stops and no checkpoint is written from then on."""
-
-
-# ---------------------------------------------------------------- fused twin critic
-class EnsembleLinear(nn.Module):
-    """E independent Linear layers. Weight stored [in, E, out] so that a shared input is one
-    GEMM against the [in, E*out] view and a per-member input one batched GEMM. `add`, when
-    given, replaces the bias (it is accumulated inside the GEMM, no extra pass)."""
-
-    def __init__(self, members: int, in_dim: int, out_dim: int, bias: bool = True):
-        super().__init__()
-        bound = 1 / math.sqrt(in_dim)  # nn.Linear's default init
-        self.weight = nn.Parameter(torch.empty(in_dim, members, out_dim).uniform_(-bound, bound))
-        self.bias = nn.Parameter(torch.empty(members, out_dim).uniform_(-bound, bound)) if bias else None
-
-    def wide(self, x: torch.Tensor, m: int, add: torch.Tensor | None = None) -> torch.Tensor:
-        """Shared input x [B, in] -> [B, m*out] (member-major columns)."""
-        w = self.weight[:, 0] if m == 1 else self.weight[:, :m].reshape(self.weight.shape[0], -1)
-        c = add if add is not None else None if self.bias is None else self.bias[:m].reshape(-1)
-        return x @ w if c is None else torch.addmm(c, x, w)
-
-    def forward(self, x: torch.Tensor, m: int, add: torch.Tensor | None = None) -> torch.Tensor:
-        """x [B, in] (shared) or [m, B, in] -> [m, B, out] for the first m members.
-        add: [B, m*out] for a shared x, [m, B, out] (or broadcastable) for a per-member x."""
-        if x.dim() == 2:
-            return self.wide(x, m, add).view(x.shape[0], m, -1).transpose(0, 1)
-        c = add if add is not None else None if self.bias is None else self.bias[:m, None, :]
-        w = self.weight[:, :m].transpose(0, 1)
-        return torch.bmm(x, w) if c is None else torch.baddbmm(c, x, w)
-
-
-class EnsembleLayerNorm(nn.Module):
-    def __init__(self, members: int, dim: int):
-        super().__init__()
-        self.weight = nn.Parameter(torch.ones(members, 1, dim))
-        self.bias = nn.Parameter(torch.zeros(members, 1, dim))
-
-    def forward(self, x: torch.Tensor, m: int) -> torch.Tensor:
-        # affine in the activation dtype (an fp32 weight would promote bf16 activations)
-        return torch.addcmul(self.bias[:m].to(x.dtype), F.layer_norm(x, x.shape[-1:]), self.weight[:m].to(x.dtype))
-
-
-class TwinCritic(nn.Module):
-    """Q_j(s, a, g), j = 1..members, with an optional per-frame projector per member."""
-
-    def __init__(self, feature_dim: int, history: int, hidden: int, layers: int, projector: int,
-                 layer_norm: bool, members: int = 2):
-        super().__init__()
-        self.members, self.history, self.feature_dim = members, history, feature_dim
-        self.proj = None
-        if projector:
-            self.proj = nn.ModuleList([EnsembleLinear(members, feature_dim, 2 * projector), EnsembleLayerNorm(members, 2 * projector),
-                                       EnsembleLinear(members, 2 * projector, projector), EnsembleLayerNorm(members, projector)])
-        d = (history + 1) * (projector or feature_dim)
-        self.action_in = EnsembleLinear(members, ACTION_DIM, hidden)  # first layer's action columns (+ its bias)
-        self.linears = nn.ModuleList()
-        self.norms = nn.ModuleList()
-        for i in range(layers):
-            self.linears.append(EnsembleLinear(members, d, hidden, bias=i > 0))
-            self.norms.append(EnsembleLayerNorm(members, hidden) if layer_norm else nn.Identity())
-            d = hidden
-        self.head = EnsembleLinear(members, d, 1)
-
-    def forward(self, state: torch.Tensor, action: torch.Tensor, goal: torch.Tensor, m: int | None = None) -> torch.Tensor:
-        """Q_j(s, a, g): state [B, H*D], action [B, 3], goal [B, D] -> [m, B] float32 (first m members)."""
-        return self.q_obs(torch.cat([state, goal], dim=-1), action, m)
-
-    def q_obs(self, obs: torch.Tensor, action: torch.Tensor, m: int | None = None) -> torch.Tensor:
-        """The same on joint obs = [state, goal] [B, (H+1)*D] (what the sampler produces)."""
-        m = m or self.members
-        b = obs.shape[0]
-        if self.proj is None:
-            x = self.linears[0](obs, m, add=self.action_in.wide(action, m))
-        else:
-            lin1, ln1, lin2, ln2 = self.proj
-            z = ln2(lin2(F.relu(ln1(lin1(obs.reshape(b * (self.history + 1), self.feature_dim), m), m)), m), m)
-            x = self.linears[0](z.reshape(m, b, -1), m, add=self.action_in(action, m))
-        for i, (lin, norm) in enumerate(zip(self.linears, self.norms)):
-            if i:
-                x = lin(x, m)
-            x = F.relu(norm(x, m) if isinstance(norm, EnsembleLayerNorm) else x)
-        with torch.autocast(x.device.type, enabled=False):  # fp32 head: Q resolution matters
-            return self.head(x.float(), m).squeeze(-1)
 
 
 # ---------------------------------------------------------------- helpers
