@@ -162,6 +162,8 @@ stages:
       - minav_core/policy.py
       - minav_core/distance.py
       - minav_core/checkpoint.py
+      - minav_core/critic.py
+      - minav_core/choice.py
       - stages/train.py
     params:
       - collect.shards
@@ -191,6 +193,8 @@ stages:
       - minav_core/policy.py
       - minav_core/distance.py
       - minav_core/checkpoint.py
+      - minav_core/critic.py
+      - minav_core/choice.py
       - stages/train.py
     params:
       - collect.shards
@@ -215,6 +219,8 @@ stages:
       - minav_core/relabel.py
       - minav_core/td3bc.py
       - minav_core/checkpoint.py
+      - minav_core/critic.py
+      - minav_core/choice.py
       - minav_core/policy.py
       - minav_core/evaluate.py
       - minav_core/deploy.py
@@ -258,6 +264,8 @@ stages:
       - minav_core/navmetrics.py
       - minav_core/policy.py
       - minav_core/checkpoint.py
+      - minav_core/critic.py
+      - minav_core/choice.py
       - minav_core/encoders
       - minav_core/goals.py
       - minav_core/relabel.py

@@ -101,6 +101,7 @@ train:
   bc_lambda: 0.001
   alpha: 2.5
   actor_last_init: 0.001
+  candidates: 256       # run-time choice: the critic picks among the actor's action and 256 random ones (0 = the actor alone, the paper's policy; 200 episodes: SR 20.5% vs 9.0%)
   geom_p: 0.99
   critic_future: 0.5
   critic_uniform: 0.5

@@ -1,11 +1,17 @@
 """Policy checkpoints: a directory with config.json + model.safetensors (no pickle).
 
     config.json        {"format": "minav-policy/1", "actor": ActorSpec fields, "step", "history",
-                        "feature_dim", "mode", "encoder", "thresholds", "robot", "world", ...}
-    model.safetensors  actor weights under "actor.*", plus "center" [D] when centring is used
+                        "feature_dim", "mode", "encoder", "thresholds", "robot", "world", ...,
+                        and for a critic-chosen policy "critic": CriticSpec fields,
+                        "candidates", "candidate_seed"}
+    model.safetensors  actor weights under "actor.*", critic weights under "critic.*" (when
+                        carried), plus "center" [D] when centring is used
 
-Everything needed to rebuild and run the actor without the training code: deployment imports
-only this module and `minav_core.policy`. Directories are written atomically.
+Everything needed to rebuild and run the policy without the training code: deployment imports
+only this module, `minav_core.policy`, `critic` and `choice`. A directory with a critic loads
+as a `choice.CriticChoice` (the critic picks the action among the actor's and random
+candidates), one without as the `Actor`; both take (state, goal). Directories are written
+atomically.
 """
 
 from __future__ import annotations
@@ -18,6 +24,8 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from minav_core.choice import CriticChoice
+from minav_core.critic import TwinCritic
 from minav_core.policy import Actor, ActorSpec
 from minav_core.store import atomic_dir
 
@@ -37,13 +45,22 @@ def _json_default(obj):
     raise TypeError(f"not JSON-serializable: {type(obj).__name__}")
 
 
-def save_policy(directory: str | Path, actor: Actor, meta: dict) -> Path:
-    """Write `actor` and `meta` (step, mode, encoder, thresholds, robot, world, ...; an optional
-    "center" array goes into the weights file) to `directory`, atomically."""
+def _tensors(prefix: str, module: torch.nn.Module) -> dict[str, torch.Tensor]:
+    return {f"{prefix}.{k}": v.detach().float().cpu().contiguous() for k, v in module.state_dict().items()}
+
+
+def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict) -> Path:
+    """Write `policy` (an Actor, or a CriticChoice: its actor, critic and candidate setting) and
+    `meta` (step, mode, encoder, thresholds, robot, world, ...; an optional "center" array goes
+    into the weights file) to `directory`, atomically."""
     directory = Path(directory)
     meta = dict(meta)
     center = meta.pop("center", None)
-    tensors = {f"actor.{k}": v.detach().float().cpu().contiguous() for k, v in actor.state_dict().items()}
+    actor = policy.actor if isinstance(policy, CriticChoice) else policy
+    tensors = _tensors("actor", actor)
+    if isinstance(policy, CriticChoice):
+        tensors |= _tensors("critic", policy.critic)
+        meta |= {"critic": policy.critic.spec.to_dict(), "candidates": policy.candidates, "candidate_seed": policy.seed}
     if center is not None:
         tensors["center"] = torch.as_tensor(np.asarray(center), dtype=torch.float32).contiguous()
     spec = actor.spec.to_dict()
@@ -73,9 +90,31 @@ def read_config(directory: str | Path) -> dict:
     return config
 
 
-def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tuple[Actor, dict]:
-    """-> (Actor in eval mode on `device`, meta). meta is config.json plus "center": float32
-    tensor [D] or None (apply with policy.embedding_features before calling the actor)."""
+def _load_module(directory: Path, module: torch.nn.Module, tensors: dict, prefix: str) -> None:
+    state = {k.removeprefix(f"{prefix}."): v for k, v in tensors.items() if k.startswith(f"{prefix}.")}
+    try:
+        module.load_state_dict(state, strict=True)
+    except RuntimeError as exc:
+        first = str(exc).strip().splitlines()
+        raise CheckpointError(f"{directory}: {WEIGHTS} does not match the {prefix} in {CONFIG} ({' '.join(first[:2])})") from None
+
+
+def _critic_choice(directory: Path, actor: Actor, config: dict, tensors: dict) -> CriticChoice:
+    try:
+        critic = TwinCritic(**config["critic"])
+        candidates, seed = int(config["candidates"]), int(config.get("candidate_seed", 0))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{directory}: {CONFIG} 'critic' / 'candidates' do not describe a critic choice ({exc})") from None
+    _load_module(directory, critic, tensors, "critic")
+    if candidates < 1:
+        raise CheckpointError(f"{directory}: {CONFIG} candidates is {candidates}, expected at least 1")
+    return CriticChoice(actor, critic.requires_grad_(False).eval(), candidates, seed)
+
+
+def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tuple[Actor | CriticChoice, dict]:
+    """-> (policy in eval mode on `device`, meta): a CriticChoice when the directory carries a
+    critic, else the Actor. meta is config.json plus "center": float32 tensor [D] or None
+    (apply with policy.embedding_features before calling the policy)."""
     directory = Path(directory)
     config = read_config(directory)
     try:
@@ -90,14 +129,13 @@ def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tu
     except (SafetensorError, OSError, ValueError) as exc:
         raise CheckpointError(f"{directory}: {WEIGHTS} is corrupt ({exc})") from None
     actor = Actor(spec)
-    state = {k.removeprefix("actor."): v for k, v in tensors.items() if k.startswith("actor.")}
-    try:
-        actor.load_state_dict(state, strict=True)
-    except RuntimeError as exc:
-        first = str(exc).strip().splitlines()
-        raise CheckpointError(f"{directory}: {WEIGHTS} does not match the actor in {CONFIG} ({' '.join(first[:2])})") from None
+    _load_module(directory, actor, tensors, "actor")
+    policy = actor if "critic" not in config else _critic_choice(directory, actor, config, tensors)
     center = tensors.get("center")
     if config.get("has_center") and center is None:
         raise CheckpointError(f"{directory}: {CONFIG} says has_center but {WEIGHTS} has no 'center' tensor")
     meta = {**config, "center": None if center is None else center.to(device)}
-    return actor.to(device).eval(), meta
+    policy = policy.to(device).eval()
+    if isinstance(policy, CriticChoice):
+        policy.reset_generator()  # on the device it now lives on
+    return policy, meta

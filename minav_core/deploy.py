@@ -11,10 +11,12 @@ renormalizes when the artifact carries a centre, and the feature joins a `histor
 stack (after `reset()`, the first frame fills every slot, as the dataset pads an episode's
 start). The goal image is embedded the same way (once per distinct goal). Then
 
-    command = actor(stack, goal)                       float32 [3] in [-1, 1]^3 = [vx, vy, wz]
+    command = policy(stack, goal)                      float32 [3] in [-1, 1]^3 = [vx, vy, wz]
     reached = S(stack, goal) >= success threshold,     S = mean_h cos(f_h, goal)
 
-S is the paper's state-goal similarity over the stacked frames. The caller sends `command`
+S is the paper's state-goal similarity over the stacked frames. The policy is the actor, or,
+when the artifact carries its critic (train.candidates > 0, the default), the critic's choice
+among the actor's action and random candidates (`choice.CriticChoice`). The caller sends `command`
 to the robot at the artifact's control rate (`Navigator.control_hz`) and stops when
 `reached`. `PolicyRuntime` is the batched core shared with the simulator evaluator.
 """
@@ -62,14 +64,14 @@ def similarity(stack: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
 
 
 class PolicyRuntime:
-    """An artifact's actor, encoder and centre, batched: frames -> features -> commands."""
+    """An artifact's policy, encoder and centre, batched: frames -> features -> commands."""
 
     def __init__(self, policy_dir: str | Path, *, device: str = "cpu", encoder: FrameEncoder | None = None,
                  encoder_model: str | None = None, load_image_encoder: bool = True):
         self.policy_dir = Path(policy_dir)
         self.device = torch.device(device)
-        self.actor, self.meta = load_policy(self.policy_dir, self.device)
-        self.actor.requires_grad_(False)
+        self.policy, self.meta = load_policy(self.policy_dir, self.device)  # Actor or CriticChoice
+        self.policy.requires_grad_(False)
         self.mode = self.meta.get("mode", "image")
         self.history = int(self.meta["history"])
         self.center = self.meta.get("center")
@@ -94,7 +96,7 @@ class PolicyRuntime:
     @torch.no_grad()
     def act(self, stack: torch.Tensor, goal: torch.Tensor) -> np.ndarray:
         """stack [B, H, D], goal [B, D] -> commands float32 [B, 3] in [-1, 1]."""
-        return self.actor(stack.flatten(1).float(), goal.float()).cpu().numpy().astype(np.float32)
+        return self.policy(stack.flatten(1).float(), goal.float()).cpu().numpy().astype(np.float32)
 
 
 class Navigator:

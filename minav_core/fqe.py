@@ -35,7 +35,12 @@ all checkpoints alike, so no checkpoint is favoured by its place in the order (a
 that warm-starts each fit from the previous one made the scores grow with the position in
 the chain), and common batches make the differences between checkpoints low-variance.
 Checkpoints that carry the distance embedding (`distance.py`) are split from it: the
-critic is fitted on embedded features, as the trainer's was. Adam is fused as in the
+critic is fitted on embedded features, as the trainer's was. A checkpoint whose actions its
+own critic chooses among candidates (`choice.py`, train.candidates > 0) is scored by its
+actor: FQE targets for the chosen policy need the checkpoint critic on every candidate at
+every s' (257 critic rows per target, about 1.5 hours of FQE on this CPU), while the actor's
+costs one forward. The ranking is of checkpoints, not of the choice rule, and
+fqe.measure_sr reports how well it ranks the shipped policies' true success rates. Adam is fused as in the
 trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
 """
 
@@ -51,12 +56,14 @@ import torch
 from torch import nn
 
 from minav_core.checkpoint import CheckpointError, load_policy
+from minav_core.choice import CriticChoice
 from minav_core.config import Params
+from minav_core.critic import TwinCritic
 from minav_core.dataset import OfflineData
 from minav_core.distance import embed_features
 from minav_core.policy import FrameEmbedding, split_embedding
 from minav_core.relabel import HindsightSampler, stack_indices
-from minav_core.td3bc import TwinCritic, resolve_bf16, resolve_device
+from minav_core.td3bc import resolve_bf16, resolve_device
 
 
 class Transitions(Protocol):
@@ -218,10 +225,13 @@ def make_fqe(params: Params, feature_dim: int, device: torch.device) -> FQE:
 def load_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
                      device: torch.device | str = "cpu") -> list[nn.Module]:
     """Load every checkpoint (frozen actors on `device`) before any scoring starts, so a
-    missing, corrupt or mismatched one fails at once with an error naming its directory."""
+    missing, corrupt or mismatched one fails at once with an error naming its directory.
+    A critic-chosen policy (`choice.CriticChoice`) is scored by its actor (see the module
+    docstring)."""
     actors = []
     for d in dirs:
-        actor, meta = load_policy(d, device)
+        policy, meta = load_policy(d, device)
+        actor = policy.actor if isinstance(policy, CriticChoice) else policy
         expected = {"mode": data.mode, "feature_dim": data.feature_dim, "history": params.train.history}
         for key, want in expected.items():
             if meta.get(key) != want:

@@ -60,6 +60,7 @@ def main(params: Path = Path("params.yaml"),
     from tqdm import tqdm
 
     from minav_core.checkpoint import save_policy
+    from minav_core.choice import CriticChoice
     from minav_core.dataset import load_offline_data
     from minav_core.distance import embed_features, load_embedding
     from minav_core.policy import with_embedding
@@ -84,8 +85,10 @@ def main(params: Path = Path("params.yaml"),
     saved: list[Path] = []
 
     def save(step: int) -> None:
-        actor = trainer.actor if embedding is None else with_embedding(trainer.actor, embedding)
-        saved.append(save_policy(checkpoint_dir(step, checkpoints), actor, {**meta, "step": step}))
+        policy = trainer.actor if embedding is None else with_embedding(trainer.actor, embedding)
+        if cfg.candidates and not trainer.bc_only:  # the critic chooses among candidates at run time
+            policy = CriticChoice(policy, trainer.critic, cfg.candidates, cfg.seed)
+        saved.append(save_policy(checkpoint_dir(step, checkpoints), policy, {**meta, "step": step}))
 
     live = Live(str(curves), save_dvc_exp=False, dvcyaml=None)
 

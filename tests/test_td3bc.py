@@ -10,9 +10,10 @@ import pytest
 import torch
 
 from minav_core.checkpoint import CheckpointError, load_policy, save_policy
+from minav_core.choice import CriticChoice
 from minav_core.config import TrainConfig, load_params
 from minav_core.dataset import load_offline_data
-from minav_core.policy import embedding_features
+from minav_core.policy import Actor, embedding_features
 from minav_core.relabel import Batch, HindsightSampler, stack_indices
 from minav_core.td3bc import TD3BC, TrainingDiverged, TwinCritic, lr_factor, train_loop
 from tests._corridor import corridor_x, features, write_corridor
@@ -210,8 +211,10 @@ def test_train_stage_writes_checkpoints_curves_and_metrics(tmp_path, monkeypatch
     assert curve[0].split("\t")[:2] == ["step", "critic_loss"] and len(curve) == 1 + 4
     _, meta = load_policy(tmp_path / "data/train/checkpoints/step_000020")
     assert meta["thresholds"]["reward"] == 0.9 and meta["robot"]["control_hz"] == 2.0 and meta["mode"] == "image"
-    actor, _ = load_policy(tmp_path / "data/train/checkpoints/step_000020")
-    assert actor.spec.embedding == 4 and actor.spec.feature_dim == 16  # the embedding rides in front of the actor
+    policy, meta = load_policy(tmp_path / "data/train/checkpoints/step_000020")
+    assert isinstance(policy, CriticChoice) and meta["candidates"] == 256  # the critic chooses at run time
+    assert policy.spec.embedding == 4 and policy.spec.feature_dim == 16  # the embedding rides in front of the actor
+    assert policy.critic.spec.feature_dim == 4  # the critic reads the embedded features, as in training
     assert json.loads((tmp_path / "metrics/distance.json").read_text())["embedding_distance_spearman"] > -1
 
 
@@ -223,7 +226,8 @@ def test_bc_baseline_trains_the_actor_alone_into_its_own_run(tmp_path, monkeypat
     monkeypatch.chdir(tmp_path)
     distance.main(tmp_path / "params.yaml")  # off: the actor reads the raw features
     stage.main(tmp_path / "params.yaml", bc=True)
-    assert load_policy(tmp_path / "data/train_bc/checkpoints/step_000010")[0].spec.embedding == 0
+    actor = load_policy(tmp_path / "data/train_bc/checkpoints/step_000010")[0]
+    assert isinstance(actor, Actor) and actor.spec.embedding == 0  # no critic to choose with
     assert [d.name for d in (tmp_path / "data/train_bc/checkpoints").iterdir()] == ["step_000010"]
     assert not (tmp_path / "data/train").exists()
     metrics = json.loads((tmp_path / "metrics/train_bc.json").read_text())

@@ -1,0 +1,65 @@
+"""Actions chosen by the trained critic among candidates (torch only, no training code).
+
+    pi(s, g) = argmax over a in A(s, g) of min_j Q_j(s, a, g),
+    A(s, g) = {actor(s, g)} + `candidates` actions drawn uniformly from [-1, 1]^3 afresh per call
+
+Why: on image features the TD3+BC actor extracts little of what its critic knows (an actor
+trained against a privileged pose critic stays at the random level; README "Where it
+stands"). Maximising the critic over sampled actions at run time, with the actor's action
+always among them, doubles the default run's success rate (measured over 200 episodes: 20.5%
+against 9.0% for the actor alone, 12.5% for the actor plus Gaussian noise). The clipped
+double-Q minimum is the trainer's own pessimism against overestimated actions; uniform
+candidates are in the data's support, the collection's pink-uniform actions cover the box.
+
+The draws come from the policy's own seeded generator (`seed`), so an evaluation with the
+same tasks and batches repeats exactly. The critic reads the features the trainer fed it:
+the actor's distance embedding (when it carries one), applied to every frame and the goal.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from minav_core.critic import TwinCritic
+from minav_core.policy import ACTION_DIM, Actor
+
+
+class CriticChoice(nn.Module):
+    """A deployable policy with the Actor's call signature: (state [B, H*D], goal [B, D]) -> [B, 3]."""
+
+    def __init__(self, actor: Actor, critic: TwinCritic, candidates: int, seed: int = 0):
+        super().__init__()
+        if candidates < 1:
+            raise ValueError(f"CriticChoice needs at least one candidate action, got {candidates}")
+        self.actor, self.critic, self.candidates, self.seed = actor, critic, int(candidates), int(seed)
+        self.spec = actor.spec
+        self.gen: torch.Generator | None = None
+        self.reset_generator()
+
+    def reset_generator(self) -> None:
+        """Restart the candidate stream (a new episode set that must repeat an earlier one)."""
+        device = next(self.critic.parameters()).device
+        self.gen = torch.Generator(device=device)
+        self.gen.manual_seed(self.seed)
+
+    def embed(self, obs: torch.Tensor) -> torch.Tensor:
+        """Joint obs [B, (H+1)*D] -> what the critic and inner actor read [B, (H+1)*k]."""
+        if self.actor.embedding is None:
+            return obs
+        frames = obs.reshape(obs.shape[0], self.spec.history + 1, self.spec.feature_dim)
+        return self.actor.embedding(frames).flatten(1)
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor) -> torch.Tensor:
+        obs = obs.float()
+        z = self.embed(obs)
+        b, n = z.shape[0], self.candidates + 1
+        u = torch.rand(b, n, ACTION_DIM, generator=self.gen, device=z.device) * 2 - 1
+        u[:, 0] = self.actor.act(obs).float()
+        rows = z[:, None].expand(b, n, z.shape[1]).reshape(b * n, -1)
+        q = self.critic.q_obs(rows, u.reshape(b * n, ACTION_DIM)).min(dim=0).values.view(b, n)
+        return u[torch.arange(b, device=z.device), q.argmax(dim=1)]
+
+    def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        return self.act(torch.cat([state, goal], dim=-1))

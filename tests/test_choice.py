@@ -1,0 +1,113 @@
+"""The critic's choice among candidate actions (choice.CriticChoice) and its checkpoints."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from minav_core.checkpoint import CheckpointError, load_policy, save_policy
+from minav_core.choice import CriticChoice
+from minav_core.config import TrainConfig, load_params
+from minav_core.critic import TwinCritic
+from minav_core.dataset import load_offline_data
+from minav_core.policy import Actor, ActorSpec, FrameEmbedding, with_embedding
+from minav_core.relabel import HindsightSampler, stack_indices
+from minav_core.td3bc import TD3BC, train_loop
+from tests._corridor import corridor_x, features, write_corridor
+
+D, K, H = 10, 4, 2  # raw feature size, embedded size, stacked frames
+
+
+def _policy(candidates: int = 32, seed: int = 0) -> CriticChoice:
+    torch.manual_seed(0)
+    inner = Actor(ActorSpec(feature_dim=K, history=H, hidden=16, layers=2, projector=0, layer_norm=True, last_init=0.5))
+    actor = with_embedding(inner, FrameEmbedding(D, 8, K))
+    return CriticChoice(actor, TwinCritic(K, H, 16, 2, 0, True), candidates, seed)
+
+
+def _obs(n: int = 9) -> torch.Tensor:
+    return torch.randn(n, (H + 1) * D, generator=torch.Generator().manual_seed(1))
+
+
+def test_choice_is_the_argmax_of_min_q_over_the_actor_and_the_drawn_candidates():
+    policy, obs = _policy(), _obs()
+    chosen = policy.act(obs)
+    policy.reset_generator()  # replay the same draws by hand
+    z = policy.embed(obs)  # the critic reads the embedded frames, as the trainer fed it
+    assert z.shape == (9, (H + 1) * K)
+    u = torch.rand(9, 33, 3, generator=policy.gen) * 2 - 1
+    u[:, 0] = policy.actor.act(obs)
+    q = policy.critic.q_obs(z[:, None].expand(9, 33, -1).reshape(-1, z.shape[1]), u.reshape(-1, 3)).min(0).values.view(9, 33)
+    assert torch.equal(chosen, u[torch.arange(9), q.argmax(1)])
+    best_of_actor = q[:, 0]
+    assert torch.all(q.max(1).values >= best_of_actor)  # never worse than the actor's own action, by the critic
+    assert chosen.abs().max() <= 1 and not torch.equal(chosen, u[:, 0])  # some rows take a candidate
+
+
+def test_choice_repeats_after_a_generator_reset_and_differs_by_seed():
+    policy = _policy(seed=3)
+    first = policy(_obs()[:, :H * D], _obs()[:, H * D:])
+    policy.reset_generator()
+    assert torch.equal(policy(_obs()[:, :H * D], _obs()[:, H * D:]), first)
+    assert not torch.equal(_policy(seed=4)(_obs()[:, :H * D], _obs()[:, H * D:]), first)
+    with pytest.raises(ValueError, match="at least one candidate"):
+        CriticChoice(_policy().actor, _policy().critic, 0)
+
+
+def test_choice_checkpoint_round_trip_and_errors(tmp_path):
+    policy = _policy(candidates=16, seed=5)
+    ck = save_policy(tmp_path / "ck", policy, {"step": 3})
+    config = json.loads((ck / "config.json").read_text())
+    assert config["candidates"] == 16 and config["candidate_seed"] == 5 and config["critic"]["feature_dim"] == K
+    loaded, meta = load_policy(ck)
+    assert isinstance(loaded, CriticChoice) and meta["step"] == 3
+    policy.reset_generator()
+    assert torch.equal(loaded.act(_obs()), policy.act(_obs()))
+    actor_only = save_policy(tmp_path / "actor", policy.actor, {"step": 3})  # no critic: the Actor loads
+    assert isinstance(load_policy(actor_only)[0], Actor)
+
+    config["critic"]["hidden"] = 32  # weights no longer fit the described critic
+    (ck / "config.json").write_text(json.dumps(config))
+    with pytest.raises(CheckpointError, match=r"ck: model\.safetensors does not match the critic"):
+        load_policy(ck)
+    config["critic"]["hidden"], config["candidates"] = 16, 0
+    (ck / "config.json").write_text(json.dumps(config))
+    with pytest.raises(CheckpointError, match=r"ck: config\.json candidates is 0, expected at least 1"):
+        load_policy(ck)
+    del config["candidates"]
+    (ck / "config.json").write_text(json.dumps(config))
+    with pytest.raises(CheckpointError, match=r"ck: config\.json 'critic' / 'candidates'"):
+        load_policy(ck)
+
+
+def test_choice_of_a_trained_corridor_critic_points_toward_goals(tmp_path):
+    """Corridor (x_{t+1} = x_t + 0.04 a_0), trained as in test_td3bc's learning test: the
+    critic's choice among the actor's action and random candidates moves toward goals on both
+    sides, at two goal distances."""
+    train = dict(hidden=64, layers=2, batch_size=128, geom_p=0.9, gamma=0.9, lr_critic=1e-3, precision="fp32")
+    p = write_corridor(tmp_path, {"a": 15, "b": 15}, length=100, seed=0, train=train)
+    params = load_params(p)
+    data = load_offline_data(params, tmp_path)
+    cfg = params.train
+    tr = TD3BC(cfg, data.feature_dim)
+    train_loop(tr, HindsightSampler(data, cfg).sample, 1500, save_every=10**6, log_every=500)
+    x = corridor_x(tmp_path, p)
+    t = torch.arange(0, data.n_frames, 7)
+    t = t[(x[t] > 0.15) & (x[t] < 0.85)]
+    states = data.feat[stack_indices(t, data.ep_start, cfg.history)].flatten(1)
+    choice = CriticChoice(tr.actor, tr.critic, 64)
+    accuracy = {}
+    for d in (0.1, 0.2):
+        for side in (1, -1):
+            goals = torch.from_numpy(features(x[t] + side * d))
+            accuracy[(d, side)] = float(np.mean(np.sign(choice(states, goals)[:, 0].numpy()) == side))
+    assert min(accuracy.values()) >= 0.75 and np.mean(list(accuracy.values())) >= 0.85, accuracy
+
+
+def test_train_config_candidates_default_and_range():
+    assert TrainConfig().candidates == 256
+    with pytest.raises(ValueError):
+        TrainConfig(candidates=-1)
