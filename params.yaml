@@ -127,7 +127,7 @@ fqe:
   seed: 0
 
 evaluate:
-  goals: 10
+  goals: 40             # x starts = 200 episodes: the standard error at 20% SR is 3 points (50 episodes: 6)
   starts: 5
   max_steps: 80
   min_start_distance: 1.0

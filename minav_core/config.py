@@ -212,7 +212,7 @@ class FQEConfig(Section):
 
 
 class EvalConfig(Section):
-    goals: int = Field(10, ge=1)  # goal poses
+    goals: int = Field(40, ge=1)  # goal poses (40 x 5 starts: 200 episodes, standard error about 3 points at 20%)
     starts: int = Field(5, ge=1)  # random start poses per goal
     max_steps: int = Field(80, ge=1)  # policy steps per episode
     min_start_distance: float = Field(1.0, ge=0)  # metres between start and goal
