@@ -44,19 +44,15 @@ class CriticChoice(nn.Module):
         self.gen.manual_seed(self.seed)
 
     def embed(self, obs: torch.Tensor) -> torch.Tensor:
-        """Joint obs [B, (H+1)*D] -> what the critic and inner actor read [B, (H+1)*k]."""
-        if self.actor.embedding is None:
-            return obs
-        frames = obs.reshape(obs.shape[0], self.spec.history + 1, self.spec.feature_dim)
-        return self.actor.embedding(frames).flatten(1)
+        """Joint obs [B, (H+1)*D] -> what the critic and the actor's trained layers read."""
+        return self.actor.embed(obs)
 
     @torch.no_grad()
     def act(self, obs: torch.Tensor) -> torch.Tensor:
-        obs = obs.float()
-        z = self.embed(obs)
+        z = self.embed(obs.float())  # once, shared by the actor and the critic
         b, n = z.shape[0], self.candidates + 1
         u = torch.rand(b, n, ACTION_DIM, generator=self.gen, device=z.device) * 2 - 1
-        u[:, 0] = self.actor.act(obs).float()
+        u[:, 0] = self.actor.act_embedded(z).float()
         rows = z[:, None].expand(b, n, z.shape[1]).reshape(b * n, -1)
         q = self.critic.q_obs(rows, u.reshape(b * n, ACTION_DIM)).min(dim=0).values.view(b, n)
         return u[torch.arange(b, device=z.device), q.argmax(dim=1)]

@@ -39,9 +39,9 @@ critic is fitted on embedded features, as the trainer's was. A checkpoint whose 
 own critic chooses among candidates (`choice.py`, train.candidates > 0) is scored by its
 actor: FQE targets for the chosen policy need the checkpoint critic on every candidate at
 every s' (257 critic rows per target: about 0.5 s per batch of 128 on this CPU, where a
-whole FQE step takes 4 ms), while the actor's costs one forward. The ranking is of checkpoints, not of the choice rule, and
-fqe.measure_sr reports how well it ranks the shipped policies' true success rates. Adam is fused as in the
-trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
+whole FQE step takes 4 ms), while the actor's costs one forward. The ranking is of
+checkpoints, not of the choice rule, and fqe.measure_sr reports how well it ranks the
+shipped policies' true success rates. Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
 """
 
 from __future__ import annotations

@@ -114,14 +114,24 @@ class Actor(nn.Module):
         nn.init.uniform_(last.weight, -spec.last_init, spec.last_init)
         nn.init.uniform_(last.bias, -spec.last_init, spec.last_init)
 
+    def _per_frame(self, module: nn.Module | None, obs: torch.Tensor) -> torch.Tensor:
+        """`module` on every stacked frame and the goal of joint obs [B, (history+1)*d]."""
+        if module is None:
+            return obs
+        return module(obs.reshape(obs.shape[0], self.spec.history + 1, -1)).flatten(1)
+
+    def embed(self, obs: torch.Tensor) -> torch.Tensor:
+        """obs [B, (history+1)*D] -> the frozen distance embedding of every frame [B, (history+1)*k]
+        (obs itself without one): what the trained layers and the trainer's critic read."""
+        return self._per_frame(self.embedding, obs)
+
+    def act_embedded(self, z: torch.Tensor) -> torch.Tensor:
+        """Embedded obs (`embed`) -> action [B, 3]."""
+        return torch.tanh(self.net(self._per_frame(self.projector, z)))
+
     def pre_tanh(self, obs: torch.Tensor) -> torch.Tensor:
         """obs = [state, goal] [B, (history+1)*D] -> pre-tanh action [B, 3]."""
-        if self.embedding is not None or self.projector is not None:
-            frames = obs.reshape(obs.shape[0], self.spec.history + 1, self.spec.feature_dim)
-            for module in (self.embedding, self.projector):
-                frames = frames if module is None else module(frames)
-            obs = frames.flatten(1)
-        return self.net(obs)
+        return self.net(self._per_frame(self.projector, self.embed(obs)))
 
     def act(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.pre_tanh(obs))
