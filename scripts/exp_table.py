@@ -29,6 +29,7 @@ COLUMNS = [  # (header, metrics file, key, format)
     ("proxy SR", "metrics/eval.json", "similarity_success_rate", "{:.0%}"),
     ("random SR", "metrics/eval.json", "random_success_rate", "{:.0%}"),
     ("BC SR", "metrics/eval.json", "bc_success_rate", "{:.0%}"),
+    ("episodes", "metrics/eval.json", "episodes", "{:.0f}"),
     ("selected step", "metrics/fqe.json", "selected_step", "{:.0f}"),
     ("best checkpoint SR", "metrics/fqe.json", "best_sr", "{:.0%}"),  # only with fqe.measure_sr
     ("Spearman FQE-SR", "metrics/fqe.json", "spearman_fqe_sr", "{:.2f}"),

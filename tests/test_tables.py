@@ -24,7 +24,7 @@ def _rev(rev: str, params: dict, eval_metrics: dict | None, name: str | None = N
 
 BASE = {"train": {"mode": "image", "steps": 10}, "collect": {"shards": [{"name": "s0", "seed": 0, "minutes": 30}]}}
 EVAL = {"success_rate": 0.5, "stl": 0.25, "similarity_success_rate": 0.4, "random_success_rate": 0.04,
-        "bc_success_rate": 0.02}
+        "bc_success_rate": 0.02, "episodes": 200}
 
 
 def test_rows_name_what_each_experiment_changed():
@@ -39,6 +39,7 @@ def test_rows_name_what_each_experiment_changed():
     assert set(rows) == {"workspace", "rung1", "2h"}  # the commit has no eval metrics, the failed run is left out
     assert rows["workspace"]["changed"] == "-"
     assert rows["rung1"]["changed"] == "train.mode=state" and rows["rung1"]["SR"] == "50%"
+    assert rows["rung1"]["episodes"] == "200"
     assert rows["2h"]["changed"] == "collect.shards=4 shards, 2 h" and rows["2h"]["SR"] == "60%"
     table = exp_table.markdown(list(rows.values()))
     assert table.splitlines()[0].startswith("| experiment | changed | SR | STL")
