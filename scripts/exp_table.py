@@ -1,13 +1,15 @@
 """Turn `dvc exp show --json` into the README's experiment table (generated, never typed).
 
-    python scripts/exp_table.py                    # runs `dvc exp show --json`, prints the table
-    python scripts/exp_table.py --readme           # ... and rewrites the README's exp-table block
+    python scripts/exp_table.py                    # runs `dvc exp show --json`, prints both tables
+    python scripts/exp_table.py --readme           # ... and rewrites the README's exp-table and ladder blocks
     dvc exp show --json > exps.json && python scripts/exp_table.py --json exps.json
 
-One row per experiment, one for the workspace (the last `dvc repro`) and one for the baseline
-commit when its metrics are in git: the parameters each changed from the baseline (what
+The experiment table has one row per experiment, one for the workspace (the last `dvc repro`)
+and one for the baseline commit when its metrics are in git: the parameters each changed from the baseline (what
 `dvc exp run -S ...` set), then the evaluation metrics from metrics/eval.json
 (ground-truth success rate, STL, the random and BC baselines) and the FQE-selected step.
+The ladder table (the README's `ladder` block) places the runs that changed only the world, the
+rung (train.mode, train.reward) or the encoder in a grid of rungs x worlds, as the paper's table I.
 """
 
 from __future__ import annotations
@@ -23,6 +25,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from machine import replace_block  # noqa: E402
 
 MARKER = "exp-table"
+LADDER_MARKER = "ladder"
+WORLDS = ["simple", "standard", "complex", "medium", "large", "custom"]  # column order of the ladder
+# a run is a ladder cell when it changed nothing from the baseline but these (world, rung, encoder)
+LADDER_KEYS = {"world.name", "train.mode", "train.reward", "encode.model", "encode.feature", "fqe.measure_sr"}
 COLUMNS = [  # (header, metrics file, key, format)
     ("SR", "metrics/eval.json", "success_rate", "{:.0%}"),
     ("STL", "metrics/eval.json", "stl", "{:.0%}"),
@@ -62,32 +68,88 @@ def _short(value: Any) -> str:
     return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
 
 
-def rows_from_exp_show(data: list[dict]) -> list[dict[str, str]]:
-    """The baseline commit(s) and their experiments, as table rows (strings)."""
-    rows = []
+def runs(data: list[dict]) -> list[tuple[str, dict, dict, dict]]:
+    """(name, params, changed params, metrics) of every evaluated run in `dvc exp show --json`:
+    the workspace (the last `dvc repro`, compared with the commit it sits on), each baseline
+    commit whose metrics are in git, and their experiments; failed runs are left out."""
+    out = []
     commits = [c for c in data if c.get("rev") != "workspace"]
     for commit in data:
-        if commit.get("rev") == "workspace":  # the last `dvc repro`, compared with the commit it sits on
+        if commit.get("rev") == "workspace":
             base = _params(commits[0]) if commits else _params(commit)
-            entries = [("workspace", commit, False)]
+            entries = [("workspace", commit)]
         else:
             base = _params(commit)
-            entries = [(commit.get("name") or commit["rev"][:7], commit, True)]
+            entries = [(f"{commit.get('name') or commit['rev'][:7]} (baseline)", commit)]
         for exp in commit.get("experiments") or []:
             for rev in exp.get("revs") or []:
-                entries.append((exp.get("name") or rev.get("name") or rev["rev"][:7], rev, False))
-        for name, rev, is_base in entries:
+                entries.append((exp.get("name") or rev.get("name") or rev["rev"][:7], rev))
+        for name, rev in entries:
             params, metrics = _params(rev), _metrics(rev)
             if rev.get("error") or "metrics/eval.json" not in metrics:  # failed, or never evaluated
                 continue
-            changed = {k: v for k, v in params.items() if base.get(k) != v}
-            row = {"experiment": f"{name} (baseline)" if is_base else name,
-                   "changed": "; ".join(f"{k}={_short(v)}" for k, v in sorted(changed.items())) or "-"}
-            for header, path, key, fmt in COLUMNS:
-                value = metrics.get(path, {}).get(key)
-                row[header] = "-" if value is None else fmt.format(value)
-            rows.append(row)
+            out.append((name, params, {k: v for k, v in params.items() if base.get(k) != v}, metrics))
+    return out
+
+
+def rows_from_exp_show(data: list[dict]) -> list[dict[str, str]]:
+    """One table row (strings) per evaluated run."""
+    rows = []
+    for name, _, changed, metrics in runs(data):
+        row = {"experiment": name,
+               "changed": "; ".join(f"{k}={_short(v)}" for k, v in sorted(changed.items())) or "-"}
+        for header, path, key, fmt in COLUMNS:
+            value = metrics.get(path, {}).get(key)
+            row[header] = "-" if value is None else fmt.format(value)
+        rows.append(row)
     return rows
+
+
+def rung_of(params: dict[str, Any]) -> str | None:
+    """The ladder rung a run's parameters make (see the README), or None."""
+    mode, reward = params.get("train.mode"), params.get("train.reward")
+    if mode == "state":
+        return "1: pose state + true reward (the learner alone)" if reward == "ground_truth" else None
+    encoder = f"{Path(str(params.get('encode.model'))).name} {params.get('encode.feature')}"
+    if reward == "ground_truth":
+        return f"2: image ({encoder}) + true reward"
+    return f"3: image ({encoder}) + similarity reward (the method)"
+
+
+def _cell(sr: float | None, stl: float | None, episodes: int | None, show_episodes: bool) -> str:
+    text = f"{sr:.1%} / {stl:.1%}" if sr is not None and stl is not None else "-"
+    return f"{text} ({episodes})" if show_episodes and sr is not None else text
+
+
+def ladder_markdown(data: list[dict]) -> str:
+    """The ladder (rows: baselines and rungs; columns: worlds; cells: SR / STL), the first run
+    of each rung and world taken; the random and BC rows are the evaluations' own baselines of
+    the rung-3 runs on the baseline encoder."""
+    cells: dict[tuple[str, str], tuple] = {}  # (row, world) -> (SR, STL, episodes)
+    order: list[str] = []
+    for _, params, changed, metrics in runs(data):
+        rung = rung_of(params)
+        if rung is None or set(changed) - LADDER_KEYS:
+            continue
+        ev, world = metrics["metrics/eval.json"], str(params.get("world.name"))
+        rows = [(rung, "")]
+        if rung.startswith("3") and not any(k.startswith("encode.") for k in changed):
+            rows += [("random policy", "random_"), ("BC (behaviour cloning, the same data and features)", "bc_")]
+        for row, prefix in rows:
+            if row not in order:
+                order.append(row)
+            cells.setdefault((row, world), (ev.get(f"{prefix}success_rate"), ev.get(f"{prefix}stl"),
+                                            ev.get(f"{prefix}episodes", ev.get("episodes"))))
+    worlds = [w for w in WORLDS if any(k[1] == w for k in cells)]
+    order.sort(key=lambda r: (r[0].isdigit(), r[:1] if r[0].isdigit() else ""))  # baselines first, then rungs in order
+    counts = {c[2] for c in cells.values()}
+    lines = ["| | " + " | ".join(f"`{w}` SR / STL" for w in worlds) + " |", "|" + "---|" * (len(worlds) + 1)]
+    for row in order:
+        lines.append(f"| {row} | " + " | ".join(_cell(*cells.get((row, w), (None, None, None)), len(counts) > 1)
+                                                for w in worlds) + " |")
+    if len(counts) == 1:
+        lines.append(f"\nEvery cell: {counts.pop()} evaluation episodes.")
+    return "\n".join(lines) + "\n"
 
 
 def markdown(rows: list[dict[str, str]]) -> str:
@@ -100,23 +162,26 @@ def markdown(rows: list[dict[str, str]]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", type=Path, help="a saved `dvc exp show --json` (default: run it)")
+    ap.add_argument("--rev", help="the experiments' baseline commit, when it is not HEAD (`dvc exp show --rev`)")
     ap.add_argument("--readme", action="store_true", help="rewrite the exp-table block of README.md")
     args = ap.parse_args()
     if args.json:
         text = args.json.read_text()
     else:
-        text = subprocess.run(["dvc", "exp", "show", "--json"], check=True, capture_output=True, text=True).stdout
+        rev = ["--rev", args.rev] if args.rev else []
+        text = subprocess.run(["dvc", "exp", "show", "--json", *rev], check=True, capture_output=True, text=True).stdout
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise SystemExit(f"{args.json or 'dvc exp show --json'}: not JSON ({exc})") from None
     if not isinstance(data, list):
         raise SystemExit(f"{args.json or 'dvc exp show --json'}: expected a JSON list of commits")
-    table = markdown(rows_from_exp_show(data))
-    print(table)
+    table, ladder = markdown(rows_from_exp_show(data)), ladder_markdown(data)
+    print(table, ladder, sep="\n")
     if args.readme:
         replace_block(Path("README.md"), MARKER, table)
-        print(f"README.md: {MARKER} block rewritten", file=sys.stderr)
+        replace_block(Path("README.md"), LADDER_MARKER, ladder)
+        print(f"README.md: {MARKER} and {LADDER_MARKER} blocks rewritten", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -46,6 +46,33 @@ def test_rows_name_what_each_experiment_changed():
     assert len(table.splitlines()) == 2 + 3
 
 
+def test_ladder_places_world_rung_and_encoder_runs_and_leaves_ablations_out():
+    base = {"world": {"name": "standard"}, "train": {"mode": "image", "reward": "similarity", "steps": 10},
+            "encode": {"model": "minav_core/assets/sim_encoder", "feature": "cls"}}
+    full = {**EVAL, "random_stl": 0.02, "bc_stl": 0.01, "random_episodes": 200, "bc_episodes": 200}
+
+    def variant(**sections):
+        return {k: {**v, **sections.get(k, {})} for k, v in base.items()}
+
+    commit = _rev("abc1234", base, None, name="main")
+    exps = [("rung1", variant(train={"mode": "state", "reward": "ground_truth"}), {**full, "success_rate": 0.7}),
+            ("simple", variant(world={"name": "simple"}), {**full, "success_rate": 0.3}),
+            ("cnn", variant(encode={"model": "random-cnn", "feature": "grid"}), {**full, "success_rate": 0.01}),
+            ("steps", variant(train={"steps": 20}), {**full, "success_rate": 0.99})]  # an ablation: not a cell
+    commit["experiments"] = [{"name": n, "revs": [_rev(n, p, m, name=n)]} for n, p, m in exps]
+    lines = exp_table.ladder_markdown([_rev("workspace", base, full), commit]).splitlines()
+    assert lines[0] == "| | `simple` SR / STL | `standard` SR / STL |"
+    assert [line.split(" | ")[0] for line in lines[2:7]] == [
+        "| random policy", "| BC (behaviour cloning, the same data and features)",
+        "| 1: pose state + true reward (the learner alone)",
+        "| 3: image (sim_encoder cls) + similarity reward (the method)",
+        "| 3: image (random-cnn grid) + similarity reward (the method)"]
+    assert lines[4] == "| 1: pose state + true reward (the learner alone) | - | 70.0% / 25.0% |"
+    assert lines[5].endswith("| 30.0% / 25.0% | 50.0% / 25.0% |")  # the workspace, not the 99% ablation
+    assert lines[2].endswith("| 4.0% / 2.0% | 4.0% / 2.0% |")
+    assert lines[-1] == "Every cell: 200 evaluation episodes."
+
+
 def test_replace_block_rewrites_between_markers_only(tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text("intro\n<!-- t:begin -->\nold\n<!-- t:end -->\noutro\n")
