@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Queue the README's experiments (the ladder in four worlds, the noise ablation, the data
+# budget, two tuning probes) on the current commit; then run them and write the tables:
+#
+#   scripts/queue_experiments.sh
+#   setsid nohup dvc queue start -j 2 &      # two workers; `dvc queue status` follows them
+#   python scripts/exp_table.py --readme     # once `dvc queue status` shows none left
+#
+# Each experiment runs in its own temporary workspace; DVC's run cache restores every stage
+# whose inputs an earlier run (the workspace's `dvc repro` included) already had.
+set -euo pipefail
+
+q() { dvc exp run --queue "$@"; }
+rung1=(-S train.mode=state -S train.reward=ground_truth)    # the learner alone: pose state, true reward
+shards() {  # collect.shards of n half-hour shards (n / 2 robot-hours)
+  local list="" i
+  for ((i = 0; i < $1; i++)); do list+="${list:+,}{name:s$i,seed:$i,minutes:30}"; done
+  echo "collect.shards=[$list]"
+}
+
+# rung 1 in every world, then its noise ablation (50 episodes each) and data budget
+q -n rung1-state-gt "${rung1[@]}"
+for w in simple complex; do q -n "$w-rung1" -S world.name=$w "${rung1[@]}"; done
+for n in pink_gaussian white_uniform white_gaussian ou; do
+  q -n "noise-$n-rung1" -S collect.noise=$n -S evaluate.goals=10 "${rung1[@]}"
+done
+q -n budget-2h-rung1 -S "$(shards 4)" "${rung1[@]}"
+q -n budget-3h-rung1 -S "$(shards 6)" "${rung1[@]}"
+q -n medium-rung1 -S world.name=medium "${rung1[@]}"
+
+# rung 2 (images, true reward); rung 3 (the method) in the other worlds, with more data, and
+# with the random CNN; two tuning probes of the learner on the default data
+q -n rung2-image-gt -S train.reward=ground_truth
+for w in simple complex; do q -n "$w-rung3" -S world.name=$w; done
+q -n budget-3h-rung3 -S "$(shards 6)"
+q -n medium-rung3 -S world.name=medium
+q -n rung3-random-cnn -S encode.model=random-cnn -S encode.feature=grid
+q -n tune-steps-20k -S train.steps=20000
+q -n tune-hidden-512 -S train.hidden=512
