@@ -159,6 +159,7 @@ class TrainConfig(Section):
     policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
     noise_clip: float = Field(0.5, ge=0)
     policy_freq: int = Field(2, ge=1)  # actor and target update every this many critic steps
+    critics: int = Field(2, ge=2, le=16)  # Q networks in the fused ensemble: targets and the choice take their minimum (TD3: 2)
     actor_loss: Literal["raw", "normalized"] = "raw"  # raw: -Q + lambda*BC (paper); normalized: -alpha*Q/mean|Q| + BC (TD3+BC)
     bc_lambda: float = Field(0.001, ge=0)  # paper's BC weight in the raw form
     alpha: float = Field(2.5, ge=0)  # TD3+BC alpha in the normalized form

@@ -1,7 +1,8 @@
 """Goal-conditioned TD3+BC (Fujimoto & Gu 2021) on hindsight-relabelled batches.
 
-Critic: twin Q networks fused into one ensemble module (one GEMM per layer for both), clipped
-double-Q targets with target policy smoothing,
+Critic: `train.critics` Q networks (TD3's twins by default) fused into one ensemble module (one
+GEMM per layer for all), clipped double-Q targets (the minimum over all of them, as in SAC-N
+for more than two) with target policy smoothing,
 
     y = r + gamma (1 - done) min_j Q'_j(s', clip(pi'(s', g) + clip(eps, -c, c), -1, 1), g),
     eps ~ N(0, policy_noise^2), c = noise_clip.
@@ -87,7 +88,8 @@ class TD3BC:
         self.bc_only = cfg.actor_loss == "normalized" and cfg.alpha == 0
         torch.manual_seed(cfg.seed)
         self.actor = Actor(actor_spec(cfg, feature_dim)).to(self.device)
-        self.critic = TwinCritic(feature_dim, cfg.history, cfg.hidden, cfg.layers, cfg.projector, cfg.layer_norm).to(self.device)
+        self.critic = TwinCritic(feature_dim, cfg.history, cfg.hidden, cfg.layers, cfg.projector, cfg.layer_norm,
+                                 members=cfg.critics).to(self.device)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         fused = {"fused": True} if self.device.type in ("cpu", "cuda") else {}
@@ -125,7 +127,7 @@ class TD3BC:
             next_action = (self.actor_target.act(b.next_obs).float() + noise.clamp(-cfg.noise_clip, cfg.noise_clip)).clamp(-1, 1)
             next_q = self.critic_target.q_obs(b.next_obs, next_action).min(dim=0).values
             y = b.reward + cfg.gamma * (1 - b.done) * next_q
-        q = self.critic.q_obs(b.obs, b.action)  # [2, B]
+        q = self.critic.q_obs(b.obs, b.action)  # [critics, B]
         return (q - y).pow(2).mean(dim=1).sum(), q.detach()
 
     def actor_loss(self, b: Batch) -> tuple[torch.Tensor, dict]:

@@ -21,11 +21,11 @@ from tests._corridor import corridor_x, features, write_corridor
 D, K, H = 10, 4, 2  # raw feature size, embedded size, stacked frames
 
 
-def _policy(candidates: int = 32, seed: int = 0) -> CriticChoice:
+def _policy(candidates: int = 32, seed: int = 0, critics: int = 2) -> CriticChoice:
     torch.manual_seed(0)
     inner = Actor(ActorSpec(feature_dim=K, history=H, hidden=16, layers=2, projector=0, layer_norm=True, last_init=0.5))
     actor = with_embedding(inner, FrameEmbedding(D, 8, K))
-    return CriticChoice(actor, TwinCritic(K, H, 16, 2, 0, True), candidates, seed)
+    return CriticChoice(actor, TwinCritic(K, H, 16, 2, 0, True, members=critics), candidates, seed)
 
 
 def _obs(n: int = 9) -> torch.Tensor:
@@ -58,12 +58,12 @@ def test_choice_repeats_after_a_generator_reset_and_differs_by_seed():
 
 
 def test_choice_checkpoint_round_trip_and_errors(tmp_path):
-    policy = _policy(candidates=16, seed=5)
+    policy = _policy(candidates=16, seed=5, critics=4)
     ck = save_policy(tmp_path / "ck", policy, {"step": 3})
     config = json.loads((ck / "config.json").read_text())
     assert config["candidates"] == 16 and config["candidate_seed"] == 5 and config["critic"]["feature_dim"] == K
     loaded, meta = load_policy(ck)
-    assert isinstance(loaded, CriticChoice) and meta["step"] == 3
+    assert isinstance(loaded, CriticChoice) and meta["step"] == 3 and loaded.critic.spec.members == 4
     policy.reset_generator()
     assert torch.equal(loaded.act(_obs()), policy.act(_obs()))
     actor_only = save_policy(tmp_path / "actor", policy.actor, {"step": 3})  # no critic: the Actor loads

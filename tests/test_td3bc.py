@@ -48,11 +48,13 @@ def test_fused_twin_critic_equals_two_separate_critics(projector):
     assert torch.allclose(q2[0], q[0], atol=1e-6) and not torch.allclose(q2[1], q[1])
 
 
-def test_critic_target_is_clipped_double_q():
-    cfg = TrainConfig(**SMALL, policy_noise=0.0, gamma=0.9)
+@pytest.mark.parametrize("critics", [2, 5])
+def test_critic_target_is_the_minimum_over_all_critics(critics):
+    cfg = TrainConfig(**SMALL, policy_noise=0.0, gamma=0.9, critics=critics)
     tr = TD3BC(cfg, 6)
     b = random_batch(cfg, 6)
     loss, q = tr.critic_loss(b)
+    assert q.shape == (critics, cfg.batch_size) and tr.critic.spec.members == critics
     with torch.no_grad():
         a2 = tr.actor_target.act(b.next_obs)
         q_next = tr.critic_target(b.next_state, a2, b.goal).min(dim=0).values
