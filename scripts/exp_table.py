@@ -162,14 +162,14 @@ def markdown(rows: list[dict[str, str]]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", type=Path, help="a saved `dvc exp show --json` (default: run it)")
-    ap.add_argument("--rev", help="the experiments' baseline commit, when it is not HEAD (`dvc exp show --rev`)")
+    ap.add_argument("--num", type=int, default=1,
+                    help="experiments of the last NUM commits, for queues run on earlier commits (`dvc exp show -n`)")
     ap.add_argument("--readme", action="store_true", help="rewrite the exp-table block of README.md")
     args = ap.parse_args()
     if args.json:
         text = args.json.read_text()
     else:
-        rev = ["--rev", args.rev] if args.rev else []
-        text = subprocess.run(["dvc", "exp", "show", "--json", *rev], check=True, capture_output=True, text=True).stdout
+        text = subprocess.run(["dvc", "exp", "show", "--json", "-n", str(args.num)], check=True, capture_output=True, text=True).stdout
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
