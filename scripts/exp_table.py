@@ -164,7 +164,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="a saved `dvc exp show --json` (default: run it)")
     ap.add_argument("--num", type=int, default=1,
                     help="experiments of the last NUM commits, for queues run on earlier commits (`dvc exp show -n`)")
-    ap.add_argument("--readme", action="store_true", help="rewrite the exp-table block of README.md")
+    ap.add_argument("--readme", action="store_true", help="rewrite the exp-table and ladder blocks of README.md")
     args = ap.parse_args()
     if args.json:
         text = args.json.read_text()

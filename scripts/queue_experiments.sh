@@ -37,3 +37,4 @@ q -n medium-rung3 -S world.name=medium
 q -n rung3-random-cnn -S encode.model=random-cnn -S encode.feature=grid
 q -n tune-steps-20k -S train.steps=20000
 q -n tune-hidden-512 -S train.hidden=512
+for n in 5 10; do q -n "tune-critics-$n" -S train.critics=$n -S evaluate.baselines=false; done  # SAC-N-style pessimism
