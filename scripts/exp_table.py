@@ -30,14 +30,14 @@ WORLDS = ["simple", "standard", "complex", "medium", "large", "custom"]  # colum
 # a run is a ladder cell when it changed nothing from the baseline but these (world, rung, encoder)
 LADDER_KEYS = {"world.name", "train.mode", "train.reward", "encode.model", "encode.feature", "fqe.measure_sr"}
 COLUMNS = [  # (header, metrics file, key, format)
-    ("SR", "metrics/eval.json", "success_rate", "{:.0%}"),
-    ("STL", "metrics/eval.json", "stl", "{:.0%}"),
-    ("proxy SR", "metrics/eval.json", "similarity_success_rate", "{:.0%}"),
-    ("random SR", "metrics/eval.json", "random_success_rate", "{:.0%}"),
-    ("BC SR", "metrics/eval.json", "bc_success_rate", "{:.0%}"),
+    ("SR", "metrics/eval.json", "success_rate", "{:.1%}"),
+    ("STL", "metrics/eval.json", "stl", "{:.1%}"),
+    ("proxy SR", "metrics/eval.json", "similarity_success_rate", "{:.1%}"),
+    ("random SR", "metrics/eval.json", "random_success_rate", "{:.1%}"),
+    ("BC SR", "metrics/eval.json", "bc_success_rate", "{:.1%}"),
     ("episodes", "metrics/eval.json", "episodes", "{:.0f}"),
     ("selected step", "metrics/fqe.json", "selected_step", "{:.0f}"),
-    ("best checkpoint SR", "metrics/fqe.json", "best_sr", "{:.0%}"),  # only with fqe.measure_sr
+    ("best checkpoint SR", "metrics/fqe.json", "best_sr", "{:.1%}"),  # only with fqe.measure_sr
     ("Spearman FQE-SR", "metrics/fqe.json", "spearman_fqe_sr", "{:.2f}"),
     ("frames", "metrics/collect.json", "frames", "{:.0f}"),
 ]

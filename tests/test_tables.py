@@ -38,9 +38,9 @@ def test_rows_name_what_each_experiment_changed():
     rows = {r["experiment"]: r for r in exp_table.rows_from_exp_show(data)}
     assert set(rows) == {"workspace", "rung1", "2h"}  # the commit has no eval metrics, the failed run is left out
     assert rows["workspace"]["changed"] == "-"
-    assert rows["rung1"]["changed"] == "train.mode=state" and rows["rung1"]["SR"] == "50%"
+    assert rows["rung1"]["changed"] == "train.mode=state" and rows["rung1"]["SR"] == "50.0%"
     assert rows["rung1"]["episodes"] == "200"
-    assert rows["2h"]["changed"] == "collect.shards=4 shards, 2 h" and rows["2h"]["SR"] == "60%"
+    assert rows["2h"]["changed"] == "collect.shards=4 shards, 2 h" and rows["2h"]["SR"] == "60.0%"
     table = exp_table.markdown(list(rows.values()))
     assert table.splitlines()[0].startswith("| experiment | changed | SR | STL")
     assert len(table.splitlines()) == 2 + 3
