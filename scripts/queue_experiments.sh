@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Queue the README's experiments (the ladder in four worlds, the noise ablation, the data
-# budget, three tuning probes) on the current commit; then run them and write the tables:
+# budget, two tuning probes) on the current commit; then run them and write the tables:
 #
 #   scripts/queue_experiments.sh
 #   setsid nohup dvc queue start -j 2 &      # two workers; `dvc queue status` follows them
@@ -30,11 +30,10 @@ q -n medium-rung1 -S world.name=medium "${rung1[@]}"
 
 # rung 2 (images, true reward); probes of a larger critic ensemble (SAC-N-style pessimism, no
 # baselines re-evaluated); rung 3 (the method) in the other worlds, with more data, with the
-# random CNN; one more tuning probe of the learner on the default data
+# random CNN
 q -n rung2-image-gt -S train.reward=ground_truth
 for n in 5 10; do q -n "tune-critics-$n" -S train.critics=$n -S evaluate.baselines=false; done
 for w in simple complex; do q -n "$w-rung3" -S world.name=$w; done
 q -n budget-3h-rung3 -S "$(shards 6)"
 q -n medium-rung3 -S world.name=medium
 q -n rung3-random-cnn -S encode.model=random-cnn -S encode.feature=grid
-q -n tune-steps-20k -S train.steps=20000
