@@ -97,7 +97,7 @@ train:
   policy_noise: 0.2
   noise_clip: 0.5
   policy_freq: 2
-  critics: 2            # Q networks; targets and the choice take their minimum
+  critics: 2            # Q networks; targets and the choice take their minimum (200 episodes: 5 / 10 critics SR 5.0% / 8.0% vs 15.5%)
   actor_loss: raw       # the paper's -Q + 0.001 BC: rung 1 SR 0.50/0.36 (2 seeds) vs normalized 0.08/0.24 at 6k steps
   bc_lambda: 0.001
   alpha: 2.5
