@@ -35,5 +35,5 @@ q -n rung2-image-gt -S train.reward=ground_truth
 for n in 5 10; do q -n "tune-critics-$n" -S train.critics=$n -S evaluate.baselines=false; done
 for w in simple complex; do q -n "$w-rung3" -S world.name=$w; done
 q -n budget-3h-rung3 -S "$(shards 6)"
-q -n medium-rung3 -S world.name=medium
-q -n rung3-random-cnn -S encode.model=random-cnn -S encode.feature=grid
+q -n medium-rung3 -S world.name=medium -S evaluate.goals=10     # 50 episodes: queued last, time
+q -n rung3-random-cnn -S encode.model=random-cnn -S encode.feature=grid -S evaluate.goals=10
