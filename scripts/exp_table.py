@@ -5,8 +5,8 @@
     dvc exp show --json > exps.json && python scripts/exp_table.py --json exps.json
 
 The experiment table has one row per experiment, one for the workspace (the last `dvc repro`)
-and one for the baseline commit when its metrics are in git: the parameters each changed from the baseline (what
-`dvc exp run -S ...` set), then the evaluation metrics from metrics/eval.json
+and one for the baseline commit when its metrics are in git: the parameters each changed from
+the baseline (what `dvc exp run -S ...` set), then the evaluation metrics from metrics/eval.json
 (ground-truth success rate, STL, the random and BC baselines) and the FQE-selected step.
 The ladder table (the README's `ladder` block) places the runs that changed only the world, the
 rung (train.mode, train.reward) or the encoder in a grid of rungs x worlds, as the paper's table I.
@@ -27,8 +27,10 @@ from machine import replace_block  # noqa: E402
 MARKER = "exp-table"
 LADDER_MARKER = "ladder"
 WORLDS = ["simple", "standard", "complex", "medium", "large", "custom"]  # column order of the ladder
-# a run is a ladder cell when it changed nothing from the baseline but these (world, rung, encoder)
-LADDER_KEYS = {"world.name", "train.mode", "train.reward", "encode.model", "encode.feature", "fqe.measure_sr"}
+# a run is a ladder cell when it changed nothing from the baseline but these (world, rung, encoder,
+# and what only changes the measurement: the cell then shows its episode count)
+LADDER_KEYS = {"world.name", "train.mode", "train.reward", "encode.model", "encode.feature",
+               "fqe.measure_sr", "evaluate.goals"}
 COLUMNS = [  # (header, metrics file, key, format)
     ("SR", "metrics/eval.json", "success_rate", "{:.1%}"),
     ("STL", "metrics/eval.json", "stl", "{:.1%}"),

@@ -57,7 +57,8 @@ def test_ladder_places_world_rung_and_encoder_runs_and_leaves_ablations_out():
     commit = _rev("abc1234", base, None, name="main")
     exps = [("rung1", variant(train={"mode": "state", "reward": "ground_truth"}), {**full, "success_rate": 0.7}),
             ("simple", variant(world={"name": "simple"}), {**full, "success_rate": 0.3}),
-            ("cnn", variant(encode={"model": "random-cnn", "feature": "grid"}), {**full, "success_rate": 0.01}),
+            ("cnn", {**variant(encode={"model": "random-cnn", "feature": "grid"}), "evaluate": {"goals": 10}},
+             {**full, "success_rate": 0.01, "episodes": 50}),
             ("steps", variant(train={"steps": 20}), {**full, "success_rate": 0.99})]  # an ablation: not a cell
     commit["experiments"] = [{"name": n, "revs": [_rev(n, p, m, name=n)]} for n, p, m in exps]
     lines = exp_table.ladder_markdown([_rev("workspace", base, full), commit]).splitlines()
@@ -67,10 +68,12 @@ def test_ladder_places_world_rung_and_encoder_runs_and_leaves_ablations_out():
         "| 1: pose state + true reward (the learner alone)",
         "| 3: image (sim_encoder cls) + similarity reward (the method)",
         "| 3: image (random-cnn grid) + similarity reward (the method)"]
-    assert lines[4] == "| 1: pose state + true reward (the learner alone) | - | 70.0% / 25.0% |"
-    assert lines[5].endswith("| 30.0% / 25.0% | 50.0% / 25.0% |")  # the workspace, not the 99% ablation
-    assert lines[2].endswith("| 4.0% / 2.0% | 4.0% / 2.0% |")
-    assert lines[-1] == "Every cell: 200 evaluation episodes."
+    assert lines[5].endswith("| 30.0% / 25.0% (200) | 50.0% / 25.0% (200) |")  # the workspace, not the 99% ablation
+    assert lines[2].endswith("| 4.0% / 2.0% (200) | 4.0% / 2.0% (200) |")
+    assert lines[6].endswith("| - | 1.0% / 25.0% (50) |")  # fewer episodes: the cell says how many
+    assert lines[4].endswith("| 70.0% / 25.0% (200) |")
+    alone = exp_table.ladder_markdown([_rev("workspace", base, full)]).splitlines()
+    assert alone[-1] == "Every cell: 200 evaluation episodes." and alone[-3].endswith("| 50.0% / 25.0% |")
 
 
 def test_replace_block_rewrites_between_markers_only(tmp_path):
