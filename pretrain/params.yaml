@@ -3,7 +3,7 @@
 
 worlds:
   first_seed: 1000000   # procedural world seeds [first_seed, first_seed + count): inside [1e6, 2e6), never a pipeline world
-  count: 128
+  count: 256
 
 camera:                 # the pipeline's default egocentric camera
   width: 128
@@ -40,7 +40,7 @@ model:                  # a small DINOv3 ViT from transformers, trained from scr
   input_size: 128
 
 train:
-  steps: 400
+  steps: 2400
   pairs: 64             # 128 images per step
   worlds_per_batch: 2   # 32 anchors from each of 2 worlds: most negatives are other places of the same world
   positive_steps: 3     # positives 1..3 steps (<= 1.5 s, median 0.17-0.25 m) apart in one episode
