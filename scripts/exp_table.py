@@ -10,6 +10,8 @@ the baseline (what `dvc exp run -S ...` set), then the evaluation metrics from m
 (ground-truth success rate, STL, the random and BC baselines) and the FQE-selected step.
 The ladder table (the README's `ladder` block) places the runs that changed only the world, the
 rung (train.mode, train.reward) or the encoder in a grid of rungs x worlds, as the paper's table I.
+A directory encoder (the shipped sim_encoder) is named with the short hash DVC recorded for it as
+a dependency, so runs on different weights behind the same `encode.model` path are told apart.
 """
 
 from __future__ import annotations
@@ -70,6 +72,13 @@ def _short(value: Any) -> str:
     return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
 
 
+def encoder_weights(rev: dict, params: dict[str, Any]) -> str | None:
+    """Short hash of the encoder's weights when `encode.model` is a dependency DVC tracks (a
+    directory in the repository), else None (built-in encoders, hub ids)."""
+    dep = ((rev.get("data") or {}).get("deps") or {}).get(str(params.get("encode.model")))
+    return str(dep["hash"])[:7] if dep and dep.get("hash") else None
+
+
 def runs(data: list[dict]) -> list[tuple[str, dict, dict, dict]]:
     """(name, params, changed params, metrics) of every evaluated run in `dvc exp show --json`:
     the workspace (the last `dvc repro`, compared with the commit it sits on), each baseline
@@ -90,16 +99,19 @@ def runs(data: list[dict]) -> list[tuple[str, dict, dict, dict]]:
             params, metrics = _params(rev), _metrics(rev)
             if rev.get("error") or "metrics/eval.json" not in metrics:  # failed, or never evaluated
                 continue
-            out.append((name, params, {k: v for k, v in params.items() if base.get(k) != v}, metrics))
+            changed = {k: v for k, v in params.items() if base.get(k) != v}
+            weights = encoder_weights(rev, params)  # not a parameter: never in `changed`
+            out.append((name, {**params, "encode.weights": weights} if weights else params, changed, metrics))
     return out
 
 
 def rows_from_exp_show(data: list[dict]) -> list[dict[str, str]]:
     """One table row (strings) per evaluated run."""
     rows = []
-    for name, _, changed, metrics in runs(data):
+    for name, params, changed, metrics in runs(data):
         row = {"experiment": name,
-               "changed": "; ".join(f"{k}={_short(v)}" for k, v in sorted(changed.items())) or "-"}
+               "changed": "; ".join(f"{k}={_short(v)}" for k, v in sorted(changed.items())) or "-",
+               "encoder": encoder_name(params)}
         for header, path, key, fmt in COLUMNS:
             value = metrics.get(path, {}).get(key)
             row[header] = "-" if value is None else fmt.format(value)
@@ -107,12 +119,18 @@ def rows_from_exp_show(data: list[dict]) -> list[dict[str, str]]:
     return rows
 
 
+def encoder_name(params: dict[str, Any]) -> str:
+    """e.g. "sim_encoder cls 1a2b3c4": the model's last path part, the feature, the weights' hash."""
+    weights = params.get("encode.weights")
+    return f"{Path(str(params.get('encode.model'))).name} {params.get('encode.feature')}" + (f" {weights}" if weights else "")
+
+
 def rung_of(params: dict[str, Any]) -> str | None:
     """The ladder rung a run's parameters make (see the README), or None."""
     mode, reward = params.get("train.mode"), params.get("train.reward")
     if mode == "state":
         return "1: pose state + true reward (the learner alone)" if reward == "ground_truth" else None
-    encoder = f"{Path(str(params.get('encode.model'))).name} {params.get('encode.feature')}"
+    encoder = encoder_name(params)
     if reward == "ground_truth":
         return f"2: image ({encoder}) + true reward"
     return f"3: image ({encoder}) + similarity reward (the method)"
@@ -136,7 +154,7 @@ def ladder_markdown(data: list[dict]) -> str:
         ev, world = metrics["metrics/eval.json"], str(params.get("world.name"))
         rows = [(rung, "")]
         if rung.startswith("3") and not any(k.startswith("encode.") for k in changed):
-            rows += [("random policy", "random_"), ("BC (behaviour cloning, the same data and features)", "bc_")]
+            rows += [("random policy", "random_"), (f"BC (behaviour cloning on {encoder_name(params)})", "bc_")]
         for row, prefix in rows:
             if row not in order:
                 order.append(row)
@@ -155,7 +173,7 @@ def ladder_markdown(data: list[dict]) -> str:
 
 
 def markdown(rows: list[dict[str, str]]) -> str:
-    headers = ["experiment", "changed"] + [c[0] for c in COLUMNS]
+    headers = ["experiment", "changed", "encoder"] + [c[0] for c in COLUMNS]
     lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
     lines += ["| " + " | ".join(row[h] for h in headers) + " |" for row in rows]
     return "\n".join(lines) + "\n"

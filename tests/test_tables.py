@@ -15,11 +15,12 @@ import exp_table  # noqa: E402
 from machine import replace_block  # noqa: E402
 
 
-def _rev(rev: str, params: dict, eval_metrics: dict | None, name: str | None = None) -> dict:
+def _rev(rev: str, params: dict, eval_metrics: dict | None, name: str | None = None, weights: str | None = None) -> dict:
     metrics = {"metrics/collect.json": {"data": {"frames": 7200}}}
     metrics["metrics/eval.json"] = {"data": eval_metrics} if eval_metrics else {"error": {"type": "FileNotFoundError"}}
+    deps = {"minav_core/assets/sim_encoder": {"hash": f"{weights}.dir", "nfiles": 3}} if weights else {}
     return {"rev": rev, "name": name, "error": None,
-            "data": {"params": {"params.yaml": {"data": params}}, "metrics": metrics}}
+            "data": {"params": {"params.yaml": {"data": params}}, "metrics": metrics, "deps": deps}}
 
 
 BASE = {"train": {"mode": "image", "steps": 10}, "collect": {"shards": [{"name": "s0", "seed": 0, "minutes": 30}]}}
@@ -42,7 +43,7 @@ def test_rows_name_what_each_experiment_changed():
     assert rows["rung1"]["episodes"] == "200"
     assert rows["2h"]["changed"] == "collect.shards=4 shards, 2 h" and rows["2h"]["SR"] == "60.0%"
     table = exp_table.markdown(list(rows.values()))
-    assert table.splitlines()[0].startswith("| experiment | changed | SR | STL")
+    assert table.splitlines()[0].startswith("| experiment | changed | encoder | SR | STL")
     assert len(table.splitlines()) == 2 + 3
 
 
@@ -64,7 +65,7 @@ def test_ladder_places_world_rung_and_encoder_runs_and_leaves_ablations_out():
     lines = exp_table.ladder_markdown([_rev("workspace", base, full), commit]).splitlines()
     assert lines[0] == "| | `simple` SR / STL | `standard` SR / STL |"
     assert [line.split(" | ")[0] for line in lines[2:7]] == [
-        "| random policy", "| BC (behaviour cloning, the same data and features)",
+        "| random policy", "| BC (behaviour cloning on sim_encoder cls)",
         "| 1: pose state + true reward (the learner alone)",
         "| 3: image (sim_encoder cls) + similarity reward (the method)",
         "| 3: image (random-cnn grid) + similarity reward (the method)"]
@@ -83,3 +84,19 @@ def test_replace_block_rewrites_between_markers_only(tmp_path):
     assert readme.read_text() == "intro\n<!-- t:begin -->\n| new |\n<!-- t:end -->\noutro\n"
     with pytest.raises(SystemExit, match="markers"):
         replace_block(readme, "missing", "x")
+
+
+def test_runs_on_other_encoder_weights_get_rows_of_their_own():
+    base = {"world": {"name": "standard"}, "train": {"mode": "image", "reward": "similarity"},
+            "encode": {"model": "minav_core/assets/sim_encoder", "feature": "cls"}}
+    old = _rev("abc1234", base, None, name="old")
+    old["experiments"] = [{"name": "simple", "revs": [_rev("e1", {**base, "world": {"name": "simple"}}, EVAL,
+                                                           name="simple", weights="1111111aaa")]}]
+    data = [_rev("workspace", base, {**EVAL, "success_rate": 0.2}, weights="2222222bbb"), old]
+    rows = {r["experiment"]: r for r in exp_table.rows_from_exp_show(data)}
+    assert rows["workspace"]["encoder"] == "sim_encoder cls 2222222" and rows["simple"]["encoder"] == "sim_encoder cls 1111111"
+    lines = exp_table.ladder_markdown(data).splitlines()
+    labels = [line.split(" | ")[0] for line in lines[2:]]
+    assert "| 3: image (sim_encoder cls 2222222) + similarity reward (the method)" in labels
+    assert "| 3: image (sim_encoder cls 1111111) + similarity reward (the method)" in labels
+    assert "| BC (behaviour cloning on sim_encoder cls 1111111)" in labels
