@@ -114,8 +114,9 @@ def calibrate_thresholds(emb: np.ndarray, episode_ends: np.ndarray, cfg: GoalsCo
                          center: np.ndarray | None = None, seed: int = 0) -> dict[str, float]:
     """Reward and success thresholds from the data alone, on cosine after `apply_center(., center)`.
 
-    Rule: the reward threshold is the similarity that half of the "same place" pairs reach
-    (their median, `cfg.calib_near_quantile`), but never below what only 1% of the "elsewhere"
+    Rule: the reward threshold is the similarity that three in four "same place" pairs reach
+    (their lower quartile, `cfg.calib_near_quantile`; the stacked similarity the reward scores is
+    stricter than one frame's), but never below what only 1% of the "elsewhere"
     pairs exceed (their 99th percentile, `cfg.calib_far_quantile`): a reward then means "as alike as
     frames a moment apart", and is rarely given for frames from elsewhere. The success proxy uses
     the same rule one notch looser (`calib_success_near_quantile` of near pairs, and the far
