@@ -122,7 +122,7 @@ class GoalsConfig(Section):
     far_steps: int = Field(40, ge=2)  # frames at least this far apart count as "elsewhere"
     reward_threshold: float = Field(0.8, gt=-1, le=1)  # delta_done when calibrate is false
     success_threshold: float = Field(0.75, gt=-1, le=1)  # similarity proxy of success when calibrate is false
-    calib_near_quantile: float = Field(0.5, gt=0, lt=1)  # calibrated reward threshold: this quantile of near-pair similarity
+    calib_near_quantile: float = Field(0.25, gt=0, lt=1)  # calibrated reward threshold: this quantile of near-pair similarity
     calib_success_near_quantile: float = Field(0.25, gt=0, lt=1)  # calibrated success threshold: this quantile of near pairs
     calib_far_quantile: float = Field(0.99, ge=0.5, lt=1)  # floor: at most 1 - this of far pairs reach the reward threshold
 
