@@ -82,7 +82,8 @@ def encoder_weights(rev: dict, params: dict[str, Any]) -> str | None:
 def runs(data: list[dict]) -> list[tuple[str, dict, dict, dict]]:
     """(name, params, changed params, metrics) of every evaluated run in `dvc exp show --json`:
     the workspace (the last `dvc repro`, compared with the commit it sits on), each baseline
-    commit whose metrics are in git, and their experiments; failed runs are left out."""
+    commit whose metrics are in git, and their experiments; failed runs are left out. params also
+    carries `encode.weights` (see encoder_weights) where DVC tracked the encoder's directory."""
     out = []
     commits = [c for c in data if c.get("rev") != "workspace"]
     for commit in data:
