@@ -3,9 +3,11 @@
 import pytest
 
 
-@pytest.fixture(autouse=True)
+@pytest.fixture(autouse=True, scope="session")
 def one_torch_thread():
-    """Tests use tiny networks: one thread is as fast, and on a shared CPU several threads thrash."""
+    """Tests use tiny networks: one thread is as fast, and on a shared CPU several threads thrash
+    (a module fixture fitting the distance embedding at two threads, beside one other job, ran past
+    the 600 s timeout). Session scope, so that module fixtures are set up under it too."""
     try:
         import torch
     except ImportError:  # pragma: no cover - torch is a dependency
