@@ -60,19 +60,24 @@ def test_ladder_places_world_rung_and_encoder_runs_and_leaves_ablations_out():
             ("simple", variant(world={"name": "simple"}), {**full, "success_rate": 0.3}),
             ("cnn", {**variant(encode={"model": "random-cnn", "feature": "grid"}), "evaluate": {"goals": 10}},
              {**full, "success_rate": 0.01, "episodes": 50}),
-            ("steps", variant(train={"steps": 20}), {**full, "success_rate": 0.99})]  # an ablation: not a cell
+            ("steps", variant(train={"steps": 20}), {**full, "success_rate": 0.99}),  # an ablation: not a cell
+            # baselines off changes only what is measured beside the method: still a cell
+            ("rung2", {**variant(train={"reward": "ground_truth"}), "evaluate": {"baselines": False}},
+             {**EVAL, "success_rate": 0.2})]
     commit["experiments"] = [{"name": n, "revs": [_rev(n, p, m, name=n)]} for n, p, m in exps]
     lines = exp_table.ladder_markdown([_rev("workspace", base, full), commit]).splitlines()
     assert lines[0] == "| | `simple` SR / STL | `standard` SR / STL |"
-    assert [line.split(" | ")[0] for line in lines[2:7]] == [
+    assert [line.split(" | ")[0] for line in lines[2:8]] == [
         "| random policy", "| BC (behaviour cloning on sim_encoder cls)",
         "| 1: pose state + true reward (the learner alone)",
+        "| 2: image (sim_encoder cls) + true reward",
         "| 3: image (sim_encoder cls) + similarity reward (the method)",
         "| 3: image (random-cnn grid) + similarity reward (the method)"]
-    assert lines[5].endswith("| 30.0% / 25.0% (200) | 50.0% / 25.0% (200) |")  # the workspace, not the 99% ablation
+    assert lines[6].endswith("| 30.0% / 25.0% (200) | 50.0% / 25.0% (200) |")  # the workspace, not the 99% ablation
     assert lines[2].endswith("| 4.0% / 2.0% (200) | 4.0% / 2.0% (200) |")
-    assert lines[6].endswith("| - | 1.0% / 25.0% (50) |")  # fewer episodes: the cell says how many
+    assert lines[7].endswith("| - | 1.0% / 25.0% (50) |")  # fewer episodes: the cell says how many
     assert lines[4].endswith("| 70.0% / 25.0% (200) |")
+    assert lines[5].endswith("| - | 20.0% / 25.0% (200) |")
     alone = exp_table.ladder_markdown([_rev("workspace", base, full)]).splitlines()
     assert alone[-1] == "Every cell: 200 evaluation episodes." and alone[-3].endswith("| 50.0% / 25.0% |")
 
