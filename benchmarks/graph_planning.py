@@ -93,11 +93,16 @@ def graph_quality(graph: FrameGraph, pose: np.ndarray, world) -> dict:
             "rho_straight": float(spearmanr(straight[ok], geodesic[ok])[0])}
 
 
+@torch.no_grad()
+def embedded(graph: FrameGraph, phi, stack: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The current frames (the newest of each stack) and the goals in phi, in step units."""
+    return phi(stack[:, -1].float()) / graph.unit, phi(goal.float()) / graph.unit
+
+
 def subgoal_policy(graph: FrameGraph, phi, feat: torch.Tensor, act, lookahead: float):
     """act(stack, goal) with the goal replaced by the best frame within `lookahead` units."""
     def plan(stack: torch.Tensor, goal: torch.Tensor) -> np.ndarray:
-        with torch.no_grad():
-            zc, zg = phi(stack[:, -1].float()) / graph.unit, phi(goal.float()) / graph.unit
+        zc, zg = embedded(graph, phi, stack, goal)
         sub = goal.clone()
         for i in range(len(goal)):
             near = np.flatnonzero(graph.distances(zc[i]) <= lookahead)
@@ -110,8 +115,7 @@ def subgoal_policy(graph: FrameGraph, phi, feat: torch.Tensor, act, lookahead: f
 def replay_policy(graph: FrameGraph, phi, actions: np.ndarray, lookahead: float):
     """The recorded action of the nearby frame whose successor is closest to the goal."""
     def plan(stack: torch.Tensor, goal: torch.Tensor) -> np.ndarray:
-        with torch.no_grad():
-            zc, zg = phi(stack[:, -1].float()) / graph.unit, phi(goal.float()) / graph.unit
+        zc, zg = embedded(graph, phi, stack, goal)
         out = np.empty((len(goal), 3), np.float32)
         for i in range(len(goal)):
             dc = np.where(graph.has_next, graph.distances(zc[i]), np.inf)
