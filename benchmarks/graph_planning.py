@@ -44,11 +44,13 @@ PROBE_SOURCES, PROBE_TARGETS = 30, 300  # frame pairs for the graph's Spearman a
 class FrameGraph:
     """Nodes: the dataset frames embedded by phi [N, k] (in step units); edges as the module says."""
 
-    def __init__(self, z: torch.Tensor, ep_end: np.ndarray, neighbours: int, radius: float, hop_cost: float):
+    def __init__(self, z: torch.Tensor, ep_end: torch.Tensor, neighbours: int, radius: float, hop_cost: float):
+        from minav_core.relabel import transition_starts
+
         n = z.shape[0]
         idx = np.arange(n)
-        self.has_next = idx < ep_end
-        steps = idx[self.has_next]
+        steps = transition_starts(ep_end).numpy()  # frames with a recorded successor
+        self.has_next = np.isin(idx, steps)
         self.unit = float((z[steps] - z[steps + 1]).norm(dim=1).median())
         self.z = z / self.unit
         d = torch.cdist(self.z, self.z)
@@ -155,7 +157,7 @@ def main() -> None:
         raise SystemExit(f"{args.policy}: the artifact carries no distance embedding to plan in")
     feat = data.feat.float()
     with torch.no_grad():
-        graph = FrameGraph(phi(feat), data.ep_end.numpy(), args.neighbours, args.radius, args.hop_cost)
+        graph = FrameGraph(phi(feat), data.ep_end, args.neighbours, args.radius, args.hop_cost)
     quality = graph_quality(graph, data.pose.numpy(), evaluator.world)
     shipped = checkpoint_policy(runtime, "shipped")
     proxy = Proxy(shipped.features, runtime.success_threshold, runtime.history)
