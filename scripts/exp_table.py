@@ -32,7 +32,7 @@ WORLDS = ["simple", "standard", "complex", "medium", "large", "custom"]  # colum
 # a run is a ladder cell when it changed nothing from the baseline but these (world, rung, encoder,
 # and what only changes the measurement: the cell then shows its episode count)
 LADDER_KEYS = {"world.name", "train.mode", "train.reward", "encode.model", "encode.feature",
-               "fqe.measure_sr", "evaluate.goals", "evaluate.baselines"}
+               "encode.grid", "fqe.measure_sr", "evaluate.goals", "evaluate.baselines"}
 COLUMNS = [  # (header, metrics file, key, format)
     ("SR", "metrics/eval.json", "success_rate", "{:.1%}"),
     ("STL", "metrics/eval.json", "stl", "{:.1%}"),
@@ -121,9 +121,12 @@ def rows_from_exp_show(data: list[dict]) -> list[dict[str, str]]:
 
 
 def encoder_name(params: dict[str, Any]) -> str:
-    """e.g. "sim_encoder cls 1a2b3c4": the model's last path part, the feature, the weights' hash."""
-    weights = params.get("encode.weights")
-    return f"{Path(str(params.get('encode.model'))).name} {params.get('encode.feature')}" + (f" {weights}" if weights else "")
+    """e.g. "sim_encoder cls 1a2b3c4" or "random-cnn grid2": the model's last path part, the
+    feature (with its pooling grid), the weights' hash."""
+    weights, feature = params.get("encode.weights"), params.get("encode.feature")
+    if feature == "grid" and params.get("encode.grid") is not None:
+        feature = f"grid{params['encode.grid']}"
+    return f"{Path(str(params.get('encode.model'))).name} {feature}" + (f" {weights}" if weights else "")
 
 
 def rung_of(params: dict[str, Any]) -> str | None:

@@ -60,6 +60,8 @@ def test_ladder_places_world_rung_and_encoder_runs_and_leaves_ablations_out():
             ("simple", variant(world={"name": "simple"}), {**full, "success_rate": 0.3}),
             ("cnn", {**variant(encode={"model": "random-cnn", "feature": "grid"}), "evaluate": {"goals": 10}},
              {**full, "success_rate": 0.01, "episodes": 50}),
+            # the same encoder pooled differently: a row of its own
+            ("grid4", variant(encode={"feature": "grid", "grid": 4}), {**full, "success_rate": 0.1}),
             ("steps", variant(train={"steps": 20}), {**full, "success_rate": 0.99}),  # an ablation: not a cell
             # baselines off changes only what is measured beside the method: still a cell
             ("rung2", {**variant(train={"reward": "ground_truth"}), "evaluate": {"baselines": False}},
@@ -73,6 +75,7 @@ def test_ladder_places_world_rung_and_encoder_runs_and_leaves_ablations_out():
         "| 2: image (sim_encoder cls) + true reward",
         "| 3: image (sim_encoder cls) + similarity reward (the method)",
         "| 3: image (random-cnn grid) + similarity reward (the method)"]
+    assert "| 3: image (sim_encoder grid4) + similarity reward (the method) | - | 10.0% / 25.0% (200) |" in lines
     assert lines[6].endswith("| 30.0% / 25.0% (200) | 50.0% / 25.0% (200) |")  # the workspace, not the 99% ablation
     assert lines[2].endswith("| 4.0% / 2.0% (200) | 4.0% / 2.0% (200) |")
     assert lines[7].endswith("| - | 1.0% / 25.0% (50) |")  # fewer episodes: the cell says how many
