@@ -1,6 +1,6 @@
 """Do the features see the robot's own motion? An inverse-dynamics probe, measured, not assumed.
 
-    python benchmarks/motion_probe.py [--steps 3000] [--out benchmarks/results/motion.md]
+    python benchmarks/motion_probe.py [--steps 3000] [--out benchmarks/results/motion.md] [--readme README.md]
 
 Run from a repository root after `dvc repro` (data/traj with simulator shards, data/distance).
 For each per-frame feature f, an MLP (two 512-wide layers, dropout 0.2, AdamW) learns the
@@ -27,7 +27,7 @@ import torch
 import torch.nn.functional as F
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import describe_machine  # noqa: E402
+from machine import describe_machine, replace_block  # noqa: E402
 
 HELD_OUT = 0.2
 
@@ -95,6 +95,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/motion.md"))
+    ap.add_argument("--readme", type=Path, default=None, help="also rewrite the motion block of this README")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -129,6 +130,8 @@ def main() -> None:
     print(text)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
+    if args.readme:
+        replace_block(args.readme, "motion", text)
 
 
 if __name__ == "__main__":
