@@ -37,12 +37,14 @@ from machine import describe_machine, replace_block  # noqa: E402
 
 
 def retrieval_error(feat: torch.Tensor, pose: torch.Tensor, ep_start: torch.Tensor) -> dict:
+    from minav_core.relabel import yaw_difference
+
     episodes = torch.unique(ep_start)
     query = torch.isin(ep_start, episodes[-max(1, len(episodes) // 6):])
     best = (feat[query] @ feat[~query].T).argmax(dim=1)
     found, true = pose[~query][best], pose[query]
     err = torch.linalg.vector_norm(found[:, :2] - true[:, :2], dim=1)
-    dyaw = torch.rad2deg(torch.remainder(found[:, 2] - true[:, 2] + np.pi, 2 * np.pi) - np.pi).abs()
+    dyaw = torch.rad2deg(yaw_difference(found[:, 2], true[:, 2])).abs()
     return {"queries": int(query.sum()), "median_m": float(err.median()), "p90_m": float(err.quantile(0.9)),
             "within_0.5m": float((err < 0.5).float().mean()), "heading_median_deg": float(dyaw.median())}
 

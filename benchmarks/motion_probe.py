@@ -18,7 +18,6 @@ A policy that must turn toward a goal needs features in which one step's turn is
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -55,11 +54,13 @@ def encoder_features(params, frames_of) -> dict[str, torch.Tensor]:
 
 def true_motion(pose: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     """[N, 3]: (forward, left, turn) from frame t to t+1 in the robot's frame at t (zero elsewhere)."""
+    from minav_core.relabel import yaw_difference
+
     d = pose[t + 1] - pose[t]
     c, s = torch.cos(pose[t, 2]), torch.sin(pose[t, 2])
     out = torch.zeros(pose.shape[0], 3)
     out[t] = torch.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1],
-                          torch.remainder(d[:, 2] + math.pi, 2 * math.pi) - math.pi], 1)
+                          yaw_difference(pose[t + 1, 2], pose[t, 2])], 1)
     return out
 
 

@@ -111,10 +111,15 @@ def stacked_similarity(frames: torch.Tensor, goal: torch.Tensor) -> torch.Tensor
     return torch.einsum("bhd,bd->b", frames.float(), goal.float()) / frames.shape[1]
 
 
+def yaw_difference(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """a - b wrapped to [-pi, pi) (radians)."""
+    return torch.remainder(a - b + math.pi, 2 * math.pi) - math.pi
+
+
 def pose_reached(pose: torch.Tensor, goal_pose: torch.Tensor, distance: float, heading_deg: float) -> torch.Tensor:
     """[B] bool: within `distance` metres and `heading_deg` degrees of yaw of the goal pose."""
     dist = torch.linalg.vector_norm(pose[..., :2] - goal_pose[..., :2], dim=-1)
-    dyaw = torch.remainder(pose[..., 2] - goal_pose[..., 2] + math.pi, 2 * math.pi) - math.pi
+    dyaw = yaw_difference(pose[..., 2], goal_pose[..., 2])
     return (dist <= distance) & (dyaw.abs() <= math.radians(heading_deg))
 
 
