@@ -72,7 +72,9 @@ def main(params: Path = PARAMS, data: Path = EXPLORE_OUT, out: Path = MODEL_OUT)
     console = Console(stderr=True)
     result = pretrain(frames, shard.episode_ends, episode_world, p,
                       progress=lambda pt: console.print(f"step {pt['step']:5d}  loss {pt['loss']:.3f}  "
-                                                        f"acc {pt['accuracy']:.3f}  {pt['seconds'] / 60:.1f} min"))
+                                                        f"acc {pt['accuracy']:.3f}  motion {pt['motion']:.3f}  "
+                                                        f"{pt['seconds'] / 60:.1f} min"),
+                      actions=shard.actions)
     with store.atomic_dir(out) as tmp:
         save_encoder(result.model, tmp)
         recipe = {"params": p.model_dump(), "frames": int(len(frames)), "steps": result.steps,

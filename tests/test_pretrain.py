@@ -15,7 +15,9 @@ from minav_core.config import EncodeConfig, ParamsError, WorldConfig, load_param
 from minav_core.encoders import load_encoder
 from minav_core.pretrain.config import PretrainParams, load_pretrain_params
 from minav_core.pretrain.heldout import ViewSet, place_metrics
-from minav_core.pretrain.objective import PairSampler, info_nce
+from minav_core.pretrain.augment import augment_frames
+from minav_core.pretrain.config import AugmentConfig
+from minav_core.pretrain.objective import PairSampler, info_nce, motion_loss
 from minav_core.pretrain.worlds import (HELDOUT_SEEDS, PIPELINE_SEEDS, PRETRAIN_SEEDS, SeedRangeError,
                                         is_builtin_layout, procedural_map, world_config)
 from minav_core.sim.maps import BUILTIN_MAPS, parse_map
@@ -102,6 +104,30 @@ def test_pair_sampler_draws_positives_within_the_window_of_the_same_episode():
         assert worlds.size == 2
 
 
+def test_motion_pairs_are_consecutive_frames_of_one_episode_with_one_augmentation_each():
+    ends = np.array([10, 13, 40, 60, 64])
+    sampler = PairSampler(ends, np.array([0, 0, 1, 2, 2]), positive_steps=3, pairs=4, worlds=2, seed=0)
+    now = np.concatenate([sampler.sample_steps(50) for _ in range(20)])
+    assert np.all(sampler.episode[now] == sampler.episode[now + 1])
+    assert not np.isin(now, ends - 1).any()
+    frames = torch.from_numpy(np.random.default_rng(0).integers(0, 256, (6, 16, 16, 3), dtype=np.uint8))
+    pairs = frames.repeat_interleave(2, dim=0)  # each frame twice: only the augmentation can differ
+    out = augment_frames(pairs, AugmentConfig(), torch.Generator().manual_seed(0), group=2)
+    assert torch.equal(out[0::2], out[1::2])
+    single = augment_frames(pairs, AugmentConfig(), torch.Generator().manual_seed(0))
+    assert not torch.equal(single[0::2], single[1::2])  # group 1: an independent draw per frame
+    with pytest.raises(ValueError, match="groups of 2"):
+        augment_frames(frames[:3], AugmentConfig(), torch.Generator(), group=2)
+
+
+def test_motion_loss_is_one_minus_r2_of_the_action():
+    actions = torch.randn(256, 3) * torch.tensor([0.5, 0.2, 1.0])
+    var = actions.var(0, unbiased=False)
+    assert motion_loss(actions, actions, var) == 0
+    mean = actions.mean(0).expand_as(actions)
+    assert motion_loss(mean, actions, var).item() == pytest.approx(1.0, abs=1e-5)
+
+
 def test_info_nce_rewards_matching_pairs_and_masks_same_place_frames():
     torch.manual_seed(0)
     base = torch.nn.functional.normalize(torch.randn(8, 64), dim=1)
@@ -152,7 +178,8 @@ def test_tiny_pretraining_run_produces_a_loadable_directory(tmp_path, monkeypatc
     tiny = {"worlds": {"first_seed": PRETRAIN_SEEDS.start + 500, "count": 2},
             "explore": {"steps_per_world": 24, "episode_steps": 12},
             "model": {"patch_size": 16, "hidden_size": 32, "layers": 1, "heads": 2, "input_size": 64},
-            "train": {"steps": 3, "pairs": 8, "worlds_per_batch": 2, "positive_steps": 2, "log_every": 1}}
+            "train": {"steps": 3, "pairs": 8, "worlds_per_batch": 2, "positive_steps": 2, "log_every": 1,
+                      "motion_pairs": 4}}
     PretrainParams.model_validate(tiny)
     (tmp_path / "pretrain/params.yaml").write_text(yaml.safe_dump(tiny))
     pretrain_encoder.explore()
@@ -163,6 +190,8 @@ def test_tiny_pretraining_run_produces_a_loadable_directory(tmp_path, monkeypatc
     assert recipe["frames"] == 48 and recipe["steps"] == 3
     metrics = json.loads((tmp_path / "pretrain/metrics/train.json").read_text())
     assert np.isfinite(metrics["final_loss"])
+    curve = (tmp_path / "pretrain/plots/train_curve.csv").read_text().splitlines()
+    assert curve[0].split(",")[:4] == ["step", "loss", "accuracy", "motion"] and len(curve) == 4
     pretrain_encoder.main(out=Path("again"))  # seeded: the same bytes again
     assert (tmp_path / "again/model.safetensors").read_bytes() == (model / "model.safetensors").read_bytes()
     enc = load_encoder(EncodeConfig(model=str(model), feature="cls", input_height=64, input_width=64,

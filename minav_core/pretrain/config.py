@@ -65,6 +65,8 @@ class TrainConfig(Section):
     worlds_per_batch: int = Field(8, ge=1)  # pairs are drawn from this many worlds (hard same-world negatives)
     positive_steps: int = Field(4, ge=1)  # a positive lies 1..positive_steps policy steps from its anchor
     temperature: float = Field(0.1, gt=0, le=1)  # InfoNCE softmax temperature
+    motion_pairs: int = Field(0, ge=0)  # (t, t+1) pairs per step for the inverse-dynamics objective (0 = off): 2 x motion_pairs more images
+    motion_weight: float = Field(1.0, ge=0)  # weight of the inverse-dynamics loss (1 - R^2 of the action) beside InfoNCE
     lr: float = Field(5e-4, gt=0)  # peak AdamW learning rate
     weight_decay: float = Field(0.05, ge=0)  # AdamW decoupled weight decay
     warmup: float = Field(0.05, ge=0, lt=1)  # linear warm-up fraction, then cosine decay to 0

@@ -1,4 +1,5 @@
-"""Time-contrastive learning over exploration trajectories, with no pose anywhere.
+"""Time-contrastive learning over exploration trajectories, with no pose anywhere, and an optional
+inverse-dynamics objective on the commanded actions.
 
 Pairs: an anchor frame and a positive 1..K policy steps away in the same episode (K =
 `positive_steps`; at 2 Hz and the default speeds that is up to ~0.5 m and ~45 deg, the
@@ -9,6 +10,13 @@ Loss: symmetric InfoNCE (NT-Xent) over the 2B embeddings: each view must pick it
 among the other 2B - 1 by cosine similarity / temperature. Frames of the anchor's own
 episode within K steps are neither positive nor negative (masked), since they show the
 same place.
+
+The time-contrastive loss asks the CLS token to ignore one step's motion, and the policy then
+cannot see what an action did (benchmarks/motion_probe.py: held-out R^2 of the action from two
+consecutive CLS tokens about 0.2). The inverse-dynamics objective (`motion_pairs` > 0) asks the
+same token to keep it: a small head reads the embeddings of frames t and t+1 of one episode and
+regresses the commanded action a_t, which a real robot records too (no pose). Its loss is the
+squared error per action dimension over that dimension's variance (1 - R^2 on the batch).
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 import torch.nn.functional as F
+from torch import nn
 
 
 class PairSampler:
@@ -44,6 +53,27 @@ class PairSampler:
         positive = lo + np.floor(self.rng.uniform(size=anchor.size) * (hi - lo)).astype(np.int64)
         positive += positive >= anchor  # skip the anchor itself
         return anchor, positive
+
+    def sample_steps(self, n: int) -> np.ndarray:
+        """n frames t, each with its successor t + 1 in the same episode, uniform over all worlds."""
+        has_next = np.flatnonzero(np.arange(len(self.end)) + 1 < self.end)
+        return self.rng.choice(has_next, size=n)
+
+
+class InverseDynamicsHead(nn.Module):
+    """[z_t, z_{t+1}] -> a_t (a two-layer MLP; trained with the encoder, not shipped)."""
+
+    def __init__(self, dim: int, action_dim: int = 3, hidden: int = 256):
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(2 * dim, hidden), nn.GELU(), nn.Linear(hidden, action_dim))
+
+    def forward(self, z_now: torch.Tensor, z_next: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([z_now, z_next], dim=1))
+
+
+def motion_loss(predicted: torch.Tensor, actions: torch.Tensor, variance: torch.Tensor) -> torch.Tensor:
+    """Mean over action dimensions of squared error / that dimension's variance in the data."""
+    return ((predicted - actions).pow(2).mean(0) / variance).mean()
 
 
 def same_place_mask(index: torch.Tensor, episode: torch.Tensor, window: int) -> torch.Tensor:

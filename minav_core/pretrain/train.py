@@ -1,4 +1,5 @@
-"""Pretrain a small DINOv3 ViT from scratch with the time-contrastive objective.
+"""Pretrain a small DINOv3 ViT from scratch with the time-contrastive objective (and, with
+`train.motion_pairs`, the inverse-dynamics one beside it; see objective.py).
 
 The model is a `transformers` DINOv3ViTModel, trained through the very backbone wrapper and
 preprocessing that the encode stage uses (`encoders.hf.TransformersBackbone`,
@@ -24,7 +25,7 @@ from minav_core.encoders.hf import TransformersBackbone
 from minav_core.encoders.runtime import autocast, resolve_precision
 from minav_core.pretrain.augment import augment_frames
 from minav_core.pretrain.config import ModelConfig, PretrainParams
-from minav_core.pretrain.objective import PairSampler, info_nce
+from minav_core.pretrain.objective import InverseDynamicsHead, PairSampler, info_nce, motion_loss
 
 
 def build_model(cfg: ModelConfig, seed: int):
@@ -59,24 +60,32 @@ class TrainResult:
 
 
 def pretrain(frames: np.ndarray, episode_ends: np.ndarray, episode_world: np.ndarray, params: PretrainParams,
-             progress: Callable[[dict], None] | None = None) -> TrainResult:
-    """Fit the encoder on frames uint8 [N,H,W,3] cut into episodes (no pose is used). Seeded: the
+             progress: Callable[[dict], None] | None = None, actions: np.ndarray | None = None) -> TrainResult:
+    """Fit the encoder on frames uint8 [N,H,W,3] cut into episodes (no pose is used; the commanded
+    actions float [N,3], a_t taken between frames t and t+1, only with `train.motion_pairs`). Seeded: the
     global torch generator (DINOv3's training-time RoPE rescaling draws from it) is seeded inside a
     forked RNG state, so the same inputs give the same weights and the caller's RNG is untouched."""
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(params.train.seed)
-        return _pretrain(frames, episode_ends, episode_world, params, progress)
+        return _pretrain(frames, episode_ends, episode_world, params, progress, actions)
 
 
-def _pretrain(frames, episode_ends, episode_world, params: PretrainParams, progress) -> TrainResult:
+def _pretrain(frames, episode_ends, episode_world, params: PretrainParams, progress, actions) -> TrainResult:
     tc, mc = params.train, params.model
     torch.set_num_threads(tc.threads)
     device = torch.device("cpu")
     precision = "bf16" if resolve_precision(tc.precision, device) == "bf16" else "fp32"
     model = build_model(mc, tc.seed).train()
     backbone = TransformersBackbone(model)
-    decay = [p for n, p in model.named_parameters() if p.ndim >= 2 and "embeddings" not in n]
-    rest = [p for n, p in model.named_parameters() if not (p.ndim >= 2 and "embeddings" not in n)]
+    head = InverseDynamicsHead(mc.hidden_size) if tc.motion_pairs else None
+    if head is not None:
+        if actions is None or len(actions) != len(frames):
+            raise ValueError(f"pretrain: train.motion_pairs needs one action per frame ({len(frames)} frames)")
+        actions_t = torch.as_tensor(actions, dtype=torch.float32)
+        action_var = actions_t.var(0).clamp_min(1e-6)
+    named = list(model.named_parameters()) + ([] if head is None else list(head.named_parameters(prefix="head")))
+    decay = [p for n, p in named if p.ndim >= 2 and "embeddings" not in n]
+    rest = [p for n, p in named if not (p.ndim >= 2 and "embeddings" not in n)]
     opt = torch.optim.AdamW([{"params": decay, "weight_decay": tc.weight_decay},
                              {"params": rest, "weight_decay": 0.0}], lr=tc.lr, betas=(0.9, 0.95))
     sampler = PairSampler(episode_ends, episode_world, tc.positive_steps, tc.pairs, tc.worlds_per_batch, tc.seed)
@@ -90,27 +99,37 @@ def _pretrain(frames, episode_ends, episode_world, params: PretrainParams, progr
         anchor, positive = sampler.sample()
         index = torch.from_numpy(np.concatenate([anchor, positive]))
         views = augment_frames(frames_t[index], tc.augment, gen)
+        if head is not None:  # motion pairs [t0, t0+1, t1, t1+1, ...], one augmentation per pair
+            now = torch.from_numpy(sampler.sample_steps(tc.motion_pairs))
+            pairs = torch.stack([now, now + 1], dim=1).flatten()
+            views = torch.cat([views, augment_frames(frames_t[pairs], tc.augment, gen, group=2)])
         x = to_model_input(views, mc.input_size, mc.input_size)
         with autocast(device, precision):
             cls = backbone(x).cls
         z = F.normalize(cls.float(), dim=1)
-        loss, accuracy = info_nce(z, index, episode_t[index], tc.positive_steps, tc.temperature)
+        nce, accuracy = info_nce(z[:len(index)], index, episode_t[index], tc.positive_steps, tc.temperature)
+        motion = torch.zeros(())
+        if head is not None:
+            pair_z = z[len(index):].view(tc.motion_pairs, 2, -1)
+            motion = motion_loss(head(pair_z[:, 0], pair_z[:, 1]), actions_t[now], action_var)
+        loss = nce + tc.motion_weight * motion
         if not torch.isfinite(loss):
             raise FloatingPointError(f"pretrain: loss became {loss.item()} at step {step}")
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if tc.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(model.parameters(), tc.grad_clip)
+            torch.nn.utils.clip_grad_norm_([p for _, p in named], tc.grad_clip)
         opt.step()
         if step % tc.log_every == 0 or step == tc.steps - 1:
-            point = {"step": step, "loss": loss.item(), "accuracy": accuracy.item(),
+            point = {"step": step, "loss": nce.item(), "accuracy": accuracy.item(), "motion": motion.item(),
                      "lr": opt.param_groups[0]["lr"], "seconds": time.perf_counter() - t0}
             curve.append(point)
             if progress is not None:
                 progress(point)
     seconds = time.perf_counter() - t0
     model.eval()
-    return TrainResult(model, tc.steps, seconds, tc.steps * 2 * tc.pairs / max(seconds, 1e-9), precision, curve)
+    images = tc.steps * 2 * (tc.pairs + tc.motion_pairs)
+    return TrainResult(model, tc.steps, seconds, images / max(seconds, 1e-9), precision, curve)
 
 
 def save_encoder(model, path: str | Path) -> None:
