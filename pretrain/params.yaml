@@ -45,6 +45,8 @@ train:
   worlds_per_batch: 2   # 32 anchors from each of 2 worlds: most negatives are other places of the same world
   positive_steps: 3     # positives 1..3 steps (<= 1.5 s, median 0.17-0.25 m) apart in one episode
   temperature: 0.1
+  motion_pairs: 0       # off; (t, t+1) pairs whose embeddings must tell the commanded action (objective.py): 32 at weight 4 measured worse (README)
+  motion_weight: 1.0    # beside InfoNCE; the loss is 1 - R^2 of the action on the batch
   lr: 0.001
   weight_decay: 0.05
   warmup: 0.05
