@@ -128,6 +128,17 @@ def test_motion_loss_is_one_minus_r2_of_the_action():
     assert motion_loss(mean, actions, var).item() == pytest.approx(1.0, abs=1e-5)
 
 
+def test_motion_objective_without_actions_fails_in_one_line():
+    from minav_core.pretrain.train import pretrain
+
+    params = PretrainParams.model_validate({"model": {"hidden_size": 32, "layers": 1, "heads": 2, "input_size": 32},
+                                            "worlds": {"count": 1},
+                                            "train": {"steps": 1, "pairs": 4, "worlds_per_batch": 1, "motion_pairs": 2}})
+    frames = np.zeros((20, 32, 32, 3), np.uint8)
+    with pytest.raises(ValueError, match="needs one action per frame"):
+        pretrain(frames, np.array([10, 20]), np.array([0, 0]), params)
+
+
 def test_info_nce_rewards_matching_pairs_and_masks_same_place_frames():
     torch.manual_seed(0)
     base = torch.nn.functional.normalize(torch.randn(8, 64), dim=1)

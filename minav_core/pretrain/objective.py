@@ -17,6 +17,7 @@ consecutive CLS tokens about 0.2). The inverse-dynamics objective (`motion_pairs
 same token to keep it: a small head reads the embeddings of frames t and t+1 of one episode and
 regresses the commanded action a_t, which a real robot records too (no pose). Its loss is the
 squared error per action dimension over that dimension's variance (1 - R^2 on the batch).
+Measured once, it gave the token a little more turn and the policy no gain (pretrain/README.md).
 """
 
 from __future__ import annotations
