@@ -41,6 +41,7 @@ class PairSampler:
         frame_world = np.repeat(np.asarray(episode_world, dtype=np.int64), lengths)
         usable = lengths[self.episode] >= 2
         self.by_world = [np.flatnonzero((frame_world == w) & usable) for w in np.unique(frame_world)]
+        self.has_next = np.flatnonzero(np.arange(len(self.end)) + 1 < self.end)  # frames t with t + 1 in their episode
         self.k, self.pairs, self.worlds = positive_steps, pairs, worlds
         self.rng = np.random.default_rng(seed)
 
@@ -57,8 +58,7 @@ class PairSampler:
 
     def sample_steps(self, n: int) -> np.ndarray:
         """n frames t, each with its successor t + 1 in the same episode, uniform over all worlds."""
-        has_next = np.flatnonzero(np.arange(len(self.end)) + 1 < self.end)
-        return self.rng.choice(has_next, size=n)
+        return self.rng.choice(self.has_next, size=n)
 
 
 class InverseDynamicsHead(nn.Module):
