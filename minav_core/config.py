@@ -155,6 +155,7 @@ class TrainConfig(Section):
     log_every: int = Field(50, ge=1)  # steps between logged curve points (and NaN/Inf checks)
     threads: int = Field(1, ge=0)  # CPU threads (0 = torch default); 1: small GEMMs gain little, and spin-waits collapse on shared cores
     gamma: float = Field(0.99, gt=0, lt=1)
+    n_step: int = Field(1, ge=1, le=32)  # TD over n recorded steps (reward: first arrival, discounted; bootstrap gamma^n)
     tau: float = Field(0.02, gt=0, le=1)  # Polyak rate of target networks (0.02: sparse goal rewards propagate 4x faster than 0.005)
     policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
     noise_clip: float = Field(0.5, ge=0)

@@ -174,8 +174,10 @@ def score_policies(policies: Sequence[Policy], make_fqe: Callable[[], FQE], make
 # ---------------------------------------------------------------- checkpoints on the offline data
 def uniform_goal_sampler(data: OfflineData, params: Params, seed: int | None = None,
                          obs_feat: torch.Tensor | None = None) -> HindsightSampler:
-    """The trainer's sampler and reward with every critic goal uniform from G (seed: fqe.seed)."""
-    cfg = params.train.model_copy(update={"critic_future": 0.0, "critic_uniform": 1.0, "critic_current": 0.0})
+    """The trainer's sampler and reward with every critic goal uniform from G (seed: fqe.seed),
+    one step per transition whatever train.n_step: FQE values the policy as it runs, step by step."""
+    cfg = params.train.model_copy(update={"critic_future": 0.0, "critic_uniform": 1.0, "critic_current": 0.0,
+                                          "n_step": 1})
     return HindsightSampler(data, cfg, seed=params.fqe.seed if seed is None else seed, obs_feat=obs_feat)
 
 

@@ -1,12 +1,20 @@
 """Hindsight-relabelled goal-conditioned transitions, sampled as vectorized index arithmetic.
 
-Transitions (s_t, a_t, s_{t+1}) are drawn uniformly over frames t that have a successor in
-their episode: the last frame T of an episode is never a transition start, because the
-outcome of its action a_T was not recorded (the next stored frame is the reset).
+Transitions (s_t, a_t, s_{t+n}) are drawn uniformly over frames t that have n recorded
+successors in their episode (n = train.n_step): the last frame T of an episode is never a
+transition start, because the outcome of its action a_T was not recorded (the next stored
+frame is the reset).
 
     s_t     = [f_{t-H+1}, ..., f_t]   indices clamped at the episode start (the first frame
                                       is repeated), H = train.history
-    s_{t+1} = [f_{t-H+2}, ..., f_{t+1}]
+    s_{t+n} = [f_{t-H+n+1}, ..., f_{t+n}]
+
+n-step returns (n > 1, uncorrected, as in Rainbow and D4PG): the transition carries the
+recorded actions a_t .. a_{t+n-1} in one, the reward is the discounted first arrival within
+the n steps, r = gamma^(j-1) when s_{t+j} is the first that reaches g (done = 1), and the
+trainer bootstraps with gamma^n. A sparse goal reward then needs n times fewer bootstraps to
+reach far starts; the price is the bias of valuing the recorded (pink-noise) actions after
+a_t instead of the policy's.
 
 Goals. Critic: a mixture of the current frame f_t (train.critic_current), the geometric
 future f_{min(t+k, T)} with P(K=k) = p^(k-1) (1-p), k >= 1, inside the same episode
@@ -14,7 +22,7 @@ future f_{min(t+k, T)} with P(K=k) = p^(k-1) (1-p), k >= 1, inside the same epis
 (train.critic_uniform). Actor: uniform over G only.
 
 Reward: the scored state is s_{t+1}, the state the action arrives in, so the reward depends
-on a_t ("the reward for arriving"); r = done = 1 when
+on a_t ("the reward for arriving"); with n = 1, r = done = 1 when
 
     similarity:   S(s_{t+1}, g) = mean_h cos(f_h, g) over the H stacked frames of s_{t+1} >= delta
     ground_truth: pose_{t+1} within train.gt_distance metres and train.gt_heading_deg of the
@@ -41,10 +49,10 @@ class Batch:
 
     obs: torch.Tensor  # [B, (H+1)*D] [s_t, critic goal]
     action: torch.Tensor  # [B, 3] a_t
-    next_obs: torch.Tensor  # [B, (H+1)*D] [s_{t+1}, critic goal]
+    next_obs: torch.Tensor  # [B, (H+1)*D] [s_{t+n}, critic goal] (n = train.n_step, 1 by default)
     actor_obs: torch.Tensor  # [B, (H+1)*D] [s_t, actor goal (uniform over G)]
-    reward: torch.Tensor  # [B] float 0/1: s_{t+1} reaches the critic goal
-    done: torch.Tensor  # [B] float, equal to reward (the episode ends on success)
+    reward: torch.Tensor  # [B] float: 1 when s_{t+1} reaches the critic goal (n > 1: gamma^(j-1), first arrival at s_{t+j})
+    done: torch.Tensor  # [B] float 0/1: the goal was reached (the episode ends on success)
     feature_dim: int
 
     def _split(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -68,10 +76,10 @@ class Batch:
 
 
 # ---------------------------------------------------------------- index arithmetic
-def transition_starts(ep_end: torch.Tensor) -> torch.Tensor:
-    """Frames with a recorded successor in their episode: t < T (episode last frame)."""
+def transition_starts(ep_end: torch.Tensor, n: int = 1) -> torch.Tensor:
+    """Frames with n recorded successors in their episode: t + n <= T (episode last frame)."""
     t = torch.arange(ep_end.numel(), device=ep_end.device)
-    return t[t < ep_end]
+    return t[t + n <= ep_end]
 
 
 def stack_indices(t: torch.Tensor, ep_start: torch.Tensor, length: int) -> torch.Tensor:
@@ -136,9 +144,11 @@ class HindsightSampler:
         self.data, self.cfg = data, cfg
         self.obs_feat = data.feat if obs_feat is None else obs_feat
         self.device = data.feat.device
-        self.starts = transition_starts(data.ep_end)
+        self.n_step = cfg.n_step
+        self.starts = transition_starts(data.ep_end, self.n_step)
         if self.starts.numel() == 0:
-            raise ValueError("the dataset has no transitions (every episode is a single frame)")
+            raise ValueError(f"the dataset has no transitions of {self.n_step} steps "
+                             "(every episode is shorter than train.n_step + 1 frames)")
         self.gen = torch.Generator(device=self.device)
         self.gen.manual_seed(cfg.seed if seed is None else seed)
 
@@ -157,19 +167,28 @@ class HindsightSampler:
             hit = stacked_similarity(feat[next_frames], feat[goal_idx]) >= self.data.reward_threshold
         return hit.float()
 
+    def n_step_reward(self, t: torch.Tensor, goal_idx: torch.Tensor) -> torch.Tensor:
+        """gamma^(j-1) for the first j in 1..n whose s_{t+j} reaches the goal, else 0 (float [B])."""
+        r = self.reward(t, stack_indices(t + 1, self.data.ep_start, self.cfg.history), goal_idx)
+        for j in range(2, self.n_step + 1):
+            hit = self.reward(t + j - 1, stack_indices(t + j, self.data.ep_start, self.cfg.history), goal_idx)
+            r = torch.where(r > 0, r, hit * self.cfg.gamma ** (j - 1))
+        return r
+
     def sample(self, batch_size: int) -> Batch:
         t, g, ga = self.sample_indices(batch_size)
         h, feat = self.cfg.history, self.obs_feat
-        frames = stack_indices(t + 1, self.data.ep_start, h + 1)  # f_{t-H+1} .. f_{t+1}
+        state = stack_indices(t, self.data.ep_start, h)  # f_{t-H+1} .. f_t
+        arrived = stack_indices(t + self.n_step, self.data.ep_start, h)  # f_{t+n-H+1} .. f_{t+n}
         gather = lambda idx: feat[idx].float().flatten(1)  # noqa: E731  [B, k] -> [B, k*D]
-        next_obs = gather(torch.cat([frames[:, 1:], g[:, None]], dim=1))
-        r = self.reward(t, frames[:, 1:], g)
+        next_obs = gather(torch.cat([arrived, g[:, None]], dim=1))
+        r = self.n_step_reward(t, g)
         return Batch(
-            obs=gather(torch.cat([frames[:, :h], g[:, None]], dim=1)),
+            obs=gather(torch.cat([state, g[:, None]], dim=1)),
             action=self.data.actions[t],
             next_obs=next_obs,
-            actor_obs=gather(torch.cat([frames[:, :h], ga[:, None]], dim=1)),
+            actor_obs=gather(torch.cat([state, ga[:, None]], dim=1)),
             reward=r,
-            done=r,
+            done=(r > 0).float(),
             feature_dim=feat.shape[1],
         )

@@ -4,8 +4,8 @@ Critic: `train.critics` Q networks (TD3's twins by default) fused into one ensem
 GEMM per layer for all), clipped double-Q targets (the minimum over all of them, as in SAC-N
 for more than two) with target policy smoothing,
 
-    y = r + gamma (1 - done) min_j Q'_j(s', clip(pi'(s', g) + clip(eps, -c, c), -1, 1), g),
-    eps ~ N(0, policy_noise^2), c = noise_clip.
+    y = r + gamma^n (1 - done) min_j Q'_j(s', clip(pi'(s', g) + clip(eps, -c, c), -1, 1), g),
+    eps ~ N(0, policy_noise^2), c = noise_clip, s' = s_{t+n} (n = train.n_step, relabel.py).
 
 Actor, every `policy_freq` critic steps (targets are Polyak-averaged at the same time):
 
@@ -126,7 +126,7 @@ class TD3BC:
             noise = torch.randn(b.action.shape, generator=self.gen, device=self.device) * cfg.policy_noise
             next_action = (self.actor_target.act(b.next_obs).float() + noise.clamp(-cfg.noise_clip, cfg.noise_clip)).clamp(-1, 1)
             next_q = self.critic_target.q_obs(b.next_obs, next_action).min(dim=0).values
-            y = b.reward + cfg.gamma * (1 - b.done) * next_q
+            y = b.reward + cfg.gamma ** cfg.n_step * (1 - b.done) * next_q  # batches span n_step steps
         q = self.critic.q_obs(b.obs, b.action)  # [critics, B]
         return (q - y).pow(2).mean(dim=1).sum(), q.detach()
 

@@ -68,7 +68,8 @@ def main(params: Path = Path("params.yaml"),
     from minav_core.td3bc import TD3BC, TrainingDiverged, resolve_device, train_loop
 
     p = params_of(params)
-    cfg = p.train.model_copy(update={"actor_loss": "normalized", "alpha": 0.0}) if bc else p.train
+    # behaviour cloning imitates each recorded a_t: one-step transitions whatever train.n_step
+    cfg = p.train.model_copy(update={"actor_loss": "normalized", "alpha": 0.0, "n_step": 1}) if bc else p.train
     checkpoints, curves, metrics_path = RUNS["bc" if bc else "td3bc"]
     device = resolve_device(cfg.device)
     if device.type == "cpu" and cfg.threads:

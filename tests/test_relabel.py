@@ -126,6 +126,48 @@ def test_ground_truth_reward_uses_the_next_pose(tmp_path):
     assert 0.05 < r.mean() < 0.95
 
 
+def test_n_step_transitions_arrive_n_frames_later_inside_the_episode(tmp_path):
+    params, data, _ = corridor(tmp_path, n_step=3)
+    sampler = HindsightSampler(data, params.train)
+    starts = sampler.starts
+    assert bool(torch.all(starts + 3 <= data.ep_end[starts]))  # three recorded successors
+    assert starts.numel() == 5 * (LENGTH - 3)
+    s = int(data.ep_start[LENGTH])  # second episode
+    sampler.sample_indices = lambda n: (torch.tensor([s] * n), torch.tensor([s + 9] * n), torch.tensor([s + 9] * n))
+    b = sampler.sample(2)
+    f = data.feat
+    assert torch.equal(b.state[0], f[[s, s, s, s]].flatten())
+    assert torch.equal(b.next_state[0], f[[s, s + 1, s + 2, s + 3]].flatten())  # s_{t+3}
+    assert torch.equal(b.action[0], data.actions[s])  # a_t: the first of the three recorded actions
+
+
+def test_n_step_reward_is_the_discounted_first_arrival(tmp_path):
+    params, data, x = corridor(tmp_path, reward="ground_truth", gt_distance=0.3, n_step=4, gamma=0.9)
+    sampler = HindsightSampler(data, params.train)
+    t, g, ga = sampler.sample_indices(4000)
+    sampler.sample_indices = lambda n: (t, g, ga)
+    b = sampler.sample(4000)
+    t_, g_ = t.numpy(), g.numpy()
+    dist = np.stack([np.abs(x[t_ + j] - x[g_]) * 5.0 for j in range(1, 5)], 1)  # pose x = 5 m * x
+    clear = np.all(np.abs(dist - 0.3) > 1e-4, axis=1)
+    hit = dist <= 0.3
+    first = np.where(hit.any(1), hit.argmax(1), -1)  # j - 1 of the first arrival
+    expect = np.where(first >= 0, 0.9 ** first, 0.0).astype(np.float32)
+    np.testing.assert_allclose(b.reward.numpy()[clear], expect[clear], rtol=1e-6)
+    np.testing.assert_array_equal(b.done.numpy()[clear], (first >= 0)[clear].astype(np.float32))
+    assert (0 < expect).mean() > 0.05 and ((0 < expect) & (expect < 1)).any()  # some later arrivals
+
+
+def test_one_step_is_the_default_and_fqe_keeps_it(tmp_path):
+    from minav_core.fqe import uniform_goal_sampler
+
+    params, data, _ = corridor(tmp_path, n_step=4)
+    assert HindsightSampler(data, params.train).n_step == 4
+    assert uniform_goal_sampler(data, params).n_step == 1  # FQE values the policy step by step
+    params1, _, _ = corridor(tmp_path / "one")
+    assert params1.train.n_step == 1
+
+
 def test_state_mode_builds_pose_features(tmp_path):
     params, data, x = corridor(tmp_path, mode="state", reward="ground_truth")
     assert data.feat.shape == (5 * LENGTH, 4) and data.center is None
