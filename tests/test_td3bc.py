@@ -48,9 +48,10 @@ def test_fused_twin_critic_equals_two_separate_critics(projector):
     assert torch.allclose(q2[0], q[0], atol=1e-6) and not torch.allclose(q2[1], q[1])
 
 
-@pytest.mark.parametrize("critics", [2, 5])
-def test_critic_target_is_the_minimum_over_all_critics(critics):
-    cfg = TrainConfig(**SMALL, policy_noise=0.0, gamma=0.9, critics=critics)
+@pytest.mark.parametrize("critics, n_step", [(2, 1), (5, 1), (2, 3)])
+def test_critic_target_is_the_minimum_over_all_critics(critics, n_step):
+    """... discounted by gamma^n when the batches span n steps (train.n_step)."""
+    cfg = TrainConfig(**SMALL, policy_noise=0.0, gamma=0.9, critics=critics, n_step=n_step)
     tr = TD3BC(cfg, 6)
     b = random_batch(cfg, 6)
     loss, q = tr.critic_loss(b)
@@ -58,7 +59,7 @@ def test_critic_target_is_the_minimum_over_all_critics(critics):
     with torch.no_grad():
         a2 = tr.actor_target.act(b.next_obs)
         q_next = tr.critic_target(b.next_state, a2, b.goal).min(dim=0).values
-        y = b.reward + 0.9 * (1 - b.done) * q_next
+        y = b.reward + 0.9 ** n_step * (1 - b.done) * q_next
         expect = ((tr.critic(b.state, b.action, b.goal) - y) ** 2).mean(dim=1).sum()
     assert torch.allclose(loss, expect, atol=1e-6)
 
