@@ -130,14 +130,17 @@ def encoder_name(params: dict[str, Any]) -> str:
 
 
 def rung_of(params: dict[str, Any]) -> str | None:
-    """The ladder rung a run's parameters make (see the README), or None."""
+    """The ladder rung a run's parameters make (see the README), or None. Runs of a trainer with
+    n-step targets (train.n_step > 1; commits before it have one-step targets) get rows of their own."""
     mode, reward = params.get("train.mode"), params.get("train.reward")
+    n_step = int(params.get("train.n_step") or 1)
+    trainer = f", {n_step}-step TD" if n_step > 1 else ""
     if mode == "state":
-        return "1: pose state + true reward (the learner alone)" if reward == "ground_truth" else None
+        return f"1: pose state + true reward (the learner alone{trainer})" if reward == "ground_truth" else None
     encoder = encoder_name(params)
     if reward == "ground_truth":
-        return f"2: image ({encoder}) + true reward"
-    return f"3: image ({encoder}) + similarity reward (the method)"
+        return f"2: image ({encoder}) + true reward{trainer}"
+    return f"3: image ({encoder}) + similarity reward (the method{trainer})"
 
 
 def _cell(sr: float | None, stl: float | None, episodes: int | None, show_episodes: bool) -> str:

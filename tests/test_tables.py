@@ -108,3 +108,17 @@ def test_runs_on_other_encoder_weights_get_rows_of_their_own():
     assert "| 3: image (sim_encoder cls 2222222) + similarity reward (the method)" in labels
     assert "| 3: image (sim_encoder cls 1111111) + similarity reward (the method)" in labels
     assert "| BC (behaviour cloning on sim_encoder cls 1111111)" in labels
+
+
+def test_n_step_trainer_runs_get_rows_of_their_own():
+    base = {"world": {"name": "standard"}, "train": {"mode": "state", "reward": "ground_truth"},
+            "encode": {"model": "random-cnn", "feature": "cls"}}
+    old = _rev("abc1234", base, None, name="old")  # a commit before train.n_step: one-step targets
+    old["experiments"] = [{"name": "r1", "revs": [_rev("e1", base, {**EVAL, "success_rate": 0.7}, name="r1")]}]
+    new = _rev("def5678", {**base, "train": {**base["train"], "n_step": 4}}, None, name="new")
+    new["experiments"] = [{"name": "r1n", "revs": [_rev("e2", {**base, "train": {**base["train"], "n_step": 4}},
+                                                        {**EVAL, "success_rate": 0.8}, name="r1n")]}]
+    lines = exp_table.ladder_markdown([new, old]).splitlines()
+    cells = {line.split(" | ")[0]: line.split(" | ")[1] for line in lines[2:] if line.startswith("| 1")}
+    assert cells["| 1: pose state + true reward (the learner alone, 4-step TD)"].startswith("80.0%")
+    assert cells["| 1: pose state + true reward (the learner alone)"].startswith("70.0%")
