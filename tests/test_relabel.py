@@ -158,6 +158,12 @@ def test_n_step_reward_is_the_discounted_first_arrival(tmp_path):
     assert (0 < expect).mean() > 0.05 and ((0 < expect) & (expect < 1)).any()  # some later arrivals
 
 
+def test_n_step_longer_than_every_episode_fails_naming_the_key(tmp_path):
+    params, data, _ = corridor(tmp_path, n_step=LENGTH)  # episodes of 30 frames have 29 successors at most
+    with pytest.raises(ValueError, match="train.n_step"):
+        HindsightSampler(data, params.train)
+
+
 def test_one_step_is_the_default_and_fqe_keeps_it(tmp_path):
     from minav_core.fqe import uniform_goal_sampler
 
