@@ -93,7 +93,7 @@ train:
   log_every: 50         # steps between logged curve points and NaN/Inf checks
   threads: 1            # torch CPU threads of train, fqe-select, evaluate, encode: small GEMMs gain little from 2, and shared cores make spin-waits collapse
   gamma: 0.99
-  n_step: 4             # TD over 4 recorded steps (2 s): rung 1 SR 67.0/66.5% -> 76.5/74.5%, STL 45.7/49.4% -> 67.9/65.7% (2 seeds, 200 episodes); 8 steps 60.5%
+  n_step: 4             # TD over 4 recorded steps (2 s); 200 episodes: rung 1 SR / STL 77.5 / 66.1% vs 73.0 / 55.7% one-step, images 26.5% vs 20.5% SR over 3 seeds
   tau: 0.02            # faster targets spread the sparse goal reward 4x sooner (measured: SR 0.02 -> 0.32 at 4k steps)
   policy_noise: 0.2
   noise_clip: 0.5
