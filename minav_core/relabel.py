@@ -169,8 +169,8 @@ class HindsightSampler:
 
     def n_step_reward(self, t: torch.Tensor, goal_idx: torch.Tensor) -> torch.Tensor:
         """gamma^(j-1) for the first j in 1..n whose s_{t+j} reaches the goal, else 0 (float [B])."""
-        r = self.reward(t, stack_indices(t + 1, self.data.ep_start, self.cfg.history), goal_idx)
-        for j in range(2, self.n_step + 1):
+        r = torch.zeros(t.shape, device=t.device)
+        for j in range(1, self.n_step + 1):
             hit = self.reward(t + j - 1, stack_indices(t + j, self.data.ep_start, self.cfg.history), goal_idx)
             r = torch.where(r > 0, r, hit * self.cfg.gamma ** (j - 1))
         return r
