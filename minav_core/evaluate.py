@@ -23,7 +23,8 @@ Success, after each executed step (the state the action arrives in, as the train
   Proxy success = the proxy fired by the episode's end. Agreement = share of episodes
   where both say the same.
 Episodes that never succeed run `evaluate.max_steps` steps. time = steps / control_hz;
-path length from the poses; T* = shortest path (World.shortest_path_length) / vx_max.
+path length from the poses; T* = the shortest path a robot of radius robot.radius can drive
+(World.shortest_path_length) / vx_max.
 Metrics (`summarize`): success_rate, mean_time_s (successes), stl, spl,
 similarity_success_rate, agreement (see `navmetrics`).
 """
@@ -60,7 +61,7 @@ class EvalTasks:
     goal_id: np.ndarray  # int [E]
     goal_pose: np.ndarray  # [E, 3]
     start_pose: np.ndarray  # [E, 3]
-    shortest: np.ndarray  # [E] metres, start to goal on the free-cell graph
+    shortest: np.ndarray  # [E] metres, the shortest path from start to goal for the robot's disk
     goal_poses: np.ndarray  # [G, 3] the distinct goals (goal_pose = goal_poses[goal_id])
 
     def __len__(self) -> int:
@@ -104,7 +105,8 @@ def make_tasks(world: World, params: Params) -> EvalTasks:
         found = np.zeros((0, 3)), np.zeros(0)
         for _ in range(20):
             cand = world.sample_free_poses(rng, 32 * cfg.starts, clearance=params.robot.radius)
-            d = np.asarray(world.shortest_path_length(cand[:, :2], np.broadcast_to(g[:2], (len(cand), 2))))
+            d = np.asarray(world.shortest_path_length(cand[:, :2], np.broadcast_to(g[:2], (len(cand), 2)),
+                                                      clearance=params.robot.radius))
             ok = np.isfinite(d) & (d >= cfg.min_start_distance)
             found = np.concatenate([found[0], cand[ok]]), np.concatenate([found[1], d[ok]])
             if len(found[1]) >= cfg.starts:
@@ -277,6 +279,7 @@ def summarize(df: pd.DataFrame) -> dict[str, float]:
         "similarity_success_rate": navmetrics.success_rate(df["proxy_success"]),
         "agreement": float(df["agree"].mean()),
         "episodes": int(len(df)),
+        "mean_shortest_m": float(df["shortest_m"].mean()),  # the tasks' scale (T* = shortest / vx_max)
     }
 
 

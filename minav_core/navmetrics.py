@@ -5,7 +5,7 @@ For N episodes with success S_i in {0, 1}:
 - STL (success weighted by time length, the paper's eq.)
       STL = mean S_i * T*_i / max(T_i, T*_i)
   T_i is the episode's completion time, T*_i a reference time. In simulation T*_i is the
-  shortest path from start to goal on the maze graph (`World.shortest_path_length`) driven
+  shortest path from start to goal for the robot's disk (`World.shortest_path_length`) driven
   at the maximum surge speed: T*_i = l*_i / vx_max.
 - SPL (success weighted by path length, Anderson et al. 2018)
       SPL = mean S_i * l*_i / max(p_i, l*_i)

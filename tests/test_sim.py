@@ -96,15 +96,40 @@ def test_shortest_path_length():
         "#...#",
         "#####",
     ]))
-    assert world.shortest_path_length([1.2, 3.5], [1.7, 3.5]) == pytest.approx(0.5)  # one cell
-    # (1.5,3.5) -> (3.5,3.5) -> (3.5,1.5) -> (1.5,1.5): the wall forbids the diagonal shortcut
-    assert world.shortest_path_length([1.5, 3.5], [1.5, 1.5]) == pytest.approx(6.0)
-    assert world.shortest_path_length([1.5, 3.5], [3.5, 2.5]) == pytest.approx(3.0)
-    assert world.shortest_path_length([1.5, 3.5], [0.5, 0.5]) == np.inf
+    assert world.shortest_path_length([1.2, 3.5], [1.7, 3.5]) == pytest.approx(0.5)  # in sight: exact
+    # around the wall's corners (3, 3) and (3, 2): never shorter than the true shortest path,
+    # at most 3% and 0.1 m per corner longer (geodesic.py); the cell-centre path was 6.0
+    around = np.hypot(1.5, 0.5) + 1.0 + np.hypot(1.5, 0.5)
+    assert around <= world.shortest_path_length([1.5, 3.5], [1.5, 1.5]) <= 1.03 * around + 0.2
+    corner = np.hypot(1.5, 0.5) + np.hypot(0.5, 0.5)
+    assert corner <= world.shortest_path_length([1.5, 3.5], [3.5, 2.5]) <= 1.03 * corner + 0.1
+    assert world.shortest_path_length([1.5, 3.5], [0.5, 0.5]) == np.inf  # off the floor
     both = world.shortest_path_length(np.array([[1.5, 3.5], [1.5, 3.5]]), np.array([[1.5, 1.5], [2.5, 3.5]]))
-    np.testing.assert_allclose(both, [6.0, 1.0])
+    assert both[0] == pytest.approx(world.shortest_path_length([1.5, 3.5], [1.5, 1.5]))
+    assert both[1] == pytest.approx(1.0)
+    # a disk keeps its clearance from the corners: longer, and a 1 m passage is closed to a 1.2 m disk
+    assert world.shortest_path_length([1.5, 3.5], [1.5, 1.5], clearance=0.15) > both[0] + 0.05
+    assert world.shortest_path_length([1.5, 3.5], [1.5, 1.5], clearance=0.45) < np.inf
+    assert world.shortest_path_length([3.5, 3.5], [3.5, 1.5], clearance=0.6) == np.inf
     room = World.from_config(WorldConfig(name="simple"))
-    assert room.shortest_path_length([1.5, 1.5], [3.5, 3.5]) == pytest.approx(2 * np.sqrt(2))  # diagonals
+    assert room.shortest_path_length([1.5, 1.5], [3.5, 3.5]) == pytest.approx(2 * np.sqrt(2))  # open floor
+
+
+def test_shortest_path_brackets_the_exact_detour_around_one_obstacle():
+    """Pairs on either side of one obstacle cell: the detour over the nearer corner pair is the
+    true shortest path (clearance 0), which the grid result brackets within its error bound."""
+    world = World.from_config(WorldConfig(name="custom", custom_map=[
+        "#######", "#.....#", "#.....#", "#..o..#", "#.....#", "#.....#", "#######"]))
+    rng = np.random.default_rng(0)
+    a = np.column_stack([rng.uniform(1.2, 2.8, 50), np.full(50, 3.5)])  # west of the obstacle's row
+    b = np.column_stack([rng.uniform(4.2, 5.8, 50), rng.uniform(3.05, 3.95, 50)])  # east of it
+    # west-east through the obstacle cell [3, 4] x [3, 4]: over its south-west and south-east
+    # corners or its north-west and north-east ones, whichever is shorter
+    south = np.hypot(3 - a[:, 0], a[:, 1] - 3) + 1 + np.hypot(b[:, 0] - 4, b[:, 1] - 3)
+    north = np.hypot(3 - a[:, 0], 4 - a[:, 1]) + 1 + np.hypot(b[:, 0] - 4, 4 - b[:, 1])
+    true = np.minimum(south, north)
+    got = world.shortest_path_length(a, b)
+    assert np.all(got >= true - 1e-9) and np.all(got <= 1.03 * true + 0.2)  # two corners
 
 
 def test_mjcf_is_seeded(simple):

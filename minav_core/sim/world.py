@@ -20,9 +20,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
-
+from .geodesic import FloorGrid
 from .maps import FREE, OBSTACLE, WALL, load_grid
 
 # Geom groups: walls and obstacles are what the collision guard's rays see; the robot's
@@ -135,59 +133,18 @@ class World:
         return np.column_stack([xy, yaw])
 
     # ------------------------------------------------------------ shortest paths
-    def _cell_graph(self):
-        """Free cells as nodes; 8-connected edges in metres, diagonals only without corner cutting."""
-        if "graph" not in self._dist_cache:
-            free = self.free_mask
-            index = -np.ones(free.shape, dtype=np.int64)
-            index[free] = np.arange(free.sum())
-            rows_, cols_, weights = [], [], []
-            h, w = free.shape
-            for dr, dc in [(0, 1), (1, 0), (1, 1), (1, -1)]:
-                r0, r1 = max(0, -dr), h - max(0, dr)
-                c0, c1 = max(0, -dc), w - max(0, dc)
-                a = free[r0:r1, c0:c1]
-                b = free[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
-                ok = a & b
-                if dr and dc:  # both orthogonal neighbours must be free too
-                    ok &= free[r0 + dr:r1 + dr, c0:c1] & free[r0:r1, c0 + dc:c1 + dc]
-                ia = index[r0:r1, c0:c1][ok]
-                ib = index[r0 + dr:r1 + dr, c0 + dc:c1 + dc][ok]
-                rows_ += [ia, ib]
-                cols_ += [ib, ia]
-                weights += [np.full(2 * len(ia), self.cell_size * math.hypot(dr, dc))]
-            n = int(free.sum())
-            graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows_), np.concatenate(cols_))),
-                               shape=(n, n)).tocsr()
-            self._dist_cache["graph"] = (graph, index)
-        return self._dist_cache["graph"]
-
-    def _distances_from(self, node: int) -> np.ndarray:
-        key = ("from", node)
-        if key not in self._dist_cache:
-            graph, _ = self._cell_graph()
-            self._dist_cache[key] = dijkstra(graph, indices=node)
-        return self._dist_cache[key]
-
-    def shortest_path_length(self, a_xy, b_xy):
-        """Metres from a to b: in-cell offset to a's cell centre + 8-connected free-cell path +
-        offset from b's cell centre; the straight distance when both lie in one cell; inf when
-        a point is off the floor or unreachable. Accepts [2] (returns float) or [m, 2] pairs."""
+    def shortest_path_length(self, a_xy, b_xy, clearance: float = 0.0):
+        """Metres of the shortest path from a to b along which a disk of radius `clearance`
+        stays on the free floor (geodesic.py: exact where the straight segment is free, else
+        at most about 3% + 0.07 m long); inf when a point is off that floor or unreachable.
+        Accepts [2] (returns float) or [m, 2] pairs."""
         a = np.atleast_2d(np.asarray(a_xy, dtype=float))
         b = np.atleast_2d(np.asarray(b_xy, dtype=float))
-        a, b = np.broadcast_arrays(a, b)
-        _, index = self._cell_graph()
-        ra, ca = self.cell_of(a)
-        rb, cb = self.cell_of(b)
-        ok = self._walkable(ra, ca) & self._walkable(rb, cb)
-        out = np.full(len(a), np.inf)
-        for i in np.flatnonzero(ok):
-            if ra[i] == rb[i] and ca[i] == cb[i]:
-                out[i] = float(np.linalg.norm(a[i] - b[i]))
-                continue
-            cells = self._distances_from(int(index[ra[i], ca[i]]))[index[rb[i], cb[i]]]
-            out[i] = (np.linalg.norm(a[i] - self.cell_center(ra[i], ca[i])) + cells
-                      + np.linalg.norm(b[i] - self.cell_center(rb[i], cb[i])))
+        a, b = (np.ascontiguousarray(v) for v in np.broadcast_arrays(a, b))
+        key = ("floor", float(clearance))
+        if key not in self._dist_cache:
+            self._dist_cache[key] = FloorGrid(self.is_free, self.extent, self.cell_size, float(clearance))
+        out = self._dist_cache[key].path_length(a, b)
         return float(out[0]) if np.ndim(a_xy) == 1 and np.ndim(b_xy) == 1 else out
 
     # ------------------------------------------------------------ MuJoCo scene
