@@ -45,6 +45,12 @@ COLUMNS = [  # (header, metrics file, key, format)
     ("Spearman FQE-SR", "metrics/fqe.json", "spearman_fqe_sr", "{:.2f}"),
     ("frames", "metrics/collect.json", "frames", "{:.0f}"),
 ]
+# eval.json carries the tasks' mean shortest path since T* became the robot's geodesic
+# (minav_core/sim/geodesic.py); the STL of a run without it is marked and explained
+REFERENCE_KEY = "mean_shortest_m"
+OLD_REFERENCE = "†"
+OLD_REFERENCE_NOTE = (f"{OLD_REFERENCE} STL against the earlier reference path (cell centre to cell centre on "
+                      "the map, a median 25% longer than the shortest path over `standard`'s tasks), so it reads high.")
 
 
 def flatten(tree: Any, prefix: str = "") -> dict[str, Any]:
@@ -116,6 +122,8 @@ def rows_from_exp_show(data: list[dict]) -> list[dict[str, str]]:
         for header, path, key, fmt in COLUMNS:
             value = metrics.get(path, {}).get(key)
             row[header] = "-" if value is None else fmt.format(value)
+        if row["STL"] != "-" and REFERENCE_KEY not in metrics["metrics/eval.json"]:
+            row["STL"] += OLD_REFERENCE
         rows.append(row)
     return rows
 
@@ -143,8 +151,8 @@ def rung_of(params: dict[str, Any]) -> str | None:
     return f"3: image ({encoder}) + similarity reward (the method{trainer})"
 
 
-def _cell(sr: float | None, stl: float | None, episodes: int | None, show_episodes: bool) -> str:
-    text = f"{sr:.1%} / {stl:.1%}" if sr is not None and stl is not None else "-"
+def _cell(sr: float | None, stl: float | None, episodes: int | None, old_reference: bool, show_episodes: bool) -> str:
+    text = f"{sr:.1%} / {stl:.1%}{OLD_REFERENCE if old_reference else ''}" if sr is not None and stl is not None else "-"
     return f"{text} ({episodes})" if show_episodes and sr is not None else text
 
 
@@ -166,24 +174,28 @@ def ladder_markdown(data: list[dict]) -> str:
             if row not in order:
                 order.append(row)
             cells.setdefault((row, world), (ev.get(f"{prefix}success_rate"), ev.get(f"{prefix}stl"),
-                                            ev.get(f"{prefix}episodes", ev.get("episodes"))))
+                                            ev.get(f"{prefix}episodes", ev.get("episodes")), REFERENCE_KEY not in ev))
     worlds = [w for w in WORLDS if any(k[1] == w for k in cells)]
     order.sort(key=lambda r: (r[0].isdigit(), r[:1] if r[0].isdigit() else ""))  # baselines first, then rungs in order
     counts = {c[2] for c in cells.values()}
     lines = ["| | " + " | ".join(f"`{w}` SR / STL" for w in worlds) + " |", "|" + "---|" * (len(worlds) + 1)]
     for row in order:
-        lines.append(f"| {row} | " + " | ".join(_cell(*cells.get((row, w), (None, None, None)), len(counts) > 1)
+        lines.append(f"| {row} | " + " | ".join(_cell(*cells.get((row, w), (None, None, None, False)), len(counts) > 1)
                                                 for w in worlds) + " |")
     if len(counts) == 1:
         lines.append(f"\nEvery cell: {counts.pop()} evaluation episodes.")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _notes("\n".join(lines))) + "\n"
+
+
+def _notes(table: str) -> list[str]:
+    return ["", OLD_REFERENCE_NOTE] if OLD_REFERENCE in table else []
 
 
 def markdown(rows: list[dict[str, str]]) -> str:
     headers = ["experiment", "changed", "encoder"] + [c[0] for c in COLUMNS]
     lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
     lines += ["| " + " | ".join(row[h] for h in headers) + " |" for row in rows]
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + _notes("\n".join(lines))) + "\n"
 
 
 def main() -> None:

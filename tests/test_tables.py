@@ -25,7 +25,7 @@ def _rev(rev: str, params: dict, eval_metrics: dict | None, name: str | None = N
 
 BASE = {"train": {"mode": "image", "steps": 10}, "collect": {"shards": [{"name": "s0", "seed": 0, "minutes": 30}]}}
 EVAL = {"success_rate": 0.5, "stl": 0.25, "similarity_success_rate": 0.4, "random_success_rate": 0.04,
-        "bc_success_rate": 0.02, "episodes": 200}
+        "bc_success_rate": 0.02, "episodes": 200, "mean_shortest_m": 4.4}
 
 
 def test_rows_name_what_each_experiment_changed():
@@ -122,3 +122,25 @@ def test_n_step_trainer_runs_get_rows_of_their_own():
     cells = {line.split(" | ")[0]: line.split(" | ")[1] for line in lines[2:] if line.startswith("| 1")}
     assert cells["| 1: pose state + true reward (the learner alone, 4-step TD)"].startswith("80.0%")
     assert cells["| 1: pose state + true reward (the learner alone)"].startswith("70.0%")
+
+
+def test_stl_against_the_earlier_reference_path_is_marked_and_explained():
+    """Runs evaluated before T* became the robot's geodesic (no mean_shortest_m in eval.json)
+    keep their numbers, but their STL is marked in both tables and a note says why."""
+    base = {"world": {"name": "standard"}, "train": {"mode": "state", "reward": "ground_truth"},
+            "encode": {"model": "random-cnn", "feature": "cls"}}
+    old_eval = {k: v for k, v in EVAL.items() if k != "mean_shortest_m"}
+    commit = _rev("abc1234", base, None, name="main")
+    commit["experiments"] = [{"name": "new", "revs": [_rev("e1", variant_world(base, "simple"), EVAL, name="new")]},
+                             {"name": "old", "revs": [_rev("e2", base, old_eval, name="old")]}]
+    rows = {r["experiment"]: r for r in exp_table.rows_from_exp_show([commit])}
+    assert rows["new"]["STL"] == "25.0%" and rows["old"]["STL"] == "25.0%" + exp_table.OLD_REFERENCE
+    assert exp_table.OLD_REFERENCE_NOTE in exp_table.markdown(list(rows.values()))
+    ladder = exp_table.ladder_markdown([commit])
+    assert "50.0% / 25.0% |" in ladder and "50.0% / 25.0%" + exp_table.OLD_REFERENCE in ladder
+    assert exp_table.OLD_REFERENCE_NOTE in ladder
+    assert exp_table.OLD_REFERENCE_NOTE not in exp_table.markdown([rows["new"]])
+
+
+def variant_world(params: dict, world: str) -> dict:
+    return {**params, "world": {"name": world}}
