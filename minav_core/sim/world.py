@@ -136,7 +136,8 @@ class World:
     def shortest_path_length(self, a_xy, b_xy, clearance: float = 0.0):
         """Metres of the shortest path from a to b along which a disk of radius `clearance`
         stays on the free floor (geodesic.py: exact where the straight segment is free, else
-        at most about 3% + 0.07 m long); inf when a point is off that floor or unreachable.
+        never shorter and about 3% plus a few centimetres per corner longer); inf when a point
+        is off that floor or unreachable.
         Accepts [2] (returns float) or [m, 2] pairs."""
         a = np.atleast_2d(np.asarray(a_xy, dtype=float))
         b = np.atleast_2d(np.asarray(b_xy, dtype=float))
