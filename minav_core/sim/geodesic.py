@@ -103,12 +103,13 @@ class FloorGrid:
         na, ga = self.snap(a)
         nb, gb = self.snap(b)
         ok = (na >= 0) & (nb >= 0)
-        # one Dijkstra per distinct node on the side with fewer of them (the graph is undirected)
-        src, dst = (na, nb) if len(np.unique(na[ok])) <= len(np.unique(nb[ok])) else (nb, na)
-        for s in np.unique(src[ok]):
-            pick = ok & (src == s)
-            out[pick] = ga[pick] + self.distances_from(int(s))[dst[pick]] + gb[pick]
-        straight = ok & np.isfinite(out)
-        straight[straight] = self.segment_free(a[straight], b[straight])
+        straight = ok.copy()
+        straight[ok] = self.segment_free(a[ok], b[ok])
         out[straight] = np.linalg.norm(a[straight] - b[straight], axis=-1)
+        around = ok & ~straight  # only these need the graph
+        # one Dijkstra per distinct node on the side with fewer of them (the graph is undirected)
+        src, dst = (na, nb) if len(np.unique(na[around])) <= len(np.unique(nb[around])) else (nb, na)
+        for s in np.unique(src[around]):
+            pick = around & (src == s)
+            out[pick] = ga[pick] + self.distances_from(int(s))[dst[pick]] + gb[pick]
         return out
