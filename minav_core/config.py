@@ -109,7 +109,7 @@ class EncodeConfig(Section):
     batch_size: int = Field(128, ge=1)
     ssd_crop: float = Field(0.5, gt=0, le=1)  # centre fraction of the patch grid used for SSD
     device: Literal["auto", "cpu", "cuda"] = "auto"
-    precision: Literal["auto", "fp32", "bf16", "fp16"] = "auto"  # auto: bf16 on AMX/AVX-512 CPUs and CUDA
+    precision: Literal["auto", "fp32", "bf16", "fp16"] = "auto"  # auto: bf16 on CUDA and CPUs with bf16 units (AMX, AVX512-BF16), else fp32
     seed: int = Field(0, ge=0)  # seeds built-in random encoders
 
 

@@ -34,6 +34,7 @@ from torch import nn
 
 from minav_core.config import TrainConfig
 from minav_core.critic import TwinCritic
+from minav_core.encoders.runtime import cpu_supports_bf16
 from minav_core.policy import Actor, ActorSpec
 from minav_core.relabel import Batch
 
@@ -52,15 +53,24 @@ def resolve_device(choice: str) -> torch.device:
 
 
 def bf16_supported(device: torch.device) -> bool:
+    """bf16 autocast runs here (on AVX-512 CPUs without bf16 units it is emulated: slow)."""
     if device.type == "cuda":
         return torch.cuda.is_bf16_supported()
     return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
 
 
+def bf16_native(device: torch.device) -> bool:
+    """bf16 runs on matrix units here (CUDA, or CPUs with AMX-BF16 / AVX512-BF16): faster than fp32."""
+    return torch.cuda.is_bf16_supported() if device.type == "cuda" else cpu_supports_bf16()
+
+
 def resolve_bf16(precision: str, device: torch.device) -> bool:
+    """precision 'bf16' where it runs at all; 'auto' only where it is native. Emulated bf16 on an
+    AVX-512 CPU without bf16 units made the distance stage 3x slower than fp32 (135 against 45 ms
+    a step, 2026-12-17)."""
     if precision == "bf16" and not bf16_supported(device):
-        raise ValueError(f"train.precision=bf16 but this {device.type} has no native bf16 support")
-    return precision == "bf16" or (precision == "auto" and bf16_supported(device))
+        raise ValueError(f"train.precision=bf16 but this {device.type} cannot run bf16")
+    return precision == "bf16" or (precision == "auto" and bf16_native(device))
 
 
 def lr_factor(step: int, total: int, decay: bool) -> float:

@@ -15,10 +15,21 @@ from minav_core.config import TrainConfig, load_params
 from minav_core.dataset import load_offline_data
 from minav_core.policy import Actor, embedding_features
 from minav_core.relabel import Batch, HindsightSampler, stack_indices
-from minav_core.td3bc import TD3BC, TrainingDiverged, TwinCritic, lr_factor, train_loop
+from minav_core import td3bc
+from minav_core.td3bc import TD3BC, TrainingDiverged, TwinCritic, lr_factor, resolve_bf16, train_loop
 from tests._corridor import corridor_x, features, write_corridor
 
 SMALL = dict(hidden=32, layers=2, batch_size=64, precision="fp32")
+
+
+def test_auto_precision_takes_bf16_only_on_bf16_units(monkeypatch):
+    """On an AVX-512 CPU without bf16 units torch still runs bf16 (emulated, 3x slower than
+    fp32 in the distance stage): 'auto' must not pick it there."""
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(td3bc, "cpu_supports_bf16", lambda: False)
+    assert not resolve_bf16("auto", cpu) and not resolve_bf16("fp32", cpu)
+    monkeypatch.setattr(td3bc, "cpu_supports_bf16", lambda: True)
+    assert resolve_bf16("auto", cpu) and not resolve_bf16("fp32", cpu)
 
 
 
