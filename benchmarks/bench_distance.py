@@ -21,7 +21,7 @@ import torch
 from minav_core.config import DistanceConfig, TrainConfig
 from minav_core.dataset import OfflineData, episode_bounds
 from minav_core.distance import fit_embedding
-from minav_core.td3bc import bf16_supported
+from minav_core.td3bc import bf16_native, bf16_supported, resolve_bf16
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe_machine  # noqa: E402
@@ -61,6 +61,9 @@ def main() -> None:
         print(f"{p}: median {m:.1f} steps/s (rounds: {', '.join(f'{r:.1f}' for r in rates[p])})")
     if "bf16" in medians:
         print(f"bf16 / fp32: {medians['bf16'] / medians['fp32']:.2f}x")
+    cpu = torch.device("cpu")
+    print(f"bf16 units on this CPU: {'yes' if bf16_native(cpu) else 'no (bf16 is emulated)'}; "
+          f"precision auto takes {'bf16' if resolve_bf16('auto', cpu) else 'fp32'}")
 
 
 if __name__ == "__main__":
