@@ -125,14 +125,16 @@ def test_policy_points_toward_goals_on_both_sides(tmp_path, actor_loss):
     """Corridor: x_{t+1} = x_t + 0.04 a_0 under random actions; embeddings encode x. After
     training, a_0 must be positive for goals to the right and negative for goals to the left,
     with either actor loss. The raw form (the paper's, nearly no BC pull) may drive the tanh to
-    full speed, which is right here; the normalized form's BC term keeps it off saturation."""
+    full speed, which is right here; the normalized form's BC term keeps it off saturation.
+    3,000 steps: at 1,500 the raw form was still short of it on some seeds (fp32, seeds 0-3:
+    lowest accuracy 0.34 / 0.95 / 0.75 / 0.71; at 3,000 each 0.96 or more, both precisions)."""
     train = dict(hidden=64, layers=2, batch_size=128, geom_p=0.9, gamma=0.9, lr_actor=1e-3, lr_critic=1e-3,
                  actor_loss=actor_loss)
     p = write_corridor(tmp_path, {"a": 15, "b": 15}, length=100, seed=0, train=train)
     params = load_params(p)
     data = load_offline_data(params, tmp_path)
     tr = TD3BC(params.train, data.feature_dim)
-    stats = train_loop(tr, HindsightSampler(data, params.train).sample, 1500, save_every=10**6, log_every=500)
+    stats = train_loop(tr, HindsightSampler(data, params.train).sample, 3000, save_every=10**6, log_every=500)
     if actor_loss == "normalized":
         assert stats["saturated"] < 0.2
     x = corridor_x(tmp_path, p)
