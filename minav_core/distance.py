@@ -138,11 +138,11 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
         done = hit(t, g).float()
         s, s_next, goal = feat[t].float(), feat[t + 1].float(), feat[g].float()
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-            with torch.no_grad():  # the target's goal embedding serves both of its values
-                z_goal = target(goal)
-                y = -(1 - done) + cfg.gamma * (1 - done) * embedded_value(target(s_next), z_goal)
+            with torch.no_grad():  # one target pass over the three batches (row by row the same numbers)
+                z_goal, z_next, z_s = target(torch.cat([goal, s_next, s])).split(t.numel())
+                y = -(1 - done) + cfg.gamma * (1 - done) * embedded_value(z_next, z_goal)
                 y = torch.maximum(y, floor)
-                weight = torch.where(y >= embedded_value(target(s), z_goal), cfg.expectile, 1 - cfg.expectile)
+                weight = torch.where(y >= embedded_value(z_s, z_goal), cfg.expectile, 1 - cfg.expectile)
             loss = (weight * (y - value(phi, s, goal)).pow(2)).mean()
         opt.zero_grad(set_to_none=True)
         loss.backward()
