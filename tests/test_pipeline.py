@@ -23,6 +23,7 @@ import yaml
 from tests.pipeline_params import ROOT, tiny_params
 
 COPY = ["dvc.yaml", "minav_core", "stages"]
+KILL_WAIT_S = 300  # the most a kill test waits for its stage to start writing (a loaded 2-core CPU is slow)
 
 
 def _env() -> dict:
@@ -85,7 +86,7 @@ def test_kill_during_collect_then_rerun(repo):
     proc = subprocess.Popen(["dvc", "repro", "collect@2"], cwd=repo, env=_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     tmp = repo / "data/traj/s2.zarr.tmp"
-    deadline = time.time() + 120
+    deadline = time.time() + KILL_WAIT_S
     while not tmp.exists() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
@@ -154,11 +155,14 @@ def test_kill_during_train_then_rerun_matches(repo):
         except FileNotFoundError:
             return False
 
-    deadline = started + 120
+    deadline = started + KILL_WAIT_S
     while not written_by_this_run() and time.time() < deadline and proc.poll() is None:
         time.sleep(0.02)
+    exited = proc.poll()
     _kill(proc)
-    assert first.exists() and not (repo / "data/train/checkpoints/step_000600").exists(), "train was not killed mid-run"
+    assert first.exists() and not (repo / "data/train/checkpoints/step_000600").exists(), (
+        f"train was not killed mid-run ({time.time() - started:.0f} s, exit code before the kill {exited}):\n"
+        + proc.stdout.read()[-3000:])
     _run(repo, "dvc", "repro")
     assert _deterministic(repo / "metrics/train.json") == reference["train"]
     assert _deterministic(repo / "metrics/eval.json") == reference["eval"]
