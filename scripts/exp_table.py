@@ -3,6 +3,11 @@
     python scripts/exp_table.py                    # runs `dvc exp show --json`, prints both tables
     python scripts/exp_table.py --readme           # ... and rewrites the README's exp-table and ladder blocks
     dvc exp show --json > exps.json && python scripts/exp_table.py --json exps.json
+    python scripts/exp_table.py --json benchmarks/results/exp_show_2026-12-17.json --readme --block exp-table-2026-12-17
+
+refs/exps live in the checkout that ran them (a new clone has none), so a session's runs are kept
+as a saved `dvc exp show --json` under benchmarks/results/ and their table in a block of its own
+(`--block`: only that experiment table is rewritten, never the ladder), regenerable from the file.
 
 The experiment table has one row per experiment, one for the workspace (the last `dvc repro`)
 and one for the baseline commit when its metrics are in git: the parameters each changed from
@@ -204,6 +209,9 @@ def main() -> None:
     ap.add_argument("--num", type=int, default=1,
                     help="experiments of the last NUM commits, for queues run on earlier commits (`dvc exp show -n`)")
     ap.add_argument("--readme", action="store_true", help="rewrite the exp-table and ladder blocks of README.md")
+    ap.add_argument("--block", default=MARKER,
+                    help=f"with --readme, the README block for the experiment table; a block other than {MARKER} "
+                         "(e.g. one session's saved runs) leaves the ladder as it is")
     args = ap.parse_args()
     if args.json:
         text = args.json.read_text()
@@ -218,9 +226,10 @@ def main() -> None:
     table, ladder = markdown(rows_from_exp_show(data)), ladder_markdown(data)
     print(table, ladder, sep="\n")
     if args.readme:
-        replace_block(Path("README.md"), MARKER, table)
-        replace_block(Path("README.md"), LADDER_MARKER, ladder)
-        print(f"README.md: {MARKER} and {LADDER_MARKER} blocks rewritten", file=sys.stderr)
+        blocks = [(args.block, table)] + ([(LADDER_MARKER, ladder)] if args.block == MARKER else [])
+        for marker, text in blocks:
+            replace_block(Path("README.md"), marker, text)
+        print(f"README.md: {' and '.join(m for m, _ in blocks)} block(s) rewritten", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ marker-block rewrite both table scripts use."""
 
 from __future__ import annotations
 
+import json
 import sys
 
 import pytest
@@ -144,3 +145,18 @@ def test_stl_against_the_earlier_reference_path_is_marked_and_explained():
 
 def variant_world(params: dict, world: str) -> dict:
     return {**params, "world": {"name": world}}
+
+
+def test_a_named_block_takes_the_table_and_leaves_the_ladder(tmp_path, monkeypatch):
+    commit = _rev("abc1234", BASE, None, name="main")
+    commit["experiments"] = [{"name": "wide", "revs": [_rev("e1", {**BASE, "train": {"mode": "image", "steps": 20}},
+                                                            EVAL, name="wide")]}]
+    (tmp_path / "exps.json").write_text(json.dumps([commit]))
+    readme = "\n".join(f"<!-- {m}:begin -->\nold {m}\n<!-- {m}:end -->" for m in ("exp-table", "ladder", "day")) + "\n"
+    (tmp_path / "README.md").write_text(readme)
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["exp_table.py", "--json", "exps.json", "--readme", "--block", "day"])
+    exp_table.main()
+    doc = (tmp_path / "README.md").read_text()
+    assert "old exp-table" in doc and "old ladder" in doc and "old day" not in doc
+    assert "| wide | train.steps=20 |" in doc
