@@ -2,7 +2,8 @@
 
     python benchmarks/bench_eval.py --part eval   # batched vs one robot at a time, same episodes
     python benchmarks/bench_eval.py --part fqe    # FQE over all checkpoints vs training time
-    python benchmarks/bench_eval.py               # both
+    python benchmarks/bench_eval.py --part stage --goals 4 --rounds 3   # the stage's policies: in turn vs side by side
+    python benchmarks/bench_eval.py               # eval and fqe
 
 Run from a repository root whose data/ holds the offline data (after `dvc repro
 filter-goals`); params.yaml gives the world, encoder, train, fqe and evaluate settings.
@@ -14,6 +15,11 @@ evaluator one robot at a time (batch 1); (c) the deployment path, `Navigator.act
 `SimRobot`, one frame per call. The policy is --policy (default data/select/policy when it
 exists, else a freshly initialised actor on params.encode's encoder: untrained, so most
 episodes run to max_steps and the three variants do the same work).
+
+stage: the evaluate stage's policies (data/select/policy, the BC baseline's last checkpoint, random)
+on --goals x evaluate.starts episodes, through `stages.evaluate.run_policies` one after the other in
+one process and side by side in one process each (up to the usable cores), rounds interleaved;
+prints each way's median wall time, their ratio and whether the episodes are the same.
 
 fqe: trains train.steps TD3+BC steps on data/ (checkpoint every train.save_every, the
 trainer's API, into a temporary directory), then scores every checkpoint with FQE as
@@ -155,19 +161,57 @@ def bench_fqe(params) -> None:
     print("scores: " + ", ".join(f"{d.name}={s:.4f}" for d, s in zip(dirs, result.scores)))
 
 
+def bench_stage(params_path: Path, goals: int | None, rounds: int) -> None:
+    import statistics
+
+    import yaml
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from stages.evaluate import BC_POLICY, POLICY, resolve_policy, run_policies, usable_cores
+
+    raw = yaml.safe_load(params_path.read_text())
+    if goals:
+        raw["evaluate"]["goals"] = goals
+    runs = [("policy", POLICY), ("bc", resolve_policy(BC_POLICY)), ("random", None)]
+    cores = usable_cores()
+    times: dict[int, list[float]] = {1: [], cores: []}
+    episodes: dict[int, dict] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "params.yaml"
+        path.write_text(yaml.safe_dump(raw))
+        for _ in range(rounds):
+            for processes in times:
+                t0 = time.perf_counter()
+                results = run_policies(path, runs, processes)
+                times[processes].append(time.perf_counter() - t0)
+                episodes[processes] = {n: r.episodes for n, r in results.items()}
+    same = all(episodes[1][n].equals(episodes[cores][n]) for n in episodes[1])
+    n = raw["evaluate"]["goals"] * raw["evaluate"]["starts"]
+    print(f"\nevaluate stage, {len(runs)} policies x {n} episodes, {cpu_model()}, {cores} usable cores, {rounds} rounds")
+    med = {k: statistics.median(v) for k, v in times.items()}
+    for k, v in times.items():
+        print(f"{'one process, in turn' if k == 1 else f'{k} processes side by side':28s} median {med[k]:7.1f} s "
+              f"(rounds: {', '.join(f'{x:.1f}' for x in v)})")
+    print(f"side by side / in turn: {med[cores] / med[1]:.2f}x; same episodes: {same}")
+
+
 def main() -> None:
     from minav_core.config import load_params
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--params", type=Path, default=Path("params.yaml"))
-    ap.add_argument("--part", choices=["eval", "fqe", "all"], default="all")
+    ap.add_argument("--part", choices=["eval", "fqe", "stage", "all"], default="all")
     ap.add_argument("--policy", type=Path, default=None, help="artifact for the eval part")
     ap.add_argument("--episodes", type=int, default=None, help="evaluate only the first N tasks")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    ap.add_argument("--goals", type=int, default=None, help="stage part: evaluate.goals (default: params')")
+    ap.add_argument("--rounds", type=int, default=3, help="stage part: interleaved rounds")
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     params = load_params(args.params)
+    if args.part == "stage":
+        return bench_stage(args.params, args.goals, args.rounds)
     if args.part in ("eval", "all"):
         bench_eval(params, args.policy, args.episodes)
     if args.part in ("fqe", "all"):

@@ -3,7 +3,9 @@
 Tasks, episodes and metrics are defined in minav_core/evaluate.py (evaluate.goals x
 evaluate.starts episodes, batched). With evaluate.baselines the same episodes are run by a
 random policy (uniform actions) and by the behaviour-cloning policy at --bc (the trainer
-with its RL term off: an artifact, or a checkpoints directory whose last step_* is used). Writes
+with its RL term off: an artifact, or a checkpoints directory whose last step_* is used). The
+policies run side by side, one single-threaded process each up to the usable cores (a process per
+policy gives the episodes of one process running them in turn: everything in them is seeded). Writes
 - metrics/eval.json           success_rate, stl, spl, mean_time_s, similarity_success_rate,
                               agreement, episodes, eval_seconds, plus random_* and bc_* (flat);
                               mean_time_s is null when no episode succeeded
@@ -14,8 +16,11 @@ with its RL term off: an artifact, or a checkpoints directory whose last step_* 
 from __future__ import annotations
 
 import math
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Callable
 
 import typer
 
@@ -44,6 +49,45 @@ def _flat(prefix: str, summary: dict) -> dict:
     return {f"{prefix}{k}": (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}
 
 
+def usable_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _evaluator(params: Path):
+    from minav_core.evaluate import Evaluator
+
+    p = params_of(params)
+    limit_threads(p)
+    return Evaluator(p)
+
+
+def _run_policy(evaluator, name: str, directory: Path | None):
+    return evaluator.random() if directory is None else evaluator.policy_dir(directory, name=name)
+
+
+def _run_policy_alone(params: Path, name: str, directory: Path | None):
+    """One policy in a process of its own: a fresh Evaluator gives the same episodes (its tasks, goal
+    images and candidate streams are seeded)."""
+    return _run_policy(_evaluator(params), name, directory)
+
+
+def run_policies(params: Path, runs: list[tuple[str, Path | None]], processes: int,
+                 done: Callable[[str], None] = lambda name: None) -> dict:
+    """{name: EvalResult} of each (name, policy dir or None for random); up to `processes` policies at
+    once, each single-threaded in a spawned process (the stage otherwise leaves all cores but one idle)."""
+    if processes <= 1 or len(runs) == 1:
+        evaluator, results = _evaluator(params), {}
+        for name, directory in runs:
+            results[name] = _run_policy(evaluator, name, directory)
+            done(name)
+        return results
+    with ProcessPoolExecutor(min(processes, len(runs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_run_policy_alone, params, name, directory): name for name, directory in runs}
+        for future in as_completed(futures):
+            done(futures[future])
+        return {name: future.result() for future, name in futures.items()}
+
+
 @stage
 def main(params: Path = Path("params.yaml"),
          policy: Annotated[Path, typer.Option(help="policy artifact to evaluate")] = POLICY,
@@ -54,61 +98,62 @@ def main(params: Path = Path("params.yaml"),
     from rich.table import Table
 
     from minav_core.checkpoint import read_config
-    from minav_core.evaluate import Evaluator, summarize
+    from minav_core.evaluate import make_tasks, summarize
+    from minav_core.sim.world import World
 
     p = params_of(params)
-
-    limit_threads(p)
     read_config(policy)  # a missing or corrupt artifact fails before the simulator starts
-    runs = [("", "policy", policy)]
+    runs: list[tuple[str, Path | None]] = [("policy", policy)]
     if p.evaluate.baselines:
         if not bc.exists():
             raise FileNotFoundError(f"{bc}: behaviour-cloning baseline not found (train it with the RL term off, "
                                     "train.alpha: 0, or set evaluate.baselines: false)")
         bc = resolve_policy(bc)
         read_config(bc)
-        runs += [("random_", "random", None), ("bc_", "bc", bc)]
-    evaluator = Evaluator(p)
-    n = len(evaluator.tasks)
-    results, metrics = {}, {}
+        runs += [("bc", bc), ("random", None)]  # the longest first: two cores finish three policies soonest
+    world = World.from_config(p.world)
+    tasks = make_tasks(world, p)
     with Progress(transient=True) as bar:
-        for prefix, name, directory in runs:
-            task = bar.add_task(f"evaluate {name}", total=n)
-            advance = lambda k, task=task: bar.advance(task, k)  # noqa: E731
-            res = evaluator.random(progress=advance) if directory is None else \
-                evaluator.policy_dir(directory, name=name, progress=advance)
-            results[name] = res
-            metrics |= _flat(prefix, summarize(res.episodes)) | {f"{prefix}eval_seconds": round(res.seconds, 3)}
+        task = bar.add_task(f"evaluate {', '.join(n for n, _ in runs)}", total=len(runs))
+        results = run_policies(params, runs, usable_cores(), done=lambda name: bar.advance(task))
+    prefixes = {"policy": "", "random": "random_", "bc": "bc_"}
+    metrics = {}
+    for name in ("policy", "random", "bc"):  # the metrics' and CSV's order of before
+        if name in results:
+            res = results[name]
+            metrics |= _flat(prefixes[name], summarize(res.episodes)) | {f"{prefixes[name]}eval_seconds": round(res.seconds, 3)}
 
     EPISODES.parent.mkdir(parents=True, exist_ok=True)
     tmp = EPISODES.with_name(EPISODES.name + ".tmp")
-    pd.concat([r.episodes for r in results.values()]).to_csv(tmp, index=False)
+    pd.concat([results[n].episodes for n in ("policy", "random", "bc") if n in results]).to_csv(tmp, index=False)
     tmp.replace(EPISODES)
-    _plot_trajectories(evaluator, results["policy"])
+    _plot_trajectories(world, tasks.goal_poses, results["policy"])
     write_metrics(METRICS, metrics)
 
+    n = len(tasks)
     table = Table(title=f"evaluate: {n} episodes in {p.world.name} ({p.evaluate.goals} goals x {p.evaluate.starts} starts)")
     for col in ("policy", "SR", "time (s)", "STL", "SPL", "proxy SR", "agreement"):
         table.add_column(col, justify="right")
-    for name, res in results.items():
-        s = summarize(res.episodes)
+    for name in ("policy", "random", "bc"):
+        if name not in results:
+            continue
+        s = summarize(results[name].episodes)
         table.add_row(name, f"{s['success_rate']:.0%}", "-" if math.isnan(s["mean_time_s"]) else f"{s['mean_time_s']:.1f}",
                       f"{s['stl']:.0%}", f"{s['spl']:.0%}", f"{s['similarity_success_rate']:.0%}", f"{s['agreement']:.0%}")
     Console().print(table)
 
 
-def _plot_trajectories(evaluator, result) -> None:
+def _plot_trajectories(world, goals, result) -> None:
     import numpy as np
 
     from minav_core.sim.draw import draw_points, new_figure, save_figure
 
-    fig, ax = new_figure(evaluator.world)
+    fig, ax = new_figure(world)
     df = result.episodes
     for ok, tr in zip(df["success"], result.trajectories):
         ax.plot(tr[:, 0], tr[:, 1], "-", lw=1.0, alpha=0.8, color="#2ca02c" if ok else "#d62728")
     starts = np.column_stack([df["start_x"], df["start_y"]])
     draw_points(ax, starts, s=12, color="#555555", zorder=3, label="start")
-    goals = evaluator.tasks.goal_poses
     draw_points(ax, goals[:, :2], marker="*", s=180, color="#ffbf00", edgecolors="black", zorder=4, label="goal")
     ax.quiver(goals[:, 0], goals[:, 1], np.cos(goals[:, 2]), np.sin(goals[:, 2]), color="black", zorder=5,
               scale=25, width=0.004)

@@ -83,6 +83,22 @@ def test_navigate_in_the_simulator_follows_the_evaluation_episode(artifact):
             np.testing.assert_allclose(poses, expected[i], atol=2e-3)
 
 
+def test_evaluate_stage_policies_side_by_side_give_the_episodes_of_one_process(artifact, tmp_path):
+    """The evaluate stage runs its policies in a process each: the episodes are those of one
+    process running them in turn (tasks, goal images and candidate streams are all seeded)."""
+    from stages.evaluate import run_policies
+
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 1, "batch": 2})))
+    runs = [("first", artifact), ("second", artifact)]
+    done = []
+    alone, side_by_side = run_policies(path, runs, processes=1), run_policies(path, runs, processes=2, done=done.append)
+    assert list(side_by_side) == ["first", "second"] and sorted(done) == ["first", "second"]
+    for name in alone:
+        assert alone[name].episodes.equals(side_by_side[name].episodes)
+        assert int(alone[name].episodes["steps"].sum()) > 0
+
+
 def test_navigate_stage_logs_every_step_and_reports_latency(artifact, tmp_path, monkeypatch, capsys):
     from stages.navigate import main
 
