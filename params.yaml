@@ -68,7 +68,7 @@ filter_goals:
 distance:               # the distance embedding of frames, learned before train (minav_core/distance.py)
   dim: 32               # embedded size per frame (0 = off: train on the encoder's features)
   steps: 40000          # expectile-TD steps
-  width: 512            # MLP width
+  width: 256            # MLP width; 200 episodes x 3 training seeds: SR 22.5% vs 25.3% at 512 (within the seed spread), 2.28x the steps/s
   batch_size: 256
   expectile: 0.95       # > 0.5: values follow the best recorded futures
   gamma: 0.99           # discount, and p of the geometric future goals

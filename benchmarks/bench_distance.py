@@ -6,6 +6,7 @@ rounds and the ratio of the medians:
 
     python benchmarks/bench_distance.py                  # 192-d, 7,200 frames, 5 rounds of 300 steps
     python benchmarks/bench_distance.py --dim 384 --rounds 3
+    python benchmarks/bench_distance.py --widths 512 256 --precisions fp32   # MLP widths side by side
 """
 
 from __future__ import annotations
@@ -43,24 +44,31 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=300, help="timed steps per measurement")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--widths", type=int, nargs="+", default=[DistanceConfig().width], help="MLP widths to compare")
+    ap.add_argument("--precisions", nargs="+", choices=["fp32", "bf16"], default=["fp32", "bf16"])
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     data = synthetic(args.frames, args.dim, 300)
     cfg = DistanceConfig(steps=args.steps)
-    precisions = ["fp32"] + (["bf16"] if bf16_supported(torch.device("cpu")) else [])
-    rates: dict[str, list[float]] = {p: [] for p in precisions}
+    precisions = [p for p in args.precisions if p == "fp32" or bf16_supported(torch.device("cpu"))]
+    runs = [(p, w) for w in args.widths for p in precisions]
+    rates: dict[tuple[str, int], list[float]] = {r: [] for r in runs}
     for _ in range(args.rounds):
-        for precision in precisions:
+        for precision, width in runs:
             t0 = time.perf_counter()
-            fit_embedding(data, cfg, TrainConfig(precision=precision))
-            rates[precision].append(args.steps / (time.perf_counter() - t0))
-    print(describe_machine(), f"D={args.dim}, {args.frames} frames, batch {cfg.batch_size}, width {cfg.width}, "
+            fit_embedding(data, cfg.model_copy(update={"width": width}), TrainConfig(precision=precision))
+            rates[precision, width].append(args.steps / (time.perf_counter() - t0))
+    print(describe_machine(), f"D={args.dim}, {args.frames} frames, batch {cfg.batch_size}, "
           f"k={cfg.dim}, {args.threads} thread(s), {args.rounds} rounds of {args.steps} steps")
-    medians = {p: statistics.median(r) for p, r in rates.items()}
-    for p, m in medians.items():
-        print(f"{p}: median {m:.1f} steps/s (rounds: {', '.join(f'{r:.1f}' for r in rates[p])})")
-    if "bf16" in medians:
-        print(f"bf16 / fp32: {medians['bf16'] / medians['fp32']:.2f}x")
+    medians = {r: statistics.median(v) for r, v in rates.items()}
+    for (p, w), m in medians.items():
+        print(f"{p} width {w}: median {m:.1f} steps/s (rounds: {', '.join(f'{r:.1f}' for r in rates[p, w])})")
+    for w in args.widths:
+        if ("bf16", w) in medians and ("fp32", w) in medians:
+            print(f"width {w}: bf16 / fp32 {medians['bf16', w] / medians['fp32', w]:.2f}x")
+    for p in precisions:
+        for w in args.widths[1:]:
+            print(f"{p}: width {w} / width {args.widths[0]} {medians[p, w] / medians[p, args.widths[0]]:.2f}x steps/s")
     cpu = torch.device("cpu")
     print(f"bf16 units on this CPU: {'yes' if bf16_native(cpu) else 'no (bf16 is emulated)'}; "
           f"precision auto takes {'bf16' if resolve_bf16('auto', cpu) else 'fp32'}")

@@ -191,7 +191,7 @@ class DistanceConfig(Section):
 
     dim: int = Field(32, ge=0)  # k: embedded size per frame (0 = off: train on the encoder's features)
     steps: int = Field(40000, ge=1)  # expectile-TD steps
-    width: int = Field(512, ge=8)  # MLP width
+    width: int = Field(256, ge=8)  # MLP width
     batch_size: int = Field(256, ge=2)
     expectile: float = Field(0.95, gt=0.5, lt=1)  # > 0.5: values follow the best recorded futures
     gamma: float = Field(0.99, gt=0, lt=1)  # discount, and p of the geometric future goals
