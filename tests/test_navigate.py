@@ -125,7 +125,7 @@ def test_navigate_stage_rejects_a_bad_goal_in_one_line(artifact, tmp_path, monke
 
 ROOT = Path(__file__).resolve().parents[1]
 # The policy `dvc repro` ships on the default params.yaml (standard world, the sim encoder, the
-# distance embedding; SR 26.5% over the evaluation's 200 tasks), copied from data/select/policy.
+# distance embedding, 256 wide; SR 25.0% over the evaluation's 200 tasks, 2026-12-17), copied from data/select/policy.
 # Regenerate after a change to the defaults: dvc repro && cp -r data/select/policy tests/assets/default_policy
 DEFAULT_POLICY = ROOT / "tests/assets/default_policy"
 
