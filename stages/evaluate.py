@@ -117,15 +117,15 @@ def main(params: Path = Path("params.yaml"),
         task = bar.add_task(f"evaluate {', '.join(n for n, _ in runs)}", total=len(runs))
         results = run_policies(params, runs, usable_cores(), done=lambda name: bar.advance(task))
     prefixes = {"policy": "", "random": "random_", "bc": "bc_"}
+    shown = [n for n in prefixes if n in results]  # the metrics', CSV's and table's order of before
     metrics = {}
-    for name in ("policy", "random", "bc"):  # the metrics' and CSV's order of before
-        if name in results:
-            res = results[name]
-            metrics |= _flat(prefixes[name], summarize(res.episodes)) | {f"{prefixes[name]}eval_seconds": round(res.seconds, 3)}
+    for name in shown:
+        res = results[name]
+        metrics |= _flat(prefixes[name], summarize(res.episodes)) | {f"{prefixes[name]}eval_seconds": round(res.seconds, 3)}
 
     EPISODES.parent.mkdir(parents=True, exist_ok=True)
     tmp = EPISODES.with_name(EPISODES.name + ".tmp")
-    pd.concat([results[n].episodes for n in ("policy", "random", "bc") if n in results]).to_csv(tmp, index=False)
+    pd.concat([results[n].episodes for n in shown]).to_csv(tmp, index=False)
     tmp.replace(EPISODES)
     _plot_trajectories(world, tasks.goal_poses, results["policy"])
     write_metrics(METRICS, metrics)
@@ -134,9 +134,7 @@ def main(params: Path = Path("params.yaml"),
     table = Table(title=f"evaluate: {n} episodes in {p.world.name} ({p.evaluate.goals} goals x {p.evaluate.starts} starts)")
     for col in ("policy", "SR", "time (s)", "STL", "SPL", "proxy SR", "agreement"):
         table.add_column(col, justify="right")
-    for name in ("policy", "random", "bc"):
-        if name not in results:
-            continue
+    for name in shown:
         s = summarize(results[name].episodes)
         table.add_row(name, f"{s['success_rate']:.0%}", "-" if math.isnan(s["mean_time_s"]) else f"{s['mean_time_s']:.1f}",
                       f"{s['stl']:.0%}", f"{s['spl']:.0%}", f"{s['similarity_success_rate']:.0%}", f"{s['agreement']:.0%}")
