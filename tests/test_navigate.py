@@ -132,8 +132,8 @@ DEFAULT_POLICY = ROOT / "tests/assets/default_policy"
 
 def test_trained_policy_reaches_an_evaluation_goal(monkeypatch):
     """The default pipeline's shipped policy, run by the deployment loop from the evaluation's
-    starts, stops (on the similarity proxy) within the ground-truth success radius of a goal.
-    MINAV_TRAINED_POLICY / MINAV_TRAINED_PARAMS point it at another artifact and its params."""
+    starts (nearest first), stops (on the similarity proxy) within the ground-truth success
+    radius of a goal. MINAV_TRAINED_POLICY / MINAV_TRAINED_PARAMS point it at another artifact and its params."""
     from minav_core.config import load_params
     from minav_core.evaluate import Evaluator
     from minav_core.relabel import pose_reached
@@ -145,7 +145,7 @@ def test_trained_policy_reaches_an_evaluation_goal(monkeypatch):
     tasks, cfg = evaluator.tasks, params.evaluate
     navigator = Navigator(os.environ.get("MINAV_TRAINED_POLICY", str(DEFAULT_POLICY)))
     with SimRobot(evaluator.world, params.robot, params.camera) as robot:
-        for i in range(len(tasks)):
+        for i in np.argsort(tasks.shortest, kind="stable"):  # the nearest starts first: the likeliest reached
             robot.reset(tasks.start_pose[i])
             result = navigate(robot, navigator, evaluator.goal_images[tasks.goal_id[i]], cfg.max_steps)
             final = torch.tensor(result.records[-1]["pose"], dtype=torch.float64)
