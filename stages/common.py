@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import functools
 import json
+import multiprocessing
+import os
 import sys
+from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 from minav_core.config import Params, ParamsError, load_params
 
@@ -39,6 +43,39 @@ def limit_threads(params: Params) -> None:
         import torch
 
         torch.set_num_threads(params.train.threads)
+
+
+def usable_cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _die_with(parent: int) -> None:
+    """Worker initializer: on Linux, the kernel kills this worker when the stage's process dies
+    (PR_SET_PDEATHSIG), so a kill -9 of the stage leaves no worker writing on into a rerun's outputs."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the stage died before the line above took effect
+        os._exit(1)
+
+
+@contextmanager
+def worker_pool(processes: int) -> Iterator[ProcessPoolExecutor]:
+    """Spawned worker processes (fresh interpreters: no forked torch threads) that die with the
+    stage; on an error in the stage's own work the workers are killed at once instead of awaited.
+    Each task limits its own threads (limit_threads): a worker per core, one thread each."""
+    pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_die_with, initargs=(os.getpid(),))
+    try:
+        yield pool
+    except BaseException:
+        for child in multiprocessing.active_children():
+            child.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 def write_metrics(path: str | Path, metrics: dict) -> None:

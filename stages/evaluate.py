@@ -16,15 +16,13 @@ policy gives the episodes of one process running them in turn: everything in the
 from __future__ import annotations
 
 import math
-import multiprocessing
-import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Annotated, Callable
 
 import typer
 
-from stages.common import limit_threads, params_of, stage, write_metrics
+from stages.common import limit_threads, params_of, stage, usable_cores, worker_pool, write_metrics
 
 POLICY = Path("data/select/policy")
 BC_POLICY = Path("data/train_bc/checkpoints")
@@ -47,10 +45,6 @@ def resolve_policy(path: Path) -> Path:
 def _flat(prefix: str, summary: dict) -> dict:
     """Prefixed flat scalars; NaN (no successes to time) becomes null, valid JSON."""
     return {f"{prefix}{k}": (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}
-
-
-def usable_cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
 def _evaluator(params: Path):
@@ -81,7 +75,7 @@ def run_policies(params: Path, runs: list[tuple[str, Path | None]], processes: i
             results[name] = _run_policy(evaluator, name, directory)
             done(name)
         return results
-    with ProcessPoolExecutor(min(processes, len(runs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+    with worker_pool(min(processes, len(runs))) as pool:
         futures = {pool.submit(_run_policy_alone, params, name, directory): name for name, directory in runs}
         for future in as_completed(futures):
             done(futures[future])
