@@ -150,7 +150,9 @@ stages:
           cache: false
 
   train:
-    cmd: minav train
+    # the policy, and beside it (a process of its own) the behaviour-cloning baseline of the
+    # evaluation table: same data, actor and goals, RL term off
+    cmd: minav train --with-bc
     deps:
       - data/emb
       - data/traj
@@ -171,39 +173,15 @@ stages:
       - train
     outs:
       - data/train/checkpoints
+      - data/train_bc/checkpoints
     metrics:
       - metrics/train.json:
+          cache: false
+      - metrics/train_bc.json:
           cache: false
     plots:
       - dvclive/train/plots/metrics:
           x: step
-          cache: false
-
-  train-bc:
-    # the behaviour-cloning baseline of the evaluation table: same data, actor and goals, RL term off
-    cmd: minav train --bc
-    deps:
-      - data/emb
-      - data/traj
-      - data/goals
-      - data/distance
-      - minav_core/dataset.py
-      - minav_core/relabel.py
-      - minav_core/td3bc.py
-      - minav_core/policy.py
-      - minav_core/distance.py
-      - minav_core/checkpoint.py
-      - minav_core/critic.py
-      - minav_core/choice.py
-      - stages/train.py
-    params:
-      - collect.shards
-      - ingest.shards
-      - train
-    outs:
-      - data/train_bc/checkpoints
-    metrics:
-      - metrics/train_bc.json:
           cache: false
 
   fqe-select:

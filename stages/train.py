@@ -3,7 +3,11 @@
 Reads data/emb, data/traj, data/goals and data/distance (image features are embedded by the
 distance embedding, and every checkpoint carries it in front of the actor); writes
 data/train/checkpoints/step_XXXXXX/ (minav-policy directories, every train.save_every steps
-and at the end), training curves under dvclive/train and metrics/train.json.
+and at the end), training curves under dvclive/train and metrics/train.json. The behaviour-
+cloning baseline (--bc, or beside the policy with --with-bc, the pipeline's stage) writes the
+same under data/train_bc/, dvclive/train_bc and metrics/train_bc.json; side by side it runs in
+a spawned single-threaded process on the second core, and both runs give the weights they give
+alone (everything in them is seeded).
 
 Profiles. Paper (GPU laptop): batch_size 1024, 50,000 steps, save_every 1000 (sizes unstated).
 CPU default (params.yaml / TrainConfig): batch_size 256, 10,000 steps, save_every 1000,
@@ -20,7 +24,7 @@ from typing import Annotated
 
 import typer
 
-from stages.common import DISTANCE_DIR, params_of, stage, write_metrics
+from stages.common import DISTANCE_DIR, params_of, stage, usable_cores, worker_pool, write_metrics
 
 RUNS = {  # run name -> (checkpoints, curves, metrics)
     "td3bc": (Path("data/train/checkpoints"), Path("dvclive/train"), Path("metrics/train.json")),
@@ -52,9 +56,26 @@ def policy_meta(params, data) -> dict:
 
 @stage
 def main(params: Path = Path("params.yaml"),
-         bc: Annotated[bool, typer.Option(help="behaviour-cloning baseline: the same actor and data, RL term off "
-                                               "(-> data/train_bc/, metrics/train_bc.json)")] = False) -> None:
-    """Train the policy; save checkpoints, curves and metrics/train.json."""
+         bc: Annotated[bool, typer.Option(help="behaviour-cloning baseline only: the same actor and data, RL term off "
+                                               "(-> data/train_bc/, metrics/train_bc.json)")] = False,
+         with_bc: Annotated[bool, typer.Option(help="the policy and the behaviour-cloning baseline, side by side "
+                                                    "in a process of its own when a second core is free")] = False) -> None:
+    """Train the policy (and/or its BC baseline); save checkpoints, curves and metrics/train.json."""
+    if bc and with_bc:
+        raise ValueError("--bc trains the baseline alone, --with-bc beside the policy: give one")
+    if not with_bc:
+        return train_run(params, bc)
+    if usable_cores() < 2:
+        train_run(params, bc=False)
+        return train_run(params, bc=True)
+    with worker_pool(1) as pool:  # both single-threaded and seeded: the runs of one process in turn
+        baseline = pool.submit(train_run, params, True, False)
+        train_run(params, bc=False)
+        baseline.result()
+
+
+def train_run(params: Path, bc: bool, progress: bool = True) -> None:
+    """One training run: the policy (TD3+BC) or, with bc, its behaviour-cloning baseline."""
     import torch
     from dvclive import Live
     from tqdm import tqdm
@@ -71,6 +92,7 @@ def main(params: Path = Path("params.yaml"),
     # behaviour cloning imitates each recorded a_t: one-step transitions whatever train.n_step
     cfg = p.train.model_copy(update={"actor_loss": "normalized", "alpha": 0.0, "n_step": 1}) if bc else p.train
     checkpoints, curves, metrics_path = RUNS["bc" if bc else "td3bc"]
+    name = "train-bc" if bc else "train"
     device = resolve_device(cfg.device)
     if device.type == "cpu" and cfg.threads:
         torch.set_num_threads(cfg.threads)
@@ -102,10 +124,11 @@ def main(params: Path = Path("params.yaml"),
 
     precision = "bf16" if trainer.bf16 else "fp32"
     features = "raw features" if embedding is None else f"distance embedding {data.feature_dim} -> {obs_feat.shape[1]}"
-    print(f"train: {data.n_frames} frames in {data.n_episodes} episodes, {data.goal_index.numel()} goals, "
+    print(f"{name}: {data.n_frames} frames in {data.n_episodes} episodes, {data.goal_index.numel()} goals, "
           f"mode={data.mode}, reward={cfg.reward}, {features}, {device.type}/{precision}", file=sys.stderr)
     t0 = time.perf_counter()
-    with tqdm(total=cfg.steps, desc="train", unit="step", file=sys.stderr, mininterval=1.0) as bar:
+    with tqdm(total=cfg.steps, desc=name, unit="step", file=sys.stderr, mininterval=1.0,
+              disable=not progress) as bar:
         try:
             stats = train_loop(trainer, sampler.sample, cfg.steps, save_every=cfg.save_every, log_every=cfg.log_every,
                                on_log=log, on_save=save, progress=bar.update)
@@ -132,6 +155,6 @@ def main(params: Path = Path("params.yaml"),
         "checkpoints": len(saved),
     }
     write_metrics(metrics_path, metrics)
-    print(f"train: {trainer.step} steps in {seconds:.1f} s ({metrics['steps_per_s']:.1f} steps/s, {device.type}/{precision}); "
+    print(f"{name}: {trainer.step} steps in {seconds:.1f} s ({metrics['steps_per_s']:.1f} steps/s, {device.type}/{precision}); "
           f"critic {stats['critic_loss']:.4f}, actor {stats['actor_loss']:.3f}, Q {stats['q_mean']:.3f}, "
           f"saturated {100 * stats['saturated']:.1f}%; {len(saved)} checkpoints in {checkpoints}", file=sys.stderr)

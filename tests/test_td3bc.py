@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -248,3 +249,30 @@ def test_bc_baseline_trains_the_actor_alone_into_its_own_run(tmp_path, monkeypat
     assert not (tmp_path / "data/train").exists()
     metrics = json.loads((tmp_path / "metrics/train_bc.json").read_text())
     assert metrics["critic_loss"] == 0 and metrics["bc_mse"] > 0
+
+
+def test_policy_and_bc_side_by_side_give_the_weights_of_each_alone(tmp_path, monkeypatch):
+    """--with-bc (the pipeline's train stage) trains the baseline in a spawned process beside the
+    policy: both must write the checkpoints and metrics each writes alone (seeded, one thread)."""
+    from stages import distance, train as stage
+
+    def outputs() -> dict:
+        files = {p: p.read_bytes() for run in ("train", "train_bc") for p in (tmp_path / f"data/{run}").rglob("*") if p.is_file()}
+        metrics = {run: {k: v for k, v in json.loads((tmp_path / f"metrics/{run}.json").read_text()).items()
+                         if "seconds" not in k and "per_s" not in k} for run in ("train", "train_bc")}
+        return {"files": {str(p.relative_to(tmp_path)): b for p, b in files.items()}, "metrics": metrics}
+
+    write_corridor(tmp_path, {"a": 2}, length=40, train=dict(SMALL, steps=20, save_every=10, log_every=5, threads=1),
+                   distance=dict(dim=4, steps=10, width=16, batch_size=32))
+    monkeypatch.chdir(tmp_path)
+    distance.main(tmp_path / "params.yaml")
+    stage.main(tmp_path / "params.yaml")
+    stage.main(tmp_path / "params.yaml", bc=True)
+    alone = outputs()
+    assert len(alone["files"]) > 4
+    for run in ("train", "train_bc"):  # nothing of the runs alone may stand in for the side-by-side ones
+        shutil.rmtree(tmp_path / f"data/{run}")
+        (tmp_path / f"metrics/{run}.json").unlink()
+    monkeypatch.setattr(stage, "usable_cores", lambda: 2)  # side by side even where one core is usable
+    stage.main(tmp_path / "params.yaml", with_bc=True)
+    assert outputs() == alone
