@@ -3,6 +3,7 @@
     python benchmarks/bench_eval.py --part eval   # batched vs one robot at a time, same episodes
     python benchmarks/bench_eval.py --part fqe    # FQE over all checkpoints vs training time
     python benchmarks/bench_eval.py --part stage --goals 4 --rounds 3   # the stage's policies: in turn vs side by side
+    python benchmarks/bench_eval.py --part fqe-stage --rounds 3           # fqe-select's FQE: in one process vs shared out
     python benchmarks/bench_eval.py               # eval and fqe
 
 Run from a repository root whose data/ holds the offline data (after `dvc repro
@@ -21,6 +22,10 @@ on --goals x evaluate.starts episodes, through `stages.evaluate.run_policies` on
 one process and side by side in one process each (up to the usable cores), rounds interleaved;
 prints each way's median wall time, their ratio and whether the episodes are the same.
 
+fqe-stage: fqe-select's FQE of data/train/checkpoints (`stages.fqe_select.score_all`) in one
+process and shared out over the usable cores, rounds interleaved (--fqe-steps / --anchor-steps
+shorten it); prints each way's median wall time, their ratio and whether the scores are the same.
+
 fqe: trains train.steps TD3+BC steps on data/ (checkpoint every train.save_every, the
 trainer's API, into a temporary directory), then scores every checkpoint with FQE as
 fqe-select does; prints both wall times and their ratio (the issue's budget: <= 0.25).
@@ -36,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 import torch
+
+from minav_core.config import load_params
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import cpu_model  # noqa: E402
@@ -161,57 +168,93 @@ def bench_fqe(params) -> None:
     print("scores: " + ", ".join(f"{d.name}={s:.4f}" for d, s in zip(dirs, result.scores)))
 
 
-def bench_stage(params_path: Path, goals: int | None, rounds: int) -> None:
-    import statistics
+def _in_turn_vs_side_by_side(run, rounds: int) -> tuple[dict[int, list[float]], dict[int, object], int]:
+    """Wall times of run(processes) with 1 and with the usable cores, rounds interleaved; the
+    last result of each; the core count."""
+    from stages.common import usable_cores
 
-    import yaml
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from stages.evaluate import BC_POLICY, POLICY, resolve_policy, run_policies, usable_cores
-
-    raw = yaml.safe_load(params_path.read_text())
-    if goals:
-        raw["evaluate"]["goals"] = goals
-    runs = [("policy", POLICY), ("bc", resolve_policy(BC_POLICY)), ("random", None)]
     cores = usable_cores()
     times: dict[int, list[float]] = {1: [], cores: []}
-    episodes: dict[int, dict] = {}
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "params.yaml"
-        path.write_text(yaml.safe_dump(raw))
-        for _ in range(rounds):
-            for processes in times:
-                t0 = time.perf_counter()
-                results = run_policies(path, runs, processes)
-                times[processes].append(time.perf_counter() - t0)
-                episodes[processes] = {n: r.episodes for n, r in results.items()}
-    same = all(episodes[1][n].equals(episodes[cores][n]) for n in episodes[1])
-    n = raw["evaluate"]["goals"] * raw["evaluate"]["starts"]
-    print(f"\nevaluate stage, {len(runs)} policies x {n} episodes, {cpu_model()}, {cores} usable cores, {rounds} rounds")
+    results: dict[int, object] = {}
+    for _ in range(rounds):
+        for processes in times:
+            t0 = time.perf_counter()
+            results[processes] = run(processes)
+            times[processes].append(time.perf_counter() - t0)
+    return times, results, cores
+
+
+def _print_times(title: str, times: dict[int, list[float]], same: bool) -> None:
+    import statistics
+
+    print(f"\n{title}, {cpu_model()}")
     med = {k: statistics.median(v) for k, v in times.items()}
     for k, v in times.items():
         print(f"{'one process, in turn' if k == 1 else f'{k} processes side by side':28s} median {med[k]:7.1f} s "
               f"(rounds: {', '.join(f'{x:.1f}' for x in v)})")
-    print(f"side by side / in turn: {med[cores] / med[1]:.2f}x; same episodes: {same}")
+    side = max(times)
+    print(f"side by side / in turn: {med[side] / med[1]:.2f}x; same results: {same}")
+
+
+def _params_copy(params_path: Path, tmp: str, **sections) -> Path:
+    """params.yaml with some sections' keys overridden, written under tmp."""
+    import yaml
+
+    raw = yaml.safe_load(params_path.read_text())
+    for section, values in sections.items():
+        raw[section].update({k: v for k, v in values.items() if v})
+    path = Path(tmp) / "params.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def bench_stage(params_path: Path, goals: int | None, rounds: int) -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from stages.evaluate import BC_POLICY, POLICY, resolve_policy, run_policies
+
+    runs = [("policy", POLICY), ("bc", resolve_policy(BC_POLICY)), ("random", None)]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = _params_copy(params_path, tmp, evaluate={"goals": goals})
+        cfg = load_params(path).evaluate
+        times, results, cores = _in_turn_vs_side_by_side(lambda k: run_policies(path, runs, k), rounds)
+    same = all(results[1][n].episodes.equals(results[cores][n].episodes) for n in results[1])
+    _print_times(f"evaluate stage, {len(runs)} policies x {cfg.goals * cfg.starts} episodes, {cores} usable cores, "
+                 f"{rounds} rounds", times, same)
+
+
+def bench_fqe_stage(params_path: Path, steps: int | None, anchor_steps: int | None, rounds: int) -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from stages.fqe_select import checkpoint_dirs, score_all
+
+    dirs = [d for _, d in checkpoint_dirs()]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = _params_copy(params_path, tmp, fqe={"steps": steps, "anchor_steps": anchor_steps})
+        cfg = load_params(path).fqe
+        times, results, cores = _in_turn_vs_side_by_side(lambda k: score_all(path, dirs, k), rounds)
+    same = (results[1].scores, results[1].losses) == (results[cores].scores, results[cores].losses)
+    _print_times(f"fqe-select's FQE, {len(dirs)} checkpoints x {cfg.steps} steps after a {cfg.anchor_steps}-step anchor, "
+                 f"{cores} usable cores, {rounds} rounds", times, same)
 
 
 def main() -> None:
-    from minav_core.config import load_params
-
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--params", type=Path, default=Path("params.yaml"))
-    ap.add_argument("--part", choices=["eval", "fqe", "stage", "all"], default="all")
+    ap.add_argument("--part", choices=["eval", "fqe", "stage", "fqe-stage", "all"], default="all")
     ap.add_argument("--policy", type=Path, default=None, help="artifact for the eval part")
     ap.add_argument("--episodes", type=int, default=None, help="evaluate only the first N tasks")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     ap.add_argument("--goals", type=int, default=None, help="stage part: evaluate.goals (default: params')")
-    ap.add_argument("--rounds", type=int, default=3, help="stage part: interleaved rounds")
+    ap.add_argument("--rounds", type=int, default=3, help="stage, fqe-stage parts: interleaved rounds")
+    ap.add_argument("--fqe-steps", type=int, default=None, help="fqe-stage part: fqe.steps (default: params')")
+    ap.add_argument("--anchor-steps", type=int, default=None, help="fqe-stage part: fqe.anchor_steps (default: params')")
     args = ap.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
     params = load_params(args.params)
     if args.part == "stage":
         return bench_stage(args.params, args.goals, args.rounds)
+    if args.part == "fqe-stage":
+        return bench_fqe_stage(args.params, args.fqe_steps, args.anchor_steps, args.rounds)
     if args.part in ("eval", "all"):
         bench_eval(params, args.policy, args.episodes)
     if args.part in ("fqe", "all"):

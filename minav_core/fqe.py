@@ -153,16 +153,20 @@ def mixture(policies: Sequence[Policy], seed: int) -> Policy:
 def score_policies(policies: Sequence[Policy], make_fqe: Callable[[], FQE], make_sampler: Callable[[int], Sampler],
                    start_states: torch.Tensor, eval_goals: torch.Tensor, steps: int, batch_size: int,
                    anchor_steps: int, seed: int = 0,
-                   on_scored: Callable[[int, float, float], None] | None = None) -> list[float]:
+                   on_scored: Callable[[int, float, float], None] | None = None,
+                   only: Sequence[int] | None = None) -> list[float]:
     """Anchored FQE scores: fit an anchor to the policies' mixture, then each policy from a copy.
 
     `make_sampler(seed)` must return a freshly seeded sampler: every policy's fit sees the
-    same batches (seed), the anchor's others (seed + 1)."""
+    same batches (seed), the anchor's others (seed + 1). `only`: score just these policies (in
+    this order; the anchor is still fitted to all): each score equals its score in the full run,
+    so processes can share the checkpoints out."""
     anchor = make_fqe()
     if anchor_steps:
         anchor.fit(mixture(policies, seed), make_sampler(seed + 1), anchor_steps, batch_size)
     scores = []
-    for i, policy in enumerate(policies):
+    for i in range(len(policies)) if only is None else only:
+        policy = policies[i]
         fqe = copy.deepcopy(anchor)  # critic, target and optimizer state together
         loss = fqe.fit(policy, make_sampler(seed), steps, batch_size)
         scores.append(fqe.score(policy, start_states, eval_goals))
@@ -252,8 +256,10 @@ class FQEResult:
 
 
 def score_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
-                      on_scored: Callable[[int, float, float], None] | None = None) -> FQEResult:
-    """Anchored FQE score of every checkpoint directory (see the module docstring)."""
+                      on_scored: Callable[[int, float, float], None] | None = None,
+                      only: Sequence[int] | None = None) -> FQEResult:
+    """Anchored FQE score of every checkpoint directory (see the module docstring), or of the
+    indices `only` (scores and losses in that order)."""
     device = resolve_device(params.train.device)
     data = data.to(device)
     embedding, actors = shared_embedding(load_checkpoints(dirs, data, params, device), dirs)
@@ -272,5 +278,5 @@ def score_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
     t0 = time.perf_counter()
     scores = score_policies([a.act for a in actors], lambda: make_fqe(params, feat.shape[1], device),
                             lambda seed: uniform_goal_sampler(data, params, seed, obs_feat).sample, s0, goals,
-                            cfg.steps, cfg.batch_size, cfg.anchor_steps, seed=cfg.seed, on_scored=record)
+                            cfg.steps, cfg.batch_size, cfg.anchor_steps, seed=cfg.seed, on_scored=record, only=only)
     return FQEResult(scores, losses, time.perf_counter() - t0, int(s0.shape[0]), int(goals.shape[0]))

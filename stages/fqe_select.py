@@ -18,9 +18,12 @@ from __future__ import annotations
 
 import re
 import shutil
+import time
+from concurrent.futures import as_completed
 from pathlib import Path
+from typing import Callable
 
-from stages.common import limit_threads, params_of, stage, write_metrics
+from stages.common import limit_threads, params_of, stage, usable_cores, worker_pool, write_metrics
 
 CHECKPOINTS = Path("data/train/checkpoints")
 SELECTED = Path("data/select/policy")
@@ -70,24 +73,52 @@ def ship(src: Path, dst: Path = SELECTED) -> Path:
     return dst
 
 
+def _score_share(params: Path, dirs: list[Path], only: list[int] | None = None,
+                 on_scored: Callable[[int, float, float], None] | None = None):
+    """FQE of the checkpoints `only` (all by default) on this process's own copy of the data."""
+    from minav_core import fqe
+    from minav_core.dataset import load_offline_data
+
+    p = params_of(params)
+    limit_threads(p)
+    return fqe.score_checkpoints(dirs, load_offline_data(p), p, on_scored=on_scored, only=only)
+
+
+def score_all(params: Path, dirs: list[Path], processes: int, advance: Callable[[int], None] = lambda n: None):
+    """The FQE result of every checkpoint. With several processes each fits the shared anchor
+    itself, then every processes-th checkpoint: the anchor's fit costs its wall time either way,
+    the checkpoints' fits split, and every score is the one process's (seeded; one thread each).
+    Its seconds: the wall time of it all, processes' start and data loading included."""
+    from minav_core.fqe import FQEResult
+
+    if processes <= 1 or len(dirs) == 1:
+        return _score_share(params, dirs, on_scored=lambda i, score, loss: advance(1))
+    t0 = time.perf_counter()
+    shares = [list(range(k, len(dirs), processes)) for k in range(processes)]
+    with worker_pool(len(shares)) as pool:
+        futures = {pool.submit(_score_share, params, dirs, share): share for share in shares}
+        for future in as_completed(futures):
+            advance(len(futures[future]))
+    scores, losses = [0.0] * len(dirs), [0.0] * len(dirs)
+    for future, share in futures.items():
+        part = future.result()
+        for i, score, loss in zip(share, part.scores, part.losses):
+            scores[i], losses[i] = score, loss
+    return FQEResult(scores, losses, time.perf_counter() - t0, part.n_start_states, part.n_eval_goals)
+
+
 @stage
 def main(params: Path = Path("params.yaml")) -> None:
     import numpy as np
     import pandas as pd
     from rich.progress import Progress
 
-    from minav_core import fqe
-    from minav_core.dataset import load_offline_data
-
     p = params_of(params)
-
-    limit_threads(p)
     found = checkpoint_dirs()
     steps, dirs = [s for s, _ in found], [d for _, d in found]
-    data = load_offline_data(p)
     with Progress(transient=True) as bar:
         task = bar.add_task("FQE", total=len(dirs))
-        result = fqe.score_checkpoints(dirs, data, p, on_scored=lambda i, score, loss: bar.advance(task))
+        result = score_all(params, dirs, usable_cores(), advance=lambda n: bar.advance(task, n))
     table = pd.DataFrame({"step": steps, "fqe_score": result.scores, "fqe_loss": result.losses})
     table["rank"] = table["fqe_score"].rank(ascending=False, method="min").astype(int)
     best = select_best(steps, result.scores)
@@ -98,10 +129,11 @@ def main(params: Path = Path("params.yaml")) -> None:
     if p.fqe.measure_sr:
         from scipy.stats import spearmanr
 
-        from minav_core.evaluate import Evaluator, summarize
+        from minav_core.evaluate import summarize
+        from stages.evaluate import run_policies
 
-        evaluator = Evaluator(p)
-        rows = [summarize(evaluator.policy_dir(d, name=d.name).episodes) for d in dirs]
+        results = run_policies(params, [(d.name, d) for d in dirs], usable_cores())
+        rows = [summarize(results[d.name].episodes) for d in dirs]
         for key in ("success_rate", "stl", "spl", "similarity_success_rate"):
             table[key] = [r[key] for r in rows]
         sr = table["success_rate"].to_numpy()

@@ -54,6 +54,8 @@ def corridor(tmp_path, monkeypatch):
         save_policy(tmp_path / f"data/train/checkpoints/step_{step:06d}", _actor(len(CENTRES), seed=i),
                     _meta(step, len(CENTRES), {"id": "corridor-bumps"}))
     monkeypatch.chdir(tmp_path)
+    # one process: spawning workers costs more than these tiny fits (the next test shares them out)
+    monkeypatch.setattr(fqe_select, "usable_cores", lambda: 1)
     return tmp_path
 
 
@@ -84,6 +86,26 @@ def test_fqe_scores_are_deterministic(corridor):
     first = (corridor / "plots/fqe_scores.csv").read_text()
     fqe_select.main(corridor / "params.yaml")
     assert (corridor / "plots/fqe_scores.csv").read_text() == first
+
+
+def test_fqe_shared_out_over_processes_scores_as_one_process(corridor):
+    """The stage shares the checkpoints out over the cores: every score and loss must be the one
+    process's, bit for bit (each worker fits the same seeded anchor, then its share)."""
+    dirs = [d for _, d in fqe_select.checkpoint_dirs()]
+    one = fqe_select.score_all(corridor / "params.yaml", dirs, processes=1)
+    two = fqe_select.score_all(corridor / "params.yaml", dirs, processes=2)
+    assert len(set(one.scores)) == len(dirs)
+    assert (two.scores, two.losses) == (one.scores, one.losses)
+
+
+def test_a_corrupt_checkpoint_is_named_from_the_workers(corridor, capsys, monkeypatch):
+    monkeypatch.setattr(fqe_select, "usable_cores", lambda: 2)
+    (corridor / "data/train/checkpoints/step_000020/model.safetensors").write_bytes(b"\x00garbage")
+    with pytest.raises(SystemExit):
+        fqe_select.main(corridor / "params.yaml")
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "step_000020" in err and "corrupt" in err, err
+    assert not (corridor / "data/select/policy").exists()
 
 
 @pytest.mark.parametrize("damage,expected", [
