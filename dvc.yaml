@@ -4,7 +4,7 @@ stages:
     foreach: ${collect.shards}
     do:
       # seed and minutes in the command: changing one shard's entry reruns only that shard
-      cmd: minav collect ${item.name} --seed ${item.seed} --minutes ${item.minutes}
+      cmd: python -m stages.cli collect ${item.name} --seed ${item.seed} --minutes ${item.minutes}
       deps:
         - minav_core/sim
         - minav_core/noise.py
@@ -27,7 +27,7 @@ stages:
     # real-robot logs (ROS bags or frame folders) -> the same trajectory shards, without pose
     foreach: ${ingest.shards}
     do:
-      cmd: minav ingest ${item.source} --name ${item.name}
+      cmd: python -m stages.cli ingest ${item.source} --name ${item.name}
       deps:
         - ${item.source}
         - minav_core/importers
@@ -52,7 +52,7 @@ stages:
         - data/traj/${item.name}.zarr
 
   coverage:
-    cmd: minav coverage
+    cmd: python -m stages.cli coverage
     deps:
       - data/traj
       - minav_core/coverage.py
@@ -71,7 +71,7 @@ stages:
   encode:
     foreach: ${collect.shards}
     do:
-      cmd: minav encode ${item.name}
+      cmd: python -m stages.cli encode ${item.name}
       deps:
         - data/traj/${item.name}.zarr
         - minav_core/encoders
@@ -86,7 +86,7 @@ stages:
     # the encode stage for imported shards (DVC cannot iterate over two lists in one stage)
     foreach: ${ingest.shards}
     do:
-      cmd: minav encode ${item.name}
+      cmd: python -m stages.cli encode ${item.name}
       deps:
         - data/traj/${item.name}.zarr
         - minav_core/encoders
@@ -98,7 +98,7 @@ stages:
         - data/emb/${item.name}.zarr
 
   filter-goals:
-    cmd: minav filter-goals
+    cmd: python -m stages.cli filter-goals
     deps:
       - data/emb
       - data/traj
@@ -123,7 +123,7 @@ stages:
 
   distance:
     # the distance embedding of frames (label-free): train reads features through it
-    cmd: minav distance
+    cmd: python -m stages.cli distance
     deps:
       - data/emb
       - data/traj
@@ -152,7 +152,7 @@ stages:
   train:
     # the policy, and beside it (a process of its own) the behaviour-cloning baseline of the
     # evaluation table: same data, actor and goals, RL term off
-    cmd: minav train --with-bc
+    cmd: python -m stages.cli train --with-bc
     deps:
       - data/emb
       - data/traj
@@ -185,7 +185,7 @@ stages:
           cache: false
 
   fqe-select:
-    cmd: minav fqe-select
+    cmd: python -m stages.cli fqe-select
     deps:
       - data/train/checkpoints
       - data/emb
@@ -232,7 +232,7 @@ stages:
           cache: false
 
   evaluate:
-    cmd: minav evaluate
+    cmd: python -m stages.cli evaluate
     deps:
       - data/select/policy
       - data/train_bc/checkpoints
