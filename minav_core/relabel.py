@@ -82,6 +82,12 @@ def transition_starts(ep_end: torch.Tensor, n: int = 1) -> torch.Tensor:
     return t[t + n <= ep_end]
 
 
+def rows(table: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
+    """table[idx] for an index tensor of any shape: index_select, several times faster than
+    advanced indexing on CPU for the samplers' feature gathers (the same values)."""
+    return table.index_select(0, idx.reshape(-1)).view(*idx.shape, *table.shape[1:])
+
+
 def stack_indices(t: torch.Tensor, ep_start: torch.Tensor, length: int) -> torch.Tensor:
     """[B] end frames -> [B, length] indices t-length+1 .. t, clamped at each episode start."""
     offsets = torch.arange(length - 1, -1, -1, device=t.device)
@@ -164,7 +170,7 @@ class HindsightSampler:
             pose = self.data.pose
             hit = pose_reached(pose[t + 1], pose[goal_idx], self.cfg.gt_distance, self.cfg.gt_heading_deg)
         else:
-            hit = stacked_similarity(feat[next_frames], feat[goal_idx]) >= self.data.reward_threshold
+            hit = stacked_similarity(rows(feat, next_frames), rows(feat, goal_idx)) >= self.data.reward_threshold
         return hit.float()
 
     def n_step_reward(self, t: torch.Tensor, goal_idx: torch.Tensor) -> torch.Tensor:
@@ -180,7 +186,7 @@ class HindsightSampler:
         h, feat = self.cfg.history, self.obs_feat
         state = stack_indices(t, self.data.ep_start, h)  # f_{t-H+1} .. f_t
         arrived = stack_indices(t + self.n_step, self.data.ep_start, h)  # f_{t+n-H+1} .. f_{t+n}
-        gather = lambda idx: feat[idx].float().flatten(1)  # noqa: E731  [B, k] -> [B, k*D]
+        gather = lambda idx: rows(feat, idx).float().flatten(1)  # noqa: E731  [B, k] -> [B, k*D]
         next_obs = gather(torch.cat([arrived, g[:, None]], dim=1))
         r = self.n_step_reward(t, g)
         return Batch(

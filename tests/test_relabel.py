@@ -11,7 +11,7 @@ import torch
 from minav_core import store
 from minav_core.config import load_params
 from minav_core.dataset import DatasetError, load_offline_data
-from minav_core.relabel import HindsightSampler, geometric_offsets, stack_indices, transition_starts
+from minav_core.relabel import HindsightSampler, geometric_offsets, rows, stack_indices, transition_starts
 from tests._corridor import corridor_x, features, write_corridor
 
 LENGTH = 30
@@ -30,6 +30,14 @@ def test_episode_bounds_span_shards(tmp_path):
     starts = np.arange(5) * LENGTH
     np.testing.assert_array_equal(data.ep_start.numpy(), np.repeat(starts, LENGTH))
     np.testing.assert_array_equal(data.ep_end.numpy(), np.repeat(starts + LENGTH - 1, LENGTH))
+
+
+def test_rows_gathers_what_indexing_gathers():
+    table = torch.randn(50, 7)
+    for shape in ((13,), (4, 5), (0,), (2, 3, 2)):
+        idx = torch.randint(50, shape)
+        assert torch.equal(rows(table, idx), table[idx])
+    assert torch.equal(rows(torch.arange(50), torch.tensor([[3, 4], [49, 0]])), torch.tensor([[3, 4], [49, 0]]))
 
 
 def test_geometric_offsets_have_the_expected_law():
