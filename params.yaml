@@ -70,6 +70,8 @@ distance:               # the distance embedding of frames, learned before train
   steps: 40000          # expectile-TD steps
   width: 256            # MLP width; 200 episodes x 3 training seeds: SR 22.5% vs 25.3% at 512 (within the seed spread), 2.28x the steps/s
   batch_size: 256
+  lr: 0.0003            # Adam
+  tau: 0.005            # Polyak rate of the target embedding
   expectile: 0.95       # > 0.5: values follow the best recorded futures
   gamma: 0.99           # discount, and p of the geometric future goals
   seed: 0

@@ -18,7 +18,7 @@ by expectile TD on the offline frames, the value of reaching g as minus the step
     loss = |tau - 1[y < V'(s, g)]| * (y - V(s, g))^2        (expectile tau > 0.5: the
                                                              best of the recorded futures)
 
-V' uses a Polyak copy of phi. hit(s, g): g is s's own frame, or (similarity reward) their
+V' uses a Polyak copy of phi (rate distance.tau). hit(s, g): g is s's own frame, or (similarity reward) their
 cosine reaches the data's reward threshold, the method's own "same place" test; that is
 what ties episodes together. Goals: the current frame, the geometric future of the same
 episode (p = gamma) and uniform over all frames (shares below). States are single frames;
@@ -45,7 +45,7 @@ from safetensors.torch import load_file, save_file
 from minav_core.config import DistanceConfig, TrainConfig
 from minav_core.dataset import OfflineData
 from minav_core.policy import FrameEmbedding
-from minav_core.relabel import future_goals, pose_reached, transition_starts
+from minav_core.relabel import future_goals, pose_reached, rows, transition_starts
 from minav_core.store import atomic_dir
 from minav_core.td3bc import resolve_bf16
 
@@ -53,7 +53,6 @@ FORMAT = "minav-distance/1"
 CONFIG, WEIGHTS = "config.json", "embedding.safetensors"
 
 CURRENT_GOALS, UNIFORM_GOALS = 0.2, 0.3  # goal shares; the rest is the geometric future
-POLYAK, LR = 0.005, 3e-4
 PROBE_PAIRS = 4000  # random frame pairs for the pose diagnostic
 
 
@@ -79,7 +78,7 @@ def hit_fn(data: OfflineData, cfg: TrainConfig) -> Callable[[torch.Tensor, torch
         pose = data.pose
         return lambda t, g: (t == g) | pose_reached(pose[t], pose[g], cfg.gt_distance, cfg.gt_heading_deg)
     feat, threshold = data.feat, data.reward_threshold
-    return lambda t, g: (t == g) | ((feat[t].float() * feat[g].float()).sum(-1) >= threshold)
+    return lambda t, g: (t == g) | ((rows(feat, t).float() * rows(feat, g).float()).sum(-1) >= threshold)
 
 
 def standardize(phi: FrameEmbedding, feat: torch.Tensor) -> FrameEmbedding:
@@ -122,7 +121,7 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
     torch.manual_seed(cfg.seed)
     phi = FrameEmbedding(data.feature_dim, cfg.width, cfg.dim).to(device)
     target = copy.deepcopy(phi).requires_grad_(False)
-    opt = torch.optim.Adam(phi.parameters(), lr=LR)
+    opt = torch.optim.Adam(phi.parameters(), lr=cfg.lr, fused=True)
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
     starts, hit, feat = transition_starts(data.ep_end), hit_fn(data, train), data.feat
     bf16 = resolve_bf16(train.precision, device)
@@ -136,7 +135,7 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
         g = torch.where(uniform, torch.randint(data.n_frames, t.shape, generator=gen, device=device), future)
         floor = torch.where(uniform, -horizon, -(1 - cfg.gamma ** (g - t).float()) / (1 - cfg.gamma))
         done = hit(t, g).float()
-        s, s_next, goal = feat[t].float(), feat[t + 1].float(), feat[g].float()
+        s, s_next, goal = (rows(feat, i).float() for i in (t, t + 1, g))
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
             with torch.no_grad():  # one target pass over the three batches (row by row the same numbers)
                 z_goal, z_next, z_s = target(torch.cat([goal, s_next, s])).split(t.numel())
@@ -148,7 +147,7 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
         loss.backward()
         opt.step()
         with torch.no_grad():
-            torch._foreach_lerp_(list(target.parameters()), list(phi.parameters()), POLYAK)
+            torch._foreach_lerp_(list(target.parameters()), list(phi.parameters()), cfg.tau)
         if progress is not None:
             progress(1)
     seconds = time.perf_counter() - t0
