@@ -190,11 +190,11 @@ class DistanceConfig(Section):
     """The distance embedding learned before training (distance.py; image mode only)."""
 
     dim: int = Field(32, ge=0)  # k: embedded size per frame (0 = off: train on the encoder's features)
-    steps: int = Field(40000, ge=1)  # expectile-TD steps
+    steps: int = Field(25000, ge=1)  # expectile-TD steps
     width: int = Field(256, ge=8)  # MLP width
     batch_size: int = Field(256, ge=2)
-    lr: float = Field(3e-4, gt=0)  # Adam learning rate
-    tau: float = Field(0.005, gt=0, le=1)  # Polyak rate of the target embedding per step
+    lr: float = Field(1e-3, gt=0)  # Adam learning rate
+    tau: float = Field(0.02, gt=0, le=1)  # Polyak rate of the target embedding per step
     expectile: float = Field(0.95, gt=0.5, lt=1)  # > 0.5: values follow the best recorded futures
     gamma: float = Field(0.99, gt=0, lt=1)  # discount, and p of the geometric future goals
     seed: int = Field(0, ge=0)
