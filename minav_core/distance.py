@@ -114,9 +114,11 @@ def distance_spearman(phi: FrameEmbedding, data: OfflineData, seed: int) -> floa
 
 
 def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
-                  progress: Callable[[int], None] | None = None) -> EmbeddingFit:
+                  progress: Callable[[int], None] | None = None,
+                  probe: Callable[[int, FrameEmbedding], None] | None = None, probe_every: int = 0) -> EmbeddingFit:
     """Learn phi on `data` (image features) with `cfg`; the hit test follows train.reward,
-    the precision train.precision. See the module docstring."""
+    the precision train.precision. See the module docstring. `probe(step, phi)` is called every
+    `probe_every` steps under no_grad (learning curves: benchmarks/distance_curve.py)."""
     device = data.feat.device
     torch.manual_seed(cfg.seed)
     phi = FrameEmbedding(data.feature_dim, cfg.width, cfg.dim).to(device)
@@ -127,7 +129,7 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
     bf16 = resolve_bf16(train.precision, device)
     horizon = 1 / (1 - cfg.gamma)  # |V| never exceeds it
     t0, loss = time.perf_counter(), torch.zeros(())
-    for _ in range(cfg.steps):
+    for step in range(1, cfg.steps + 1):
         t = starts[torch.randint(starts.numel(), (cfg.batch_size,), generator=gen, device=device)]
         u = torch.rand(t.numel(), generator=gen, device=device)
         future = torch.where(u < CURRENT_GOALS, t, future_goals(t, data.ep_end, cfg.gamma, gen))
@@ -150,6 +152,9 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
             torch._foreach_lerp_(list(target.parameters()), list(phi.parameters()), cfg.tau)
         if progress is not None:
             progress(1)
+        if probe is not None and probe_every and step % probe_every == 0:
+            with torch.no_grad():
+                probe(step, phi)
     seconds = time.perf_counter() - t0
     phi.eval().requires_grad_(False)
     stats = {"embedding_seconds": seconds, "embedding_loss": float(loss.detach()),

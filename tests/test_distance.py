@@ -95,3 +95,14 @@ def test_fqe_splits_one_shared_embedding_and_refuses_two(fit):
     assert embedding is same[0].embedding and all(a.spec.feature_dim == SMALL.dim for a in actors)
     with pytest.raises(CheckpointError, match="b: its distance embedding differs"):
         shared_embedding([same[0], with_embedding(inner, other)], [Path("a"), Path("b")])
+
+
+def test_probe_sees_the_embedding_every_n_steps_and_changes_nothing(corridor):
+    cfg = SMALL.model_copy(update={"steps": 30})
+    seen = []
+    probed = fit_embedding(corridor, cfg, TRAIN, probe=lambda step, phi: seen.append((step, distance_spearman(phi, corridor, 0))),
+                           probe_every=10)
+    plain = fit_embedding(corridor, cfg, TRAIN)
+    assert [s for s, _ in seen] == [10, 20, 30] and all(-1 <= r <= 1 for _, r in seen)
+    for a, b in zip(probed.embedding.state_dict().values(), plain.embedding.state_dict().values()):
+        assert torch.equal(a, b)
