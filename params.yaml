@@ -67,11 +67,11 @@ filter_goals:
 
 distance:               # the distance embedding of frames, learned before train (minav_core/distance.py)
   dim: 32               # embedded size per frame (0 = off: train on the encoder's features)
-  steps: 25000          # expectile-TD steps (Spearman vs true distance 0.722; lr 3e-4 / tau 0.005 took 40,000 to 0.729)
+  steps: 40000          # expectile-TD steps
   width: 256            # MLP width; 200 episodes x 3 training seeds: SR 22.5% vs 25.3% at 512 (within the seed spread), 2.28x the steps/s
   batch_size: 256
-  lr: 0.001             # Adam (3e-4 / tau 0.005 before: Spearman 0.643 at 20,000 steps against 0.712)
-  tau: 0.02             # Polyak rate of the target embedding
+  lr: 0.0003            # Adam (lr 1e-3 / tau 0.02 / 25,000 steps: the same Spearman, 17.7% vs 22.5% SR over 3 seeds)
+  tau: 0.005            # Polyak rate of the target embedding
   expectile: 0.95       # > 0.5: values follow the best recorded futures
   gamma: 0.99           # discount, and p of the geometric future goals
   seed: 0

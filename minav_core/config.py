@@ -156,7 +156,7 @@ class TrainConfig(Section):
     threads: int = Field(1, ge=0)  # CPU threads (0 = torch default); 1: small GEMMs gain little, and spin-waits collapse on shared cores
     gamma: float = Field(0.99, gt=0, lt=1)
     n_step: int = Field(1, ge=1, le=32)  # TD over n recorded steps (reward: first arrival, discounted; bootstrap gamma^n)
-    tau: float = Field(0.02, gt=0, le=1)  # Polyak rate of target networks (0.02: sparse goal rewards propagate 4x faster than 0.005)
+    tau: float = Field(0.005, gt=0, le=1)  # Polyak rate of target networks (0.02: sparse goal rewards propagate 4x faster than 0.005)
     policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
     noise_clip: float = Field(0.5, ge=0)
     policy_freq: int = Field(2, ge=1)  # actor and target update every this many critic steps
@@ -190,11 +190,11 @@ class DistanceConfig(Section):
     """The distance embedding learned before training (distance.py; image mode only)."""
 
     dim: int = Field(32, ge=0)  # k: embedded size per frame (0 = off: train on the encoder's features)
-    steps: int = Field(25000, ge=1)  # expectile-TD steps
+    steps: int = Field(40000, ge=1)  # expectile-TD steps
     width: int = Field(256, ge=8)  # MLP width
     batch_size: int = Field(256, ge=2)
-    lr: float = Field(1e-3, gt=0)  # Adam learning rate
-    tau: float = Field(0.02, gt=0, le=1)  # Polyak rate of the target embedding per step
+    lr: float = Field(3e-4, gt=0)  # Adam learning rate
+    tau: float = Field(0.005, gt=0, le=1)  # Polyak rate of the target embedding per step
     expectile: float = Field(0.95, gt=0.5, lt=1)  # > 0.5: values follow the best recorded futures
     gamma: float = Field(0.99, gt=0, lt=1)  # discount, and p of the geometric future goals
     seed: int = Field(0, ge=0)
@@ -206,7 +206,7 @@ class FQEConfig(Section):
     batch_size: int = Field(128, ge=2)  # transitions per FQE step
     hidden: int = Field(256, ge=8)  # FQE critic MLP width
     layers: int = Field(2, ge=1, le=8)  # FQE critic hidden layers
-    lr: float = Field(1e-3, gt=0)  # Adam learning rate of the FQE critic
+    lr: float = Field(3e-4, gt=0)  # Adam learning rate of the FQE critic
     tau: float = Field(0.3, gt=0, le=1)  # Polyak rate of the FQE target (fast: values must propagate in few steps)
     members: int = Field(1, ge=1, le=8)  # critics fitted together in one fused ensemble; targets and score average them
     start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
