@@ -156,7 +156,7 @@ class TrainConfig(Section):
     threads: int = Field(1, ge=0)  # CPU threads (0 = torch default); 1: small GEMMs gain little, and spin-waits collapse on shared cores
     gamma: float = Field(0.99, gt=0, lt=1)
     n_step: int = Field(1, ge=1, le=32)  # TD over n recorded steps (reward: first arrival, discounted; bootstrap gamma^n)
-    tau: float = Field(0.005, gt=0, le=1)  # Polyak rate of target networks (0.02: sparse goal rewards propagate 4x faster than 0.005)
+    tau: float = Field(0.02, gt=0, le=1)  # Polyak rate of target networks (0.02: sparse goal rewards propagate 4x faster than 0.005)
     policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
     noise_clip: float = Field(0.5, ge=0)
     policy_freq: int = Field(2, ge=1)  # actor and target update every this many critic steps
@@ -206,7 +206,7 @@ class FQEConfig(Section):
     batch_size: int = Field(128, ge=2)  # transitions per FQE step
     hidden: int = Field(256, ge=8)  # FQE critic MLP width
     layers: int = Field(2, ge=1, le=8)  # FQE critic hidden layers
-    lr: float = Field(3e-4, gt=0)  # Adam learning rate of the FQE critic
+    lr: float = Field(1e-3, gt=0)  # Adam learning rate of the FQE critic
     tau: float = Field(0.3, gt=0, le=1)  # Polyak rate of the FQE target (fast: values must propagate in few steps)
     members: int = Field(1, ge=1, le=8)  # critics fitted together in one fused ensemble; targets and score average them
     start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
