@@ -6,7 +6,7 @@ every --every steps measures its Spearman rank correlation against minus the tru
 (`distance_spearman`: 4,000 random frame pairs, poses measure, never train). Settings run in
 parallel processes, one torch thread each (--processes), so a curve costs one fit's time.
 
-    python benchmarks/distance_curve.py                                      # the default against lr 3e-4 / tau 0.005
+    python benchmarks/distance_curve.py                                      # params.yaml's against lr 1e-3 / tau 0.02
     python benchmarks/distance_curve.py --settings 1e-3:0.02 1e-3:0.05 --steps 30000 --every 5000
 
 Prints one row per probe (setting, step, Spearman, seconds) and the curves as a table.
@@ -50,7 +50,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--params", default="params.yaml")
     ap.add_argument("--settings", nargs="+", default=None,
-                    help="lr:tau pairs (default: params.yaml's and lr 3e-4 / tau 0.005)")
+                    help="lr:tau pairs (default: params.yaml's and lr 1e-3 / tau 0.02)")
     ap.add_argument("--steps", type=int, default=40000)
     ap.add_argument("--every", type=int, default=5000)
     ap.add_argument("--processes", type=int, default=2)
@@ -59,7 +59,7 @@ def main() -> None:
         from minav_core.config import load_params
 
         d = load_params(args.params).distance
-        args.settings = [f"{d.lr}:{d.tau}", "3e-4:0.005"]
+        args.settings = [f"{d.lr}:{d.tau}", "1e-3:0.02"]
     try:
         settings = [tuple(float(x) for x in s.split(":")) for s in args.settings]
         assert all(len(s) == 2 for s in settings)
