@@ -158,6 +158,22 @@ def test_frames_are_deterministic_and_places_differ(simple, simple_batch):
         assert not np.array_equal(reseeded.render_at(poses[:1]), frames[:1])
 
 
+def test_observing_some_robots_renders_only_those_and_the_same_frames(simple, simple_batch, monkeypatch):
+    poses = np.array([[2.0, 2.0, 0.3], [7.0, 6.0, 2.5]])
+    simple_batch.reset(poses)
+    every = simple_batch.observe().copy()
+    simple_batch.step(np.zeros((2, 3)))
+    rendered = []
+    render = simple_batch._render
+    monkeypatch.setattr(simple_batch, "_render", lambda d, out: (rendered.append(d), render(d, out)))
+    second = simple_batch.observe(np.array([1]))
+    assert second.shape == (1, 32, 32, 3) and rendered == [simple_batch.data[1]]  # robot 0 not rendered
+    np.testing.assert_array_equal(simple_batch.observe()[1], second[0])  # the cached frame, not a second render
+    assert len(rendered) == 2  # robot 0 rendered once when all were asked for
+    simple_batch.reset(poses)
+    np.testing.assert_array_equal(simple_batch.observe(np.array([1, 0])), every[[1, 0]])
+
+
 def test_frames_are_identical_across_processes(simple, simple_batch):
     code = ("import numpy as np, hashlib; from minav_core.config import *; from minav_core.sim.world import World;"
             "from minav_core.sim.robot import SimBatch;"

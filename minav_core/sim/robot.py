@@ -90,7 +90,8 @@ class SimBatch:
         self._ray_dist = np.zeros(len(self._fan), dtype=np.float64)
         self.executed = np.zeros((n, 3), dtype=np.float32)
         self.guard_hits = np.zeros(n, dtype=bool)  # diagnostics: where the guard stopped the last step
-        self._frames: np.ndarray | None = None  # render cache, cleared by step/reset
+        self._frames: np.ndarray | None = None  # render cache, cleared by step/reset ...
+        self._rendered = np.zeros(n, dtype=bool)  # ... and which of its rows hold this step's frame
 
     # ------------------------------------------------------------ state
     def reset(self, poses: np.ndarray) -> None:
@@ -116,14 +117,18 @@ class SimBatch:
         self.renderer.update_scene(d, camera=self._camera, scene_option=self._view)
         self.renderer.render(out=out)
 
-    def observe(self) -> np.ndarray:
-        """uint8 [n, H, W, 3]: each robot's current ego frame (rendered once per step)."""
+    def observe(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """uint8 [n, H, W, 3]: each robot's current ego frame, or [len(rows), H, W, 3] for the
+        robots `rows` only (the others are not rendered: the evaluator's finished robots).
+        Each robot is rendered at most once per step."""
         if self._frames is None:
-            frames = np.empty((self.n, self.camera_cfg.height, self.camera_cfg.width, 3), dtype=np.uint8)
-            for d, out in zip(self.data, frames):
-                self._render(d, out)
-            self._frames = frames
-        return self._frames
+            self._frames = np.empty((self.n, self.camera_cfg.height, self.camera_cfg.width, 3), dtype=np.uint8)
+            self._rendered[:] = False
+        wanted = np.arange(self.n) if rows is None else np.asarray(rows, dtype=np.int64)
+        for i in wanted[~self._rendered[wanted]]:
+            self._render(self.data[i], self._frames[i])
+        self._rendered[wanted] = True
+        return self._frames if rows is None else self._frames[wanted]
 
     def render_at(self, poses: np.ndarray) -> np.ndarray:
         """uint8 [m, H, W, 3]: the ego view from arbitrary poses (goal images); robots untouched."""
