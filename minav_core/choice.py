@@ -11,8 +11,8 @@ against 9.0% for the actor alone, 12.5% for the actor plus Gaussian noise). The 
 double-Q minimum is the trainer's own pessimism against overestimated actions; uniform
 candidates are in the data's support, the collection's pink-uniform actions cover the box.
 
-The draws come from the policy's own seeded generator (`seed`), so an evaluation with the
-same tasks and batches repeats exactly. The critic reads the features the trainer fed it:
+The draws come from the policy's own seeded generator (`seed`, or (seed, stream) after
+`reset_generator(stream)`), so an evaluation with the same tasks and batches repeats exactly. The critic reads the features the trainer fed it:
 the actor's distance embedding (when it carries one), applied to every frame and the goal.
 """
 
@@ -23,6 +23,11 @@ from torch import nn
 
 from minav_core.critic import TwinCritic
 from minav_core.policy import ACTION_DIM, Actor
+
+# Candidate rows per critic pass: its activations stay in cache (measured on a 2-core Xeon, 25
+# observations x 257 candidates, 3x256 twin critic: 145 ms in passes of 8 observations against
+# 247 ms in one pass; the elementwise LayerNorm / ReLU passes are memory-bound at that size).
+CANDIDATE_ROWS = 2048
 
 
 class CriticChoice(nn.Module):
@@ -37,11 +42,13 @@ class CriticChoice(nn.Module):
         self.gen: torch.Generator | None = None
         self.reset_generator()
 
-    def reset_generator(self) -> None:
-        """Restart the candidate stream (a new episode set that must repeat an earlier one)."""
+    def reset_generator(self, stream: int | None = None) -> None:
+        """Restart the candidate stream (a new episode set that must repeat an earlier one); with
+        `stream` (0 <= stream < 2^32 - 1), the stream of that index, one of many independent ones
+        (the evaluator's chunk k: its episodes then repeat wherever and after whatever it runs)."""
         device = next(self.critic.parameters()).device
         self.gen = torch.Generator(device=device)
-        self.gen.manual_seed(self.seed)
+        self.gen.manual_seed(self.seed if stream is None else self.seed * 2**32 + 1 + stream)
 
     def embed(self, obs: torch.Tensor) -> torch.Tensor:
         """Joint obs [B, (H+1)*D] -> what the critic and the actor's trained layers read."""
@@ -53,8 +60,9 @@ class CriticChoice(nn.Module):
         b, n = z.shape[0], self.candidates + 1
         u = torch.rand(b, n, ACTION_DIM, generator=self.gen, device=z.device) * 2 - 1
         u[:, 0] = self.actor.act_embedded(z).float()
-        rows = z[:, None].expand(b, n, z.shape[1]).reshape(b * n, -1)
-        q = self.critic.q_obs(rows, u.reshape(b * n, ACTION_DIM)).min(dim=0).values.view(b, n)
+        step = max(1, CANDIDATE_ROWS // n)  # observations per critic pass
+        q = torch.cat([self.critic.q_candidates(z[i:i + step], u[i:i + step]).min(dim=0).values
+                       for i in range(0, b, step)])  # [b, n]
         return u[torch.arange(b, device=z.device), q.argmax(dim=1)]
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:

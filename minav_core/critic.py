@@ -100,13 +100,36 @@ class TwinCritic(nn.Module):
     def q_obs(self, obs: torch.Tensor, action: torch.Tensor, m: int | None = None) -> torch.Tensor:
         """The same on joint obs = [state, goal] [B, (H+1)*D] (what the sampler produces)."""
         m = m or self.members
-        b = obs.shape[0]
         if self.proj is None:
             x = self.linears[0](obs, m, add=self.action_in.wide(action, m))
         else:
-            lin1, ln1, lin2, ln2 = self.proj
-            z = ln2(lin2(F.relu(ln1(lin1(obs.reshape(b * (self.history + 1), self.feature_dim), m), m)), m), m)
-            x = self.linears[0](z.reshape(m, b, -1), m, add=self.action_in(action, m))
+            x = self.linears[0](self._projected(obs, m), m, add=self.action_in(action, m))
+        return self._trunk(x, m)
+
+    def q_candidates(self, obs: torch.Tensor, actions: torch.Tensor, m: int | None = None) -> torch.Tensor:
+        """Q of n candidate actions per obs: obs [B, (H+1)*D], actions [B, n, 3] -> [m, B, n]. The
+        same values as q_obs on obs repeated n times, but the first layer's obs part (and the
+        projector) runs once per obs instead of once per candidate."""
+        m = m or self.members
+        b, n = actions.shape[:2]
+        a = self.action_in.wide(actions.reshape(b * n, ACTION_DIM), m)  # [B*n, m*hidden], with the first layer's bias
+        if self.proj is None:  # [B, m*hidden] member-major, as a's columns
+            x = (a.view(b, n, -1) + self.linears[0].wide(obs, m)[:, None]).view(b * n, m, -1).transpose(0, 1)
+        else:  # per-member inputs: [m, B, hidden]
+            o = self.linears[0](self._projected(obs, m), m)
+            x = a.view(b, n, m, -1).permute(2, 0, 1, 3) + o[:, :, None]
+            x = x.reshape(m, b * n, -1)
+        return self._trunk(x, m).view(m, b, n)
+
+    def _projected(self, obs: torch.Tensor, m: int) -> torch.Tensor:
+        """The per-frame projector on each of the H+1 frames: [B, (H+1)*D] -> [m, B, (H+1)*P]."""
+        b = obs.shape[0]
+        lin1, ln1, lin2, ln2 = self.proj
+        z = ln2(lin2(F.relu(ln1(lin1(obs.reshape(b * (self.history + 1), self.feature_dim), m), m)), m), m)
+        return z.reshape(m, b, -1)
+
+    def _trunk(self, x: torch.Tensor, m: int) -> torch.Tensor:
+        """The first layer's pre-activations [m, B, hidden] -> Q [m, B] (norm, ReLU, the other layers, head)."""
         for i, (lin, norm) in enumerate(zip(self.linears, self.norms)):
             if i:
                 x = lin(x, m)

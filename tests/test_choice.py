@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from minav_core.checkpoint import CheckpointError, load_policy, save_policy
-from minav_core.choice import CriticChoice
+from minav_core.choice import CANDIDATE_ROWS, CriticChoice
 from minav_core.config import TrainConfig, load_params
 from minav_core.critic import TwinCritic
 from minav_core.dataset import load_offline_data
@@ -47,12 +47,41 @@ def test_choice_is_the_argmax_of_min_q_over_the_actor_and_the_drawn_candidates()
     assert chosen.abs().max() <= 1 and not torch.equal(chosen, u[:, 0])  # some rows take a candidate
 
 
+@pytest.mark.parametrize("projector", [0, 3])
+def test_candidate_scores_equal_the_critic_on_repeated_observations(projector):
+    """q_candidates computes the first layer's observation part once per observation: the same
+    values as q_obs on each observation repeated for its candidates."""
+    torch.manual_seed(0)
+    critic = TwinCritic(K, H, 16, 2, projector, True)
+    obs, u = torch.randn(7, (H + 1) * K), torch.rand(7, 5, 3) * 2 - 1
+    repeated = critic.q_obs(obs[:, None].expand(7, 5, -1).reshape(35, -1), u.reshape(35, 3)).view(2, 7, 5)
+    torch.testing.assert_close(critic.q_candidates(obs, u), repeated, rtol=0, atol=1e-6)
+
+
+def test_choice_in_several_critic_passes_is_the_argmax_of_min_q():
+    """Many observations are scored a block at a time (choice.CANDIDATE_ROWS): still the argmax."""
+    policy, obs = _policy(), torch.randn(150, (H + 1) * D, generator=torch.Generator().manual_seed(2))
+    assert 150 * 33 > 2 * CANDIDATE_ROWS  # at least three passes
+    chosen = policy.act(obs)
+    policy.reset_generator()
+    u = torch.rand(150, 33, 3, generator=policy.gen) * 2 - 1
+    u[:, 0] = policy.actor.act(obs)
+    q = policy.critic.q_candidates(policy.embed(obs), u).min(0).values
+    assert torch.equal(chosen, u[torch.arange(150), q.argmax(1)])
+
+
 def test_choice_repeats_after_a_generator_reset_and_differs_by_seed():
     policy = _policy(seed=3)
     first = policy(_obs()[:, :H * D], _obs()[:, H * D:])
     policy.reset_generator()
     assert torch.equal(policy(_obs()[:, :H * D], _obs()[:, H * D:]), first)
     assert not torch.equal(_policy(seed=4)(_obs()[:, :H * D], _obs()[:, H * D:]), first)
+    streams = []
+    for k in (0, 1, 0):  # the stream of an index repeats, whatever ran before; indices differ
+        policy.reset_generator(stream=k)
+        streams.append(policy.act(_obs()))
+    assert torch.equal(streams[0], streams[2]) and not torch.equal(streams[0], streams[1])
+    assert not torch.equal(streams[0], first)
     with pytest.raises(ValueError, match="at least one candidate"):
         CriticChoice(_policy().actor, _policy().critic, 0)
 
