@@ -6,10 +6,13 @@ poses (clearance robot.radius, as collection) at least `evaluate.min_start_dista
 shortest path from their goal. Goal images are rendered at the goal poses
 (`SimBatch.render_at`).
 
-Episodes run `evaluate.batch` at a time on one `SimBatch`, with the same 2 Hz control,
-smoothing and collision guard as collection (`SimBatch.step`). Per policy step:
-the policy's command for every active robot, one `SimBatch.step`, one `observe`, and all
-active robots' frames encoded in one encoder batch. The policy sees a `history`-frame stack
+Episodes run in chunks of `evaluate.batch` tasks on one `SimBatch`, with the same 2 Hz
+control, smoothing and collision guard as collection (`SimBatch.step`). Per policy step:
+the policy's command for every active robot, one `SimBatch.step`, the active robots' frames
+rendered and encoded in one encoder batch. A stochastic policy restarts its draws at every
+chunk from (its seed, the chunk's index) (`EvalPolicy.reseed`), so a chunk's episodes do not
+depend on which chunks ran before it, or in which process: the evaluate stage spreads the
+chunks of all its policies over the cores (`run_chunks`, `assemble`). The policy sees a `history`-frame stack
 (the first frame repeated at the start, as the dataset pads episode starts) of
 - image mode: the artifact's encoder features, centred (`deploy.PolicyRuntime.features`);
 - state mode: pose features `policy.pose_features` with the checkpoint's `state_norm`,
@@ -77,6 +80,7 @@ class EvalPolicy:
     act: ActFn
     features: FeatureFn | None
     history: int = 1
+    reseed: Callable[[int], None] | None = None  # restart the random draws for chunk k (stochastic policies)
 
 
 @dataclass
@@ -86,6 +90,23 @@ class Proxy:
     features: FeatureFn
     threshold: float
     history: int
+
+
+@dataclass
+class PreparedPolicy:
+    """A policy, its proxy and the goal images' features under both, computed once for all chunks."""
+
+    policy: EvalPolicy
+    proxy: Proxy
+    goal_px: torch.Tensor  # [G, D] proxy features of the goal images
+    goal_feat: torch.Tensor | None  # [G, D'] the policy's own (None: it sees nothing)
+
+
+@dataclass
+class ChunkResult:
+    index: int  # chunk k holds tasks [k * batch, (k + 1) * batch)
+    part: dict  # per-episode arrays of its tasks (traj: [steps + 1, n, 3])
+    seconds: float
 
 
 @dataclass
@@ -126,7 +147,8 @@ def image_features(runtime: PolicyRuntime) -> FeatureFn:
 
 
 def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy") -> EvalPolicy:
-    """An artifact's actor fed what it was trained on (image features or pose features)."""
+    """An artifact's actor fed what it was trained on (image features or pose features); with a
+    critic's choice, its candidate stream restarts per chunk."""
     if runtime.mode == "state":
         norm = runtime.meta.get("state_norm")
         if not norm:
@@ -134,18 +156,23 @@ def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy") -> EvalPolic
         feats: FeatureFn = lambda frames, poses: pose_features(torch.from_numpy(np.asarray(poses)), norm)  # noqa: E731
     else:
         feats = image_features(runtime)
-    return EvalPolicy(name, runtime.act, feats, runtime.history)
+    reset = getattr(runtime.policy, "reset_generator", None)
+    return EvalPolicy(name, runtime.act, feats, runtime.history,
+                      reseed=None if reset is None else lambda k: reset(stream=k))
 
 
 def random_policy(seed: int) -> EvalPolicy:
-    """Uniform actions in [-1, 1]^3 (a seeded stream)."""
-    rng = np.random.default_rng(seed)
+    """Uniform actions in [-1, 1]^3 (a seeded stream, restarted per chunk from (seed, chunk))."""
+    state = {"rng": np.random.default_rng(seed)}
 
     def act(stack, goal) -> np.ndarray:
         n = stack.shape[0] if stack is not None else goal.shape[0]
-        return rng.uniform(-1.0, 1.0, (n, 3)).astype(np.float32)
+        return state["rng"].uniform(-1.0, 1.0, (n, 3)).astype(np.float32)
 
-    return EvalPolicy("random", act, None, 1)
+    def reseed(k: int) -> None:
+        state["rng"] = np.random.default_rng([seed, k])
+
+    return EvalPolicy("random", act, None, 1, reseed=reseed)
 
 
 # ---------------------------------------------------------------- the episodes
@@ -188,12 +215,12 @@ def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, 
         actions[rows] = policy.act(None if p_stack is None else p_stack.x[sub],
                                    goal_px[sub] if goal_feat is None else goal_feat[sub])
         sim.step(actions)
-        frames, poses = sim.observe(), sim.poses
+        frames, poses = sim.observe(rows), sim.poses  # finished robots are not rendered
         traj[t] = poses
-        px = proxy.features(frames[rows], poses[rows])  # one encoder batch for all active robots
+        px = proxy.features(frames, poses[rows])  # one encoder batch for all active robots
         x_stack.push(rows, px)
         if p_stack is not None:
-            p_stack.push(rows, px if share else policy.features(frames[rows], poses[rows]))
+            p_stack.push(rows, px if share else policy.features(frames, poses[rows]))
         s = similarity(x_stack.x[sub], goal_px[sub]).numpy()
         sim_now[rows] = s
         sim_max[rows] = np.maximum(sim_max[rows], s)
@@ -211,28 +238,60 @@ def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, 
             "final_similarity": sim_now, "max_similarity": sim_max}
 
 
+def chunk_size(params: Params, tasks: EvalTasks, batch: int | None = None) -> int:
+    return min(batch or params.evaluate.batch, len(tasks))
+
+
+def n_chunks(params: Params, tasks: EvalTasks, batch: int | None = None) -> int:
+    return -(-len(tasks) // chunk_size(params, tasks, batch))
+
+
+def prepare(policy: EvalPolicy, proxy: Proxy, tasks: EvalTasks, goal_images: np.ndarray) -> PreparedPolicy:
+    """Encode the goal images once (all of them, whichever chunks run: the same encoder batch)."""
+    goal_px = proxy.features(goal_images, tasks.goal_poses)
+    goal_feat = None
+    if policy.features is not None:
+        goal_feat = goal_px if policy.features is proxy.features else policy.features(goal_images, tasks.goal_poses)
+    return PreparedPolicy(policy, proxy, goal_px, goal_feat)
+
+
+def run_chunks(world: World, params: Params, tasks: EvalTasks, prepared: PreparedPolicy, indices: list[int],
+               batch: int | None = None, progress: Callable[[int], None] = lambda n: None) -> list[ChunkResult]:
+    """The episodes of chunks `indices` (chunk k: tasks [k * batch, (k + 1) * batch)), `batch`
+    simulators at a time (evaluate.batch by default)."""
+    batch = chunk_size(params, tasks, batch)
+    policy, results = prepared.policy, []
+    with SimBatch(world, params.robot, params.camera, n=batch) as sim:
+        for k in indices:
+            t0 = time.perf_counter()
+            idx = np.arange(k * batch, min((k + 1) * batch, len(tasks)))
+            pad = np.concatenate([idx, np.full(batch - len(idx), idx[-1])])  # fill the last chunk
+            gid = torch.from_numpy(tasks.goal_id[pad])
+            if policy.reseed is not None:
+                policy.reseed(k)
+            out = _run_chunk(sim, params, policy, prepared.proxy, tasks.goal_pose[pad], tasks.start_pose[pad],
+                             None if prepared.goal_feat is None else prepared.goal_feat[gid], prepared.goal_px[gid], len(idx))
+            part = {key: v[:, :len(idx)] if key == "traj" else v[:len(idx)] for key, v in out.items()}
+            results.append(ChunkResult(k, part, time.perf_counter() - t0))
+            progress(len(idx))
+    return results
+
+
+def assemble(params: Params, tasks: EvalTasks, name: str, chunks: list[ChunkResult]) -> EvalResult:
+    """One policy's EvalResult from all its chunks, in any order (seconds: their sum)."""
+    chunks = sorted(chunks, key=lambda c: c.index)
+    if [c.index for c in chunks] != list(range(len(chunks))) or sum(len(c.part["success"]) for c in chunks) != len(tasks):
+        raise ValueError(f"{name}: chunks {[c.index for c in chunks]} do not cover the {len(tasks)} tasks")
+    return _tabulate(params, tasks, name, [c.part for c in chunks], sum(c.seconds for c in chunks))
+
+
 def run_episodes(world: World, params: Params, tasks: EvalTasks, policy: EvalPolicy, proxy: Proxy,
                  goal_images: np.ndarray, batch: int | None = None,
                  progress: Callable[[int], None] = lambda n: None) -> EvalResult:
     """Run every task's episode, `batch` simulators at a time (evaluate.batch by default)."""
-    batch = min(batch or params.evaluate.batch, len(tasks))
-    goal_px_all = proxy.features(goal_images, tasks.goal_poses)
-    goal_feat_all = None
-    if policy.features is not None:
-        goal_feat_all = goal_px_all if policy.features is proxy.features else policy.features(goal_images, tasks.goal_poses)
-    parts: list[dict] = []
-    t0 = time.perf_counter()
-    with SimBatch(world, params.robot, params.camera, n=batch) as sim:
-        for c0 in range(0, len(tasks), batch):
-            idx = np.arange(c0, min(c0 + batch, len(tasks)))
-            pad = np.concatenate([idx, np.full(batch - len(idx), idx[-1])])  # fill the last chunk
-            gid = torch.from_numpy(tasks.goal_id[pad])
-            out = _run_chunk(sim, params, policy, proxy, tasks.goal_pose[pad], tasks.start_pose[pad],
-                             None if goal_feat_all is None else goal_feat_all[gid], goal_px_all[gid], len(idx))
-            parts.append({k: v[:, :len(idx)] if k == "traj" else v[:len(idx)] for k, v in out.items()})
-            progress(len(idx))
-    seconds = time.perf_counter() - t0
-    return _tabulate(params, tasks, policy.name, parts, seconds)
+    prepared = prepare(policy, proxy, tasks, goal_images)
+    chunks = run_chunks(world, params, tasks, prepared, list(range(n_chunks(params, tasks, batch))), batch, progress)
+    return assemble(params, tasks, policy.name, chunks)
 
 
 def _tabulate(params: Params, tasks: EvalTasks, name: str, parts: list[dict], seconds: float) -> EvalResult:
@@ -327,14 +386,24 @@ class Evaluator:
     def run(self, policy: EvalPolicy, proxy: Proxy, **kwargs) -> EvalResult:
         return run_episodes(self.world, self.params, self.tasks, policy, proxy, self.goal_images, **kwargs)
 
-    def policy_dir(self, policy_dir: Path, name: str = "policy", **kwargs) -> EvalResult:
+    def policy_and_proxy(self, policy_dir: Path | None, name: str = "policy") -> tuple[EvalPolicy, Proxy]:
+        """An artifact's policy (None: the random baseline) and the proxy it is scored with."""
+        if policy_dir is None:
+            return random_policy(self.params.evaluate.seed), self.goals_proxy()
         runtime = self.runtime(Path(policy_dir))
         policy = checkpoint_policy(runtime, name)
         if runtime.mode == "image":  # the artifact's own proxy, as Navigator computes it
-            proxy = Proxy(policy.features, runtime.success_threshold, runtime.history)
-        else:
-            proxy = self.goals_proxy()
-        return self.run(policy, proxy, **kwargs)
+            return policy, Proxy(policy.features, runtime.success_threshold, runtime.history)
+        return policy, self.goals_proxy()
+
+    def prepared(self, policy_dir: Path | None, name: str = "policy") -> PreparedPolicy:
+        return prepare(*self.policy_and_proxy(policy_dir, name), self.tasks, self.goal_images)
+
+    def chunks(self, prepared: PreparedPolicy, indices: list[int], **kwargs) -> list[ChunkResult]:
+        return run_chunks(self.world, self.params, self.tasks, prepared, indices, **kwargs)
+
+    def policy_dir(self, policy_dir: Path, name: str = "policy", **kwargs) -> EvalResult:
+        return self.run(*self.policy_and_proxy(policy_dir, name), **kwargs)
 
     def random(self, **kwargs) -> EvalResult:
-        return self.run(random_policy(self.params.evaluate.seed), self.goals_proxy(), **kwargs)
+        return self.run(*self.policy_and_proxy(None), **kwargs)

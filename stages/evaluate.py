@@ -4,8 +4,10 @@ Tasks, episodes and metrics are defined in minav_core/evaluate.py (evaluate.goal
 evaluate.starts episodes, batched). With evaluate.baselines the same episodes are run by a
 random policy (uniform actions) and by the behaviour-cloning policy at --bc (the trainer
 with its RL term off: an artifact, or a checkpoints directory whose last step_* is used). The
-policies run side by side, one single-threaded process each up to the usable cores (a process per
-policy gives the episodes of one process running them in turn: everything in them is seeded). Writes
+policies' chunks of evaluate.batch episodes run side by side, one single-threaded process per
+usable core taking the next chunk when it finishes one, the selected policy's first; every chunk
+is seeded on its own (minav_core/evaluate.py), so the episodes are those of one process running
+them all in turn. Writes
 - metrics/eval.json           success_rate, stl, spl, mean_time_s, similarity_success_rate,
                               agreement, episodes, eval_seconds, plus random_* and bc_* (flat);
                               mean_time_s is null when no episode succeeded
@@ -55,31 +57,48 @@ def _evaluator(params: Path):
     return Evaluator(p)
 
 
-def _run_policy(evaluator, name: str, directory: Path | None):
-    return evaluator.random() if directory is None else evaluator.policy_dir(directory, name=name)
+_PROCESS_CACHE: dict = {}  # per process: its Evaluator and prepared policies, built once, reused by its chunks
 
 
-def _run_policy_alone(params: Path, name: str, directory: Path | None):
-    """One policy in a process of its own: a fresh Evaluator gives the same episodes (its tasks, goal
-    images and candidate streams are seeded)."""
-    return _run_policy(_evaluator(params), name, directory)
+def _run_chunk(params: Path, name: str, directory: Path | None, chunk: int):
+    """(name, ChunkResult) of one chunk of one policy (None: random), in whichever process runs it."""
+    if params not in _PROCESS_CACHE:
+        _PROCESS_CACHE.clear()
+        _PROCESS_CACHE[params] = _evaluator(params)
+    evaluator = _PROCESS_CACHE[params]
+    key = (params, name, directory)
+    if key not in _PROCESS_CACHE:
+        _PROCESS_CACHE[key] = evaluator.prepared(directory, name)
+    return name, evaluator.chunks(_PROCESS_CACHE[key], [chunk])[0]
 
 
 def run_policies(params: Path, runs: list[tuple[str, Path | None]], processes: int,
                  done: Callable[[str], None] = lambda name: None) -> dict:
-    """{name: EvalResult} of each (name, policy dir or None for random); up to `processes` policies at
-    once, each single-threaded in a spawned process (the stage otherwise leaves all cores but one idle)."""
-    if processes <= 1 or len(runs) == 1:
-        evaluator, results = _evaluator(params), {}
-        for name, directory in runs:
-            results[name] = _run_policy(evaluator, name, directory)
-            done(name)
-        return results
-    with worker_pool(min(processes, len(runs))) as pool:
-        futures = {pool.submit(_run_policy_alone, params, name, directory): name for name, directory in runs}
-        for future in as_completed(futures):
-            done(futures[future])
-        return {name: future.result() for future, name in futures.items()}
+    """{name: EvalResult} of each (name, policy dir or None for random): their chunks in order, up
+    to `processes` at once, each single-threaded in a spawned process (the stage would otherwise
+    leave all cores but one idle); `done(name)` after each chunk."""
+    from minav_core.evaluate import assemble, make_tasks, n_chunks
+    from minav_core.sim.world import World
+
+    p = params_of(params)
+    tasks = make_tasks(World.from_config(p.world), p)
+    jobs = [(params, name, directory, k) for name, directory in runs for k in range(n_chunks(p, tasks))]
+    chunks: dict[str, list] = {name: [] for name, _ in runs}
+    if processes <= 1 or len(jobs) == 1:
+        try:
+            for job in jobs:
+                name, chunk = _run_chunk(*job)
+                chunks[name].append(chunk)
+                done(name)
+        finally:
+            _PROCESS_CACHE.clear()
+    else:
+        with worker_pool(min(processes, len(jobs))) as pool:
+            for future in as_completed([pool.submit(_run_chunk, *job) for job in jobs]):
+                name, chunk = future.result()
+                chunks[name].append(chunk)
+                done(name)
+    return {name: assemble(p, tasks, name, chunks[name]) for name, _ in runs}
 
 
 @stage
@@ -92,7 +111,7 @@ def main(params: Path = Path("params.yaml"),
     from rich.table import Table
 
     from minav_core.checkpoint import read_config
-    from minav_core.evaluate import make_tasks, summarize
+    from minav_core.evaluate import make_tasks, n_chunks, summarize
     from minav_core.sim.world import World
 
     p = params_of(params)
@@ -104,11 +123,12 @@ def main(params: Path = Path("params.yaml"),
                                     "train.alpha: 0, or set evaluate.baselines: false)")
         bc = resolve_policy(bc)
         read_config(bc)
-        runs += [("bc", bc), ("random", None)]  # the longest first: two cores finish three policies soonest
+        runs += [("bc", bc), ("random", None)]  # the longest first: the cores finish together soonest
     world = World.from_config(p.world)
     tasks = make_tasks(world, p)
     with Progress(transient=True) as bar:
-        task = bar.add_task(f"evaluate {', '.join(n for n, _ in runs)}", total=len(runs))
+        task = bar.add_task(f"evaluate {', '.join(n for n, _ in runs)} (chunks of {p.evaluate.batch} episodes)",
+                            total=len(runs) * n_chunks(p, tasks))
         results = run_policies(params, runs, usable_cores(), done=lambda name: bar.advance(task))
     prefixes = {"policy": "", "random": "random_", "bc": "bc_"}
     shown = [n for n in prefixes if n in results]  # the metrics', CSV's and table's order of before

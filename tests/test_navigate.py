@@ -14,7 +14,9 @@ import pytest
 import yaml
 
 from minav_core.checkpoint import save_policy
+from minav_core.choice import CriticChoice
 from minav_core.config import EncodeConfig, Params
+from minav_core.critic import TwinCritic
 from minav_core.deploy import Navigator
 from minav_core.drivers.navigate import navigate
 from minav_core.encoders import load_encoder
@@ -24,18 +26,29 @@ from minav_core.sim.world import World
 from tests.pipeline_params import tiny_params
 
 
-@pytest.fixture(scope="module")
-def artifact(tmp_path_factory):
+def _untrained_artifact(directory: Path, choice: bool = False) -> Path:
     params = Params.model_validate(tiny_params())
     encoder = load_encoder(EncodeConfig(model="thumbnail", feature="grid", grid=4, input_height=32, input_width=32,
                                         device="cpu"))
-    actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0,
-                            layer_norm=False, last_init=0.5))
+    dim = encoder.info["dim"]
+    policy = Actor(ActorSpec(feature_dim=dim, history=2, hidden=16, layers=1, projector=0, layer_norm=False, last_init=0.5))
+    if choice:  # the critic's choice among 8 random candidates: a stochastic policy
+        policy = CriticChoice(policy, TwinCritic(dim, 2, 16, 1, 0, False), candidates=8, seed=0)
     r = params.robot
     meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.99, "success": 0.99},
             "robot": {"vx_max": r.vx_max, "vy_max": r.vy_max, "w_max": r.w_max, "control_hz": r.control_hz,
                       "smooth_hz": r.smooth_hz}, "world": params.world.name}
-    return save_policy(tmp_path_factory.mktemp("policy") / "policy", actor, meta)
+    return save_policy(directory, policy, meta)
+
+
+@pytest.fixture(scope="module")
+def artifact(tmp_path_factory):
+    return _untrained_artifact(tmp_path_factory.mktemp("policy") / "policy")
+
+
+@pytest.fixture(scope="module")
+def choice_artifact(tmp_path_factory):
+    return _untrained_artifact(tmp_path_factory.mktemp("choice") / "policy", choice=True)
 
 
 @pytest.fixture()
@@ -83,20 +96,35 @@ def test_navigate_in_the_simulator_follows_the_evaluation_episode(artifact):
             np.testing.assert_allclose(poses, expected[i], atol=2e-3)
 
 
-def test_evaluate_stage_policies_side_by_side_give_the_episodes_of_one_process(artifact, tmp_path):
-    """The evaluate stage runs its policies in a process each: the episodes are those of one
-    process running them in turn (tasks, goal images and candidate streams are all seeded)."""
+def test_evaluate_stage_chunks_side_by_side_give_the_episodes_of_one_process(artifact, choice_artifact, tmp_path):
+    """The evaluate stage spreads its policies' chunks over processes: the episodes are those of
+    one process running them in turn (tasks, goal images and each chunk's draws are seeded)."""
     from stages.evaluate import run_policies
 
     path = tmp_path / "params.yaml"
-    path.write_text(yaml.safe_dump(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 1, "batch": 2})))
-    runs = [("first", artifact), ("second", artifact)]
+    path.write_text(yaml.safe_dump(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 2, "batch": 2})))
+    runs = [("choice", choice_artifact), ("actor", artifact)]
     done = []
     alone, side_by_side = run_policies(path, runs, processes=1), run_policies(path, runs, processes=2, done=done.append)
-    assert list(side_by_side) == ["first", "second"] and sorted(done) == ["first", "second"]
+    assert list(side_by_side) == ["choice", "actor"] and sorted(done) == ["actor", "actor", "choice", "choice"]
     for name in alone:
+        assert len(alone[name].episodes) == 4 and int(alone[name].episodes["steps"].sum()) > 0
         assert alone[name].episodes.equals(side_by_side[name].episodes)
-        assert int(alone[name].episodes["steps"].sum()) > 0
+        for a, b in zip(alone[name].trajectories, side_by_side[name].trajectories):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_a_chunk_repeats_whatever_ran_before_it(choice_artifact):
+    """Chunk 1 alone gives the episodes it gives after chunk 0 (its candidate draws restart
+    from its own seed), so chunks can run in any order and process."""
+    from minav_core.evaluate import Evaluator
+
+    evaluator = Evaluator(Params.model_validate(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 2, "batch": 2})))
+    prepared = evaluator.prepared(choice_artifact)
+    after, alone = evaluator.chunks(prepared, [0, 1])[1], evaluator.chunks(prepared, [1])[0]
+    assert after.index == alone.index == 1
+    for key in after.part:
+        np.testing.assert_array_equal(after.part[key], alone.part[key])
 
 
 def test_navigate_stage_logs_every_step_and_reports_latency(artifact, tmp_path, monkeypatch, capsys):
