@@ -46,7 +46,7 @@ encode:
   grid: 2               # pooling grid for feature: grid (random-cnn: 2x2 ties 4x4 on place recall at a quarter of the size)
   input_height: 128     # model input, a multiple of the patch size
   input_width: 128
-  batch_size: 128
+  batch_size: 32        # frames per encoder pass (32: 1.12x the images/s of 128 on a 2-core Xeon, the same features)
   ssd_crop: 0.5         # centre fraction of the patch grid for SSD
   device: auto          # auto | cpu | cuda
   precision: auto       # auto | fp32 | bf16 | fp16
