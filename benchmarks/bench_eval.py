@@ -4,6 +4,7 @@
     python benchmarks/bench_eval.py --part fqe    # FQE over all checkpoints vs training time
     python benchmarks/bench_eval.py --part stage --goals 4 --rounds 3   # the stage's policies: in turn vs side by side
     python benchmarks/bench_eval.py --part fqe-stage --rounds 3           # fqe-select's FQE: in one process vs shared out
+    python benchmarks/bench_eval.py --part choice --threads 1             # the critic's choice: one pass vs passes of candidate rows
     python benchmarks/bench_eval.py               # eval and fqe
 
 Run from a repository root whose data/ holds the offline data (after `dvc repro
@@ -18,9 +19,15 @@ exists, else a freshly initialised actor on params.encode's encoder: untrained, 
 episodes run to max_steps and the three variants do the same work).
 
 stage: the evaluate stage's policies (data/select/policy, the BC baseline's last checkpoint, random)
-on --goals x evaluate.starts episodes, through `stages.evaluate.run_policies` one after the other in
-one process and side by side in one process each (up to the usable cores), rounds interleaved;
-prints each way's median wall time, their ratio and whether the episodes are the same.
+on --goals x evaluate.starts episodes, through `stages.evaluate.run_policies` in one process and
+with their chunks shared out over the usable cores, rounds interleaved; prints each way's median
+wall time, their ratio and whether the episodes are the same.
+
+choice: the critic's choice of --policy (default data/select/policy) for evaluate.batch
+observations (random embedded features) among its candidates, timed as one critic pass over all
+observations x candidates (`TwinCritic.q_obs` on repeated rows, as before) and as
+`CriticChoice.act` does it (`q_candidates` in passes of `choice.CANDIDATE_ROWS` rows), rounds
+interleaved; prints the medians, their ratio and whether the chosen actions are the same.
 
 fqe-stage: fqe-select's FQE of data/train/checkpoints (`stages.fqe_select.score_all`) in one
 process and shared out over the usable cores, rounds interleaved (--fqe-steps / --anchor-steps
@@ -236,15 +243,57 @@ def bench_fqe_stage(params_path: Path, steps: int | None, anchor_steps: int | No
                  f"{cores} usable cores, {rounds} rounds", times, same)
 
 
+def bench_choice(params, policy: Path | None, rounds: int) -> None:
+    import statistics
+
+    from minav_core.checkpoint import load_policy
+    from minav_core.choice import CANDIDATE_ROWS, CriticChoice
+    from minav_core.policy import ACTION_DIM
+
+    choice, _ = load_policy(policy or Path("data/select/policy"))
+    if not isinstance(choice, CriticChoice):
+        raise SystemExit(f"{policy}: the artifact carries no critic (train.candidates 0): nothing to time")
+    b, n = params.evaluate.batch, choice.candidates + 1
+    spec = choice.actor.spec
+    obs = torch.randn(b, (spec.history + 1) * spec.feature_dim, generator=torch.Generator().manual_seed(0))
+
+    @torch.no_grad()
+    def one_pass() -> torch.Tensor:  # the choice as it was: every candidate row through q_obs at once
+        z = choice.embed(obs)
+        u = torch.rand(b, n, ACTION_DIM, generator=choice.gen) * 2 - 1
+        u[:, 0] = choice.actor.act_embedded(z).float()
+        rows = z[:, None].expand(b, n, z.shape[1]).reshape(b * n, -1)
+        q = choice.critic.q_obs(rows, u.reshape(b * n, ACTION_DIM)).min(dim=0).values.view(b, n)
+        return u[torch.arange(b), q.argmax(dim=1)]
+
+    ways = {"one pass (q_obs)": one_pass, f"passes of {CANDIDATE_ROWS} rows": lambda: choice.act(obs)}
+    times: dict[str, list[float]] = {k: [] for k in ways}
+    chosen: dict[str, torch.Tensor] = {}
+    for _ in range(rounds):
+        for name, fn in ways.items():
+            choice.reset_generator()
+            t0 = time.perf_counter()
+            for _ in range(10):
+                chosen[name] = fn()
+            times[name].append((time.perf_counter() - t0) / 10 * 1e3)
+    med = {k: statistics.median(v) for k, v in times.items()}
+    print(f"\ncritic's choice, {b} observations x {n} candidates, {cpu_model()}, {torch.get_num_threads()} thread(s), "
+          f"{rounds} rounds of 10 calls")
+    for k, v in times.items():
+        print(f"{k:28s} median {med[k]:7.1f} ms (rounds: {', '.join(f'{x:.1f}' for x in v)})")
+    first, second = ways
+    print(f"passes / one pass: {med[second] / med[first]:.2f}x; same actions: {torch.equal(chosen[first], chosen[second])}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--params", type=Path, default=Path("params.yaml"))
-    ap.add_argument("--part", choices=["eval", "fqe", "stage", "fqe-stage", "all"], default="all")
-    ap.add_argument("--policy", type=Path, default=None, help="artifact for the eval part")
+    ap.add_argument("--part", choices=["eval", "fqe", "stage", "fqe-stage", "choice", "all"], default="all")
+    ap.add_argument("--policy", type=Path, default=None, help="artifact for the eval and choice parts")
     ap.add_argument("--episodes", type=int, default=None, help="evaluate only the first N tasks")
     ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
     ap.add_argument("--goals", type=int, default=None, help="stage part: evaluate.goals (default: params')")
-    ap.add_argument("--rounds", type=int, default=3, help="stage, fqe-stage parts: interleaved rounds")
+    ap.add_argument("--rounds", type=int, default=3, help="stage, fqe-stage, choice parts: interleaved rounds")
     ap.add_argument("--fqe-steps", type=int, default=None, help="fqe-stage part: fqe.steps (default: params')")
     ap.add_argument("--anchor-steps", type=int, default=None, help="fqe-stage part: fqe.anchor_steps (default: params')")
     args = ap.parse_args()
@@ -255,6 +304,8 @@ def main() -> None:
         return bench_stage(args.params, args.goals, args.rounds)
     if args.part == "fqe-stage":
         return bench_fqe_stage(args.params, args.fqe_steps, args.anchor_steps, args.rounds)
+    if args.part == "choice":
+        return bench_choice(params, args.policy, args.rounds)
     if args.part in ("eval", "all"):
         bench_eval(params, args.policy, args.episodes)
     if args.part in ("fqe", "all"):
