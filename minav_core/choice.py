@@ -12,8 +12,9 @@ double-Q minimum is the trainer's own pessimism against overestimated actions; u
 candidates are in the data's support, the collection's pink-uniform actions cover the box.
 
 The draws come from the policy's own seeded generator (`seed`, or (seed, stream) after
-`reset_generator(stream)`), so an evaluation with the same tasks and batches repeats exactly. The critic reads the features the trainer fed it:
-the actor's distance embedding (when it carries one), applied to every frame and the goal.
+`reset_generator(stream)`), so an evaluation with the same tasks and batches repeats exactly.
+The critic reads the features the trainer fed it: the actor's distance embedding (when it
+carries one), applied to every frame and the goal.
 """
 
 from __future__ import annotations
@@ -24,9 +25,9 @@ from torch import nn
 from minav_core.critic import TwinCritic
 from minav_core.policy import ACTION_DIM, Actor
 
-# Candidate rows per critic pass: its activations stay in cache (measured on a 2-core Xeon, 25
-# observations x 257 candidates, 3x256 twin critic: 145 ms in passes of 8 observations against
-# 247 ms in one pass; the elementwise LayerNorm / ReLU passes are memory-bound at that size).
+# Candidate rows per critic pass: its activations stay in cache (the elementwise LayerNorm / ReLU
+# passes are memory-bound over all 25 x 257 rows at once: `python benchmarks/bench_eval.py --part
+# choice` on a 2-core Xeon, 108 ms in passes of 7 observations against 188 ms in one pass).
 CANDIDATE_ROWS = 2048
 
 

@@ -9,7 +9,8 @@ usable core taking the next chunk when it finishes one, the selected policy's fi
 is seeded on its own (minav_core/evaluate.py), so the episodes are those of one process running
 them all in turn. Writes
 - metrics/eval.json           success_rate, stl, spl, mean_time_s, similarity_success_rate,
-                              agreement, episodes, eval_seconds, plus random_* and bc_* (flat);
+                              agreement, episodes, eval_seconds (summed over the policy's chunks),
+                              plus random_* and bc_* (flat);
                               mean_time_s is null when no episode succeeded
 - plots/eval_episodes.csv     one row per episode and policy
 - plots/eval_trajectories.png the selected policy's trajectories over the map, goals marked
