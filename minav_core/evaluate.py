@@ -12,8 +12,9 @@ the policy's command for every active robot, one `SimBatch.step`, the active rob
 rendered and encoded in one encoder batch. A stochastic policy restarts its draws at every
 chunk from (its seed, the chunk's index) (`EvalPolicy.reseed`), so a chunk's episodes do not
 depend on which chunks ran before it, or in which process: the evaluate stage spreads the
-chunks of all its policies over the cores (`run_chunks`, `assemble`). The policy sees a `history`-frame stack
-(the first frame repeated at the start, as the dataset pads episode starts) of
+chunks of all its policies over the cores (`run_chunks`, `assemble`). The policy sees a
+`history`-frame stack (the first frame repeated at the start, as the dataset pads episode
+starts) of
 - image mode: the artifact's encoder features, centred (`deploy.PolicyRuntime.features`);
 - state mode: pose features `policy.pose_features` with the checkpoint's `state_norm`,
   exactly as `dataset.py` builds them.

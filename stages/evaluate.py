@@ -74,15 +74,16 @@ def _run_chunk(params: Path, name: str, directory: Path | None, chunk: int):
 
 
 def run_policies(params: Path, runs: list[tuple[str, Path | None]], processes: int,
-                 done: Callable[[str], None] = lambda name: None) -> dict:
+                 done: Callable[[str], None] = lambda name: None, tasks=None) -> dict:
     """{name: EvalResult} of each (name, policy dir or None for random): their chunks in order, up
     to `processes` at once, each single-threaded in a spawned process (the stage would otherwise
-    leave all cores but one idle); `done(name)` after each chunk."""
+    leave all cores but one idle); `done(name)` after each chunk. `tasks`: params' EvalTasks when
+    the caller has built them already (make_tasks takes seconds)."""
     from minav_core.evaluate import assemble, make_tasks, n_chunks
     from minav_core.sim.world import World
 
     p = params_of(params)
-    tasks = make_tasks(World.from_config(p.world), p)
+    tasks = tasks if tasks is not None else make_tasks(World.from_config(p.world), p)
     jobs = [(params, name, directory, k) for name, directory in runs for k in range(n_chunks(p, tasks))]
     chunks: dict[str, list] = {name: [] for name, _ in runs}
     if processes <= 1 or len(jobs) == 1:
@@ -130,7 +131,7 @@ def main(params: Path = Path("params.yaml"),
     with Progress(transient=True) as bar:
         task = bar.add_task(f"evaluate {', '.join(n for n, _ in runs)} (chunks of {p.evaluate.batch} episodes)",
                             total=len(runs) * n_chunks(p, tasks))
-        results = run_policies(params, runs, usable_cores(), done=lambda name: bar.advance(task))
+        results = run_policies(params, runs, usable_cores(), done=lambda name: bar.advance(task), tasks=tasks)
     prefixes = {"policy": "", "random": "random_", "bc": "bc_"}
     shown = [n for n in prefixes if n in results]  # the metrics', CSV's and table's order of before
     metrics = {}
