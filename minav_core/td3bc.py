@@ -27,7 +27,8 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import replace
-from typing import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable, Iterable, Iterator
 
 import torch
 from torch import nn
@@ -213,18 +214,33 @@ def train_loop(trainer: TD3BC, sample: Callable[[int], Batch], steps: int, *, sa
                progress: Callable[[int], None] = lambda n: None) -> dict[str, float]:
     """Run `steps` updates; every `log_every` steps and before every save, check for NaN/Inf
     (raising TrainingDiverged before anything is saved from diverged weights) and report
-    float stats. Returns the last stats."""
+    float stats. Returns the last stats.
+
+    The next batch is sampled on a background thread while the update runs: the same calls of
+    `sample` in the same order (only that thread calls it, one call at a time, none after the
+    last step), so the same batches; torch ops release the GIL, so sampling takes a second core
+    where one is free (about an eighth of a default step)."""
     last_check, stats = trainer.step, {}
-    for _ in range(steps):
-        out = trainer.update(sample(trainer.cfg.batch_size))
-        step = trainer.step
-        saving = step % save_every == 0 or step == steps
-        if saving or step % log_every == 0:
-            trainer.raise_if_diverged(last_check)
-            last_check = step
-            stats = {k: float(v) for k, v in out.items()} | {"lr": trainer.lr}
-            on_log(step, stats)
-        if saving:
-            on_save(step)
-        progress(1)
+    with ThreadPoolExecutor(1, thread_name_prefix="sample") as pool:
+        for batch in _sampled_ahead(pool, sample, trainer.cfg.batch_size, steps):
+            out = trainer.update(batch)
+            step = trainer.step
+            saving = step % save_every == 0 or step == steps
+            if saving or step % log_every == 0:
+                trainer.raise_if_diverged(last_check)
+                last_check = step
+                stats = {k: float(v) for k, v in out.items()} | {"lr": trainer.lr}
+                on_log(step, stats)
+            if saving:
+                on_save(step)
+            progress(1)
     return stats
+
+
+def _sampled_ahead(pool: ThreadPoolExecutor, sample: Callable[[int], Batch], batch_size: int, n: int) -> Iterator[Batch]:
+    """n batches, each sampled on `pool` while the caller uses the one before."""
+    ahead = pool.submit(sample, batch_size) if n else None
+    for i in range(n):
+        batch = ahead.result()
+        ahead = pool.submit(sample, batch_size) if i + 1 < n else None
+        yield batch

@@ -194,9 +194,12 @@ def test_nan_in_a_batch_stops_training_and_keeps_the_last_good_checkpoint(tmp_pa
     data = load_offline_data(params, tmp_path)
     tr, sampler = TD3BC(params.train, data.feature_dim), HindsightSampler(data, params.train)
 
+    calls = []
+
     def sample(n):
         b = sampler.sample(n)
-        if tr.step == 12:  # the batch of step 13
+        calls.append(n)
+        if len(calls) == 13:  # the batch of step 13 (sampled ahead, while step 12 runs)
             b.obs[3, 0] = float("nan")
         return b
 
