@@ -139,6 +139,7 @@ evaluate:
   success_heading_deg: 45.0
   goal_clearance: 0.35  # goal poses this far from walls and obstacles, metres
   baselines: true
+  baseline_episodes: 50 # random and BC run the first 50 of the episodes (10 goals x 5 starts; 0 = all): both near 0% SR, it saves 2 of 3 baseline minutes
   batch: 25
   seed: 1000
 

@@ -224,6 +224,7 @@ class EvalConfig(Section):
     success_distance: float = Field(0.5, gt=0)  # ground-truth success radius, metres
     success_heading_deg: float = Field(45.0, gt=0, le=180)  # ground-truth heading tolerance
     baselines: bool = True  # also evaluate the random and behaviour-cloning policies
+    baseline_episodes: int = Field(50, ge=0)  # ... on the first this many episodes (0: all); 50 = 10 goals x 5 starts
     batch: int = Field(25, ge=1)  # simulators stepped together
     seed: int = Field(1000, ge=0)  # seeds goal and start poses (disjoint from collect seeds)
 

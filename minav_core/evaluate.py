@@ -71,6 +71,12 @@ class EvalTasks:
     def __len__(self) -> int:
         return len(self.goal_id)
 
+    def head(self, n: int | None) -> EvalTasks:
+        """The first n tasks (None: all); goal_poses stays whole, so goal_id still indexes it."""
+        if n is None or n >= len(self):
+            return self
+        return EvalTasks(self.goal_id[:n], self.goal_pose[:n], self.start_pose[:n], self.shortest[:n], self.goal_poses)
+
 
 @dataclass
 class EvalPolicy:
@@ -400,8 +406,10 @@ class Evaluator:
     def prepared(self, policy_dir: Path | None, name: str = "policy") -> PreparedPolicy:
         return prepare(*self.policy_and_proxy(policy_dir, name), self.tasks, self.goal_images)
 
-    def chunks(self, prepared: PreparedPolicy, indices: list[int], **kwargs) -> list[ChunkResult]:
-        return run_chunks(self.world, self.params, self.tasks, prepared, indices, **kwargs)
+    def chunks(self, prepared: PreparedPolicy, indices: list[int], episodes: int | None = None,
+               **kwargs) -> list[ChunkResult]:
+        """Chunks of the first `episodes` tasks (None: all): chunk k is the same episodes either way."""
+        return run_chunks(self.world, self.params, self.tasks.head(episodes), prepared, indices, **kwargs)
 
     def policy_dir(self, policy_dir: Path, name: str = "policy", **kwargs) -> EvalResult:
         return self.run(*self.policy_and_proxy(policy_dir, name), **kwargs)

@@ -1,9 +1,11 @@
 """evaluate: the shipped policy (data/select/policy/) and the baselines in simulation.
 
 Tasks, episodes and metrics are defined in minav_core/evaluate.py (evaluate.goals x
-evaluate.starts episodes, batched). With evaluate.baselines the same episodes are run by a
-random policy (uniform actions) and by the behaviour-cloning policy at --bc (the trainer
-with its RL term off: an artifact, or a checkpoints directory whose last step_* is used). The
+evaluate.starts episodes, batched). With evaluate.baselines the first evaluate.baseline_episodes of
+those episodes (0: all) are run by a random policy (uniform actions) and by the
+behaviour-cloning policy at --bc (the trainer with its RL term off: an artifact, or a
+checkpoints directory whose last step_* is used); with a multiple of evaluate.batch they are
+exactly the episodes the baselines would give in a run of all. The
 policies' chunks of evaluate.batch episodes run side by side, one single-threaded process per
 usable core taking the next chunk when it finishes one, the selected policy's first; every chunk
 is seeded on its own (minav_core/evaluate.py), so the episodes are those of one process running
@@ -61,8 +63,9 @@ def _evaluator(params: Path):
 _PROCESS_CACHE: dict = {}  # per process: its Evaluator and prepared policies, built once, reused by its chunks
 
 
-def _run_chunk(params: Path, name: str, directory: Path | None, chunk: int):
-    """(name, ChunkResult) of one chunk of one policy (None: random), in whichever process runs it."""
+def _run_chunk(params: Path, name: str, directory: Path | None, chunk: int, episodes: int | None):
+    """(name, ChunkResult) of one chunk of one policy (None: random) on the first `episodes`
+    tasks (None: all), in whichever process runs it."""
     if params not in _PROCESS_CACHE:
         _PROCESS_CACHE.clear()
         _PROCESS_CACHE[params] = _evaluator(params)
@@ -70,21 +73,26 @@ def _run_chunk(params: Path, name: str, directory: Path | None, chunk: int):
     key = (params, name, directory)
     if key not in _PROCESS_CACHE:
         _PROCESS_CACHE[key] = evaluator.prepared(directory, name)
-    return name, evaluator.chunks(_PROCESS_CACHE[key], [chunk])[0]
+    return name, evaluator.chunks(_PROCESS_CACHE[key], [chunk], episodes=episodes)[0]
 
 
 def run_policies(params: Path, runs: list[tuple[str, Path | None]], processes: int,
-                 done: Callable[[str], None] = lambda name: None, tasks=None) -> dict:
+                 done: Callable[[str], None] = lambda name: None, tasks=None,
+                 episodes: dict[str, int] | None = None) -> dict:
     """{name: EvalResult} of each (name, policy dir or None for random): their chunks in order, up
     to `processes` at once, each single-threaded in a spawned process (the stage would otherwise
     leave all cores but one idle); `done(name)` after each chunk. `tasks`: params' EvalTasks when
-    the caller has built them already (make_tasks takes seconds)."""
+    the caller has built them already (make_tasks takes seconds). `episodes[name]`: that policy
+    runs only the first so many tasks (with a multiple of evaluate.batch, the same episodes as in a
+    run of all)."""
     from minav_core.evaluate import assemble, make_tasks, n_chunks
     from minav_core.sim.world import World
 
     p = params_of(params)
     tasks = tasks if tasks is not None else make_tasks(World.from_config(p.world), p)
-    jobs = [(params, name, directory, k) for name, directory in runs for k in range(n_chunks(p, tasks))]
+    heads = {name: tasks.head((episodes or {}).get(name)) for name, _ in runs}
+    jobs = [(params, name, directory, k, len(heads[name])) for name, directory in runs
+            for k in range(n_chunks(p, heads[name]))]
     chunks: dict[str, list] = {name: [] for name, _ in runs}
     if processes <= 1 or len(jobs) == 1:
         try:
@@ -100,7 +108,7 @@ def run_policies(params: Path, runs: list[tuple[str, Path | None]], processes: i
                 name, chunk = future.result()
                 chunks[name].append(chunk)
                 done(name)
-    return {name: assemble(p, tasks, name, chunks[name]) for name, _ in runs}
+    return {name: assemble(p, heads[name], name, chunks[name]) for name, _ in runs}
 
 
 @stage
@@ -128,10 +136,12 @@ def main(params: Path = Path("params.yaml"),
         runs += [("bc", bc), ("random", None)]  # the longest first: the cores finish together soonest
     world = World.from_config(p.world)
     tasks = make_tasks(world, p)
+    baseline_episodes = {name: p.evaluate.baseline_episodes or len(tasks) for name in ("bc", "random")}
     with Progress(transient=True) as bar:
         task = bar.add_task(f"evaluate {', '.join(n for n, _ in runs)} (chunks of {p.evaluate.batch} episodes)",
-                            total=len(runs) * n_chunks(p, tasks))
-        results = run_policies(params, runs, usable_cores(), done=lambda name: bar.advance(task), tasks=tasks)
+                            total=sum(n_chunks(p, tasks.head(baseline_episodes.get(n))) for n, _ in runs))
+        results = run_policies(params, runs, usable_cores(), done=lambda name: bar.advance(task), tasks=tasks,
+                               episodes=baseline_episodes)
     prefixes = {"policy": "", "random": "random_", "bc": "bc_"}
     shown = [n for n in prefixes if n in results]  # the metrics', CSV's and table's order of before
     metrics = {}
@@ -147,7 +157,8 @@ def main(params: Path = Path("params.yaml"),
     write_metrics(METRICS, metrics)
 
     n = len(tasks)
-    table = Table(title=f"evaluate: {n} episodes in {p.world.name} ({p.evaluate.goals} goals x {p.evaluate.starts} starts)")
+    table = Table(title=f"evaluate: {n} episodes in {p.world.name} ({p.evaluate.goals} goals x {p.evaluate.starts} starts)"
+                        + (f", the baselines the first {len(results['random'].episodes)}" if "random" in results else ""))
     for col in ("policy", "SR", "time (s)", "STL", "SPL", "proxy SR", "agreement"):
         table.add_column(col, justify="right")
     for name in shown:

@@ -112,6 +112,12 @@ def test_evaluate_stage_chunks_side_by_side_give_the_episodes_of_one_process(art
         assert alone[name].episodes.equals(side_by_side[name].episodes)
         for a, b in zip(alone[name].trajectories, side_by_side[name].trajectories):
             np.testing.assert_array_equal(a, b)
+    # A policy held to the first chunk's episodes (the stage's baselines) runs exactly those.
+    head = run_policies(path, [("actor", artifact)], processes=1, episodes={"actor": 2})["actor"]
+    assert len(head.episodes) == 2
+    assert head.episodes.equals(alone["actor"].episodes.iloc[:2])
+    for a, b in zip(head.trajectories, alone["actor"].trajectories[:2]):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_a_chunk_repeats_whatever_ran_before_it(choice_artifact):
