@@ -15,11 +15,10 @@ by expectile TD on the offline frames, the value of reaching g as minus the step
     y = -(1 - hit(s, g)) + gamma * (1 - hit(s, g)) * V'(s_next, g)
     y = max(y, -(1 - gamma^k) / (1 - gamma))                 (goal k frames ahead in s's episode:
                                                              the recording is a path of k steps)
-    loss = |tau - 1[y < V(s, g)]| * (y - V(s, g))^2         (expectile regression, tau > 0.5:
-                                                             the best of the recorded futures)
+    loss = |tau - 1[y < V'(s, g)]| * (y - V(s, g))^2        (expectile tau > 0.5: the
+                                                             best of the recorded futures)
 
-V' uses a Polyak copy of phi (rate distance.tau); the weight takes the online V (IQL's form:
-HIQL's V'(s, g) there cost a third target pass, 1.12x the steps/s without it). hit(s, g): g is s's own frame, or (similarity reward) their
+V' uses a Polyak copy of phi (rate distance.tau). hit(s, g): g is s's own frame, or (similarity reward) their
 cosine reaches the data's reward threshold, the method's own "same place" test; that is
 what ties episodes together. Goals: the current frame, the geometric future of the same
 episode (p = gamma) and uniform over all frames (shares below). States are single frames;
@@ -140,13 +139,12 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
         done = hit(t, g).float()
         s, s_next, goal = (rows(feat, i).float() for i in (t, t + 1, g))
         with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-            with torch.no_grad():  # one target pass over both batches (row by row the same numbers)
-                z_goal, z_next = target(torch.cat([goal, s_next])).split(t.numel())
+            with torch.no_grad():  # one target pass over the three batches (row by row the same numbers)
+                z_goal, z_next, z_s = target(torch.cat([goal, s_next, s])).split(t.numel())
                 y = -(1 - done) + cfg.gamma * (1 - done) * embedded_value(z_next, z_goal)
                 y = torch.maximum(y, floor)
-            v = embedded_value(*phi(torch.cat([s, goal])).split(t.numel()))
-            weight = torch.where(y >= v.detach(), cfg.expectile, 1 - cfg.expectile)  # expectile regression on y - V
-            loss = (weight * (y - v).pow(2)).mean()
+                weight = torch.where(y >= embedded_value(z_s, z_goal), cfg.expectile, 1 - cfg.expectile)
+            loss = (weight * (y - value(phi, s, goal)).pow(2)).mean()
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
