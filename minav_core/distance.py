@@ -34,6 +34,7 @@ from __future__ import annotations
 import copy
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -128,8 +129,7 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
     starts, hit, feat = transition_starts(data.ep_end), hit_fn(data, train), data.feat
     bf16 = resolve_bf16(train.precision, device)
     horizon = 1 / (1 - cfg.gamma)  # |V| never exceeds it
-    t0, loss = time.perf_counter(), torch.zeros(())
-    for step in range(1, cfg.steps + 1):
+    def draw() -> tuple[torch.Tensor, ...]:  # a batch: states, next states, goals, hit and floor
         t = starts[torch.randint(starts.numel(), (cfg.batch_size,), generator=gen, device=device)]
         u = torch.rand(t.numel(), generator=gen, device=device)
         future = torch.where(u < CURRENT_GOALS, t, future_goals(t, data.ep_end, cfg.gamma, gen))
@@ -138,23 +138,42 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
         floor = torch.where(uniform, -horizon, -(1 - cfg.gamma ** (g - t).float()) / (1 - cfg.gamma))
         done = hit(t, g).float()
         s, s_next, goal = (rows(feat, i).float() for i in (t, t + 1, g))
-        with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
-            with torch.no_grad():  # one target pass over the three batches (row by row the same numbers)
-                z_goal, z_next, z_s = target(torch.cat([goal, s_next, s])).split(t.numel())
-                y = -(1 - done) + cfg.gamma * (1 - done) * embedded_value(z_next, z_goal)
-                y = torch.maximum(y, floor)
-                weight = torch.where(y >= embedded_value(z_s, z_goal), cfg.expectile, 1 - cfg.expectile)
-            loss = (weight * (y - value(phi, s, goal)).pow(2)).mean()
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        with torch.no_grad():
-            torch._foreach_lerp_(list(target.parameters()), list(phi.parameters()), cfg.tau)
-        if progress is not None:
-            progress(1)
-        if probe is not None and probe_every and step % probe_every == 0:
+        return s, s_next, goal, done, floor
+
+    def targets(s, s_next, goal, done, floor) -> tuple[torch.Tensor, torch.Tensor]:  # y and the expectile weight
+        with torch.no_grad(), torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+            # one target pass over the three batches (row by row the same numbers)
+            z_goal, z_next, z_s = target(torch.cat([goal, s_next, s])).split(s.shape[0])
+            y = -(1 - done) + cfg.gamma * (1 - done) * embedded_value(z_next, z_goal)
+            y = torch.maximum(y, floor)
+            return y, torch.where(y >= embedded_value(z_s, z_goal), cfg.expectile, 1 - cfg.expectile)
+
+    # A worker thread draws the batches and runs the target pass, one job at a time in step order
+    # (so the same draws and numbers as in turn): step k's target pass beside phi's forward on
+    # the main thread, then step k+1's draw beside the backward. The target pass of step k+1 is
+    # submitted after step k's Polyak update. torch ops release the GIL: the idle core works.
+    t0, loss = time.perf_counter(), torch.zeros(())
+    with ThreadPoolExecutor(1, thread_name_prefix="distance-targets") as pool:
+        drawn = pool.submit(draw)
+        for step in range(1, cfg.steps + 1):
+            s, s_next, goal, done, floor = drawn.result()
+            targeted = pool.submit(targets, s, s_next, goal, done, floor)
+            if step < cfg.steps:
+                drawn = pool.submit(draw)
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
+                v = value(phi, s, goal)
+                y, weight = targeted.result()
+                loss = (weight * (y - v).pow(2)).mean()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
             with torch.no_grad():
-                probe(step, phi)
+                torch._foreach_lerp_(list(target.parameters()), list(phi.parameters()), cfg.tau)
+            if progress is not None:
+                progress(1)
+            if probe is not None and probe_every and step % probe_every == 0:
+                with torch.no_grad():
+                    probe(step, phi)
     seconds = time.perf_counter() - t0
     phi.eval().requires_grad_(False)
     stats = {"embedding_seconds": seconds, "embedding_loss": float(loss.detach()),
