@@ -129,6 +129,7 @@ def fit_embedding(data: OfflineData, cfg: DistanceConfig, train: TrainConfig,
     starts, hit, feat = transition_starts(data.ep_end), hit_fn(data, train), data.feat
     bf16 = resolve_bf16(train.precision, device)
     horizon = 1 / (1 - cfg.gamma)  # |V| never exceeds it
+
     def draw() -> tuple[torch.Tensor, ...]:  # a batch: states, next states, goals, hit and floor
         t = starts[torch.randint(starts.numel(), (cfg.batch_size,), generator=gen, device=device)]
         u = torch.rand(t.numel(), generator=gen, device=device)
