@@ -16,19 +16,16 @@ import argparse
 import multiprocessing as mp
 import statistics
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import torch
 
-from minav_core.config import load_params
-from minav_core.dataset import load_offline_data
 from minav_core.relabel import HindsightSampler
 from minav_core.td3bc import TD3BC, train_loop
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_train import write_synthetic  # noqa: E402
+from bench_train import synthetic_data  # noqa: E402
 from machine import describe_machine  # noqa: E402
 
 
@@ -68,9 +65,7 @@ def main() -> None:
     ap.add_argument("--beside", action="store_true", help="keep the other core busy while timing")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    tmp = Path(tempfile.mkdtemp(prefix="bench_sample_ahead_"))
-    params = load_params(write_synthetic(tmp, args.frames, args.dim, episode=300))
-    data = load_offline_data(params, tmp)
+    params, data = synthetic_data(args.frames, args.dim)
     cfg = params.train.model_copy(update={"precision": "fp32"})
     obs_feat = data.feat.float() @ torch.randn(args.dim, args.obs_dim, generator=torch.Generator().manual_seed(0))
     ctx = mp.get_context("spawn")

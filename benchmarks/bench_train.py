@@ -59,6 +59,13 @@ def write_synthetic(root: Path, frames: int, dim: int, episode: int, seed: int =
     return params
 
 
+def synthetic_data(frames: int, dim: int, episode: int = 300):
+    """write_synthetic's shards read into memory (params, OfflineData); the files are removed."""
+    with tempfile.TemporaryDirectory(prefix="bench_synthetic_") as tmp:
+        params = load_params(write_synthetic(Path(tmp), frames, dim, episode=episode))
+        return params, load_offline_data(params, tmp)
+
+
 def peak_matmul(dtype: torch.dtype, n: int = 2048, reps: int = 6) -> float:
     a, b = torch.randn(n, n, dtype=dtype), torch.randn(n, n, dtype=dtype)
     a @ b
@@ -134,9 +141,7 @@ def main() -> None:
     ap.add_argument("--layer-norm", choices=["off", "on", "both"], default="both")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    tmp = Path(tempfile.mkdtemp(prefix="bench_train_"))
-    params = load_params(write_synthetic(tmp, args.frames, args.dim, episode=300))
-    data = load_offline_data(params, tmp)
+    params, data = synthetic_data(args.frames, args.dim)
     precisions = ["fp32"] + (["bf16"] if bf16_supported(torch.device("cpu")) else [])
     norms = {"off": [False], "on": [True], "both": [False, True]}[args.layer_norm]
 
