@@ -1,6 +1,6 @@
 """The ceiling of the evaluation's tasks: a privileged path follower on the true map and pose.
 
-    python benchmarks/oracle.py [--worlds simple standard complex medium] [--compare plots/eval_episodes.csv]
+    python benchmarks/oracle.py [--worlds simple standard complex medium] [--compare plots/eval_episodes.csv ...]
                                 [--out benchmarks/results/oracle.md] [--readme README.md]
 
 Runs `minav_core.expert.PathFollower` through the evaluator (`minav_core.evaluate`) on
@@ -27,15 +27,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe_machine, replace_block  # noqa: E402
 
 
-def against_expert(path: Path, expert: pd.DataFrame) -> list[str]:
-    """Rows of STL with the expert's own time as T* (the paper's T* is an expert's time, not a
-    shortest path at full speed) for every policy of an evaluation CSV on the same tasks."""
-    from minav_core import navmetrics
+EPISODE_COLUMNS = ["policy", "start_x", "start_y", "goal_x", "goal_y", "shortest_m", "ref_time_s", "success", "time_s"]
 
+
+def read_episodes(path: Path) -> pd.DataFrame:
+    """An evaluate stage's episodes CSV, or a one-line exit naming the file."""
     try:
         runs = pd.read_csv(path)
     except (OSError, ValueError) as e:
         raise SystemExit(f"{path}: not an evaluation CSV of the evaluate stage ({e})")
+    missing = [c for c in EPISODE_COLUMNS if c not in runs.columns]
+    if missing:
+        raise SystemExit(f"{path}: not an evaluation CSV of the evaluate stage (no column {', '.join(missing)})")
+    return runs
+
+
+def against_expert(path: Path, runs: pd.DataFrame, expert: pd.DataFrame) -> list[str]:
+    """Rows of STL with the expert's own time as T* (the paper's T* is an expert's time, not a
+    shortest path at full speed) for every policy of an evaluation CSV on the same tasks."""
+    from minav_core import navmetrics
+
     keys = ["start_x", "start_y", "goal_x", "goal_y"]
     ref = np.where(expert["success"], expert["time_s"], expert["ref_time_s"])  # T* where the expert failed
     rows = []
@@ -71,9 +82,9 @@ def main() -> None:
     ap.add_argument("--worlds", nargs="+", default=["simple", "standard", "complex", "medium"])
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/oracle.md"))
     ap.add_argument("--readme", type=Path, default=None, help="also rewrite the oracle block of this README")
-    ap.add_argument("--compare", type=Path, default=None,
-                    help="an evaluate stage's episodes (plots/eval_episodes.csv) in params.yaml's world: "
-                         "their STL against the expert's times too")
+    ap.add_argument("--compare", type=Path, nargs="+", default=[],
+                    help="evaluate stages' episodes (plots/eval_episodes.csv) in params.yaml's world: "
+                         "their STL against the expert's times too, one table each")
     args = ap.parse_args()
     torch.set_num_threads(1)
 
@@ -82,6 +93,9 @@ def main() -> None:
     from minav_core.expert import PathFollower
 
     base = load_params(args.params)
+    if args.compare and base.world.name not in args.worlds:
+        raise SystemExit(f"--compare needs params.yaml's world ({base.world.name}) among --worlds")
+    compare = {path: read_episodes(path) for path in args.compare}  # before the long runs: fail fast
     never = Proxy(lambda frames, poses: torch.zeros(len(frames), 1), float("inf"), 1)
     rows, own = [], None
     for name in args.worlds:
@@ -113,15 +127,13 @@ def main() -> None:
         "mean time of successes | median time / T* of successes | median final distance of failures | wall |",
         "|---|---|---|---|---|---|---|---|---|",
         *rows, ""]
-    if args.compare:
-        if own is None:
-            raise SystemExit(f"--compare needs params.yaml's world ({base.world.name}) among --worlds")
-        lines += [f"`{args.compare}` (world `{base.world.name}`) with T* the expert's time on each task "
+    for path, runs in compare.items():
+        lines += [f"`{path}` (world `{base.world.name}`) with T* the expert's time on each task "
                   f"(where it failed, the shortest path at full speed):", "",
                   "| policy | SR | STL (T* shortest path at full speed) | STL (T* the expert's time) | episodes | "
                   f"SR (episodes) by shortest path {bands_label()} |",
                   "|---|---|---|---|---|---|", f"| path follower | {own['success'].mean():.1%} | | | {len(own)} | "
-                  f"{by_distance(own)} |", *against_expert(args.compare, own), ""]
+                  f"{by_distance(own)} |", *against_expert(path, runs, own), ""]
     text = "\n".join(lines)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(text)
