@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import describe_machine, replace_block  # noqa: E402
+from machine import describe_machine, publish  # noqa: E402
 
 
 def retrieval_error(feat: torch.Tensor, pose: torch.Tensor, ep_start: torch.Tensor) -> dict:
@@ -183,12 +183,7 @@ def main() -> None:
         f"{q['q_pose']:.3f} / {q['q_random']:.3f} |",
         f"| image actor: share of the pose actor's Q advantage over random / turns the same way | "
         f"{q['advantage_share']:.0%} / {q['same_turn']:.0%} |", ""]
-    text = "\n".join(lines)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    if args.readme:
-        replace_block(args.readme, "localization", "\n".join(lines[2:]))
-    print(text)
+    publish(lines, args.out, args.readme, "localization")
 
 
 if __name__ == "__main__":

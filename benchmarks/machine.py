@@ -7,7 +7,7 @@ from pathlib import Path
 
 from minav_core.machine import cpu_model
 
-__all__ = ["cpu_model", "describe_machine", "replace_block"]
+__all__ = ["cpu_model", "describe_machine", "publish", "replace_block"]
 
 
 def describe_machine() -> str:
@@ -24,3 +24,14 @@ def replace_block(path: Path, marker: str, text: str) -> None:
     head, rest = doc.split(begin, 1)
     _, tail = rest.split(end, 1)
     path.write_text(f"{head}{begin}\n{text.rstrip()}\n{end}{tail}")
+
+
+def publish(lines: list[str], out: Path, readme: Path | None, marker: str) -> None:
+    """Write a results file (a title line, a blank line, then the body), put its body in the
+    README's `marker` block when a README is given, and print it."""
+    text = "\n".join(lines)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    if readme:
+        replace_block(readme, marker, "\n".join(lines[2:]))
+    print(text)

@@ -24,7 +24,7 @@ import pandas as pd
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from machine import describe_machine, replace_block  # noqa: E402
+from machine import describe_machine, publish  # noqa: E402
 
 
 EPISODE_COLUMNS = ["policy", "start_x", "start_y", "goal_x", "goal_y", "shortest_m", "ref_time_s", "success", "time_s"]
@@ -134,12 +134,7 @@ def main() -> None:
                   f"SR (episodes) by shortest path {bands_label()} |",
                   "|---|---|---|---|---|---|", f"| path follower | {own['success'].mean():.1%} | | | {len(own)} | "
                   f"{by_distance(own)} |", *against_expert(path, runs, own), ""]
-    text = "\n".join(lines)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(text)
-    if args.readme:
-        replace_block(args.readme, "oracle", "\n".join(lines[2:]))
-    print(text)
+    publish(lines, args.out, args.readme, "oracle")
 
 
 if __name__ == "__main__":
