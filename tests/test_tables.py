@@ -13,7 +13,7 @@ from tests.pipeline_params import ROOT
 sys.path.insert(0, str(ROOT / "scripts"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import exp_table  # noqa: E402
-from machine import replace_block  # noqa: E402
+from machine import publish, replace_block  # noqa: E402
 
 
 def _rev(rev: str, params: dict, eval_metrics: dict | None, name: str | None = None, weights: str | None = None) -> dict:
@@ -93,6 +93,16 @@ def test_replace_block_rewrites_between_markers_only(tmp_path):
     assert readme.read_text() == "intro\n<!-- t:begin -->\n| new |\n<!-- t:end -->\noutro\n"
     with pytest.raises(SystemExit, match="markers"):
         replace_block(readme, "missing", "x")
+
+
+def test_publish_writes_the_results_file_and_the_body_into_the_block(tmp_path):
+    readme, out = tmp_path / "README.md", tmp_path / "results" / "t.md"
+    readme.write_text("intro\n<!-- t:begin -->\nold\n<!-- t:end -->\n")
+    publish(["# title", "", "| body |"], out, readme, "t")
+    assert out.read_text() == "# title\n\n| body |"
+    assert readme.read_text() == "intro\n<!-- t:begin -->\n| body |\n<!-- t:end -->\n"
+    publish(["# title", "", "| other |"], out, None, "t")  # no README: only the file
+    assert "| body |" in readme.read_text() and out.read_text().endswith("| other |")
 
 
 def test_runs_on_other_encoder_weights_get_rows_of_their_own():
