@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from minav_core.config import RobotConfig
 from minav_core.control import velocity_to_action
 from minav_core.sim.geodesic import FloorGrid
 from minav_core.sim.world import World
@@ -36,7 +37,7 @@ def wrap(angle: np.ndarray) -> np.ndarray:
 
 
 class PathFollower:
-    def __init__(self, world: World, robot_cfg, lookahead: float = 0.6, directions: int = 32, margin: float = 0.15,
+    def __init__(self, world: World, robot_cfg: RobotConfig, lookahead: float = 0.6, directions: int = 32, margin: float = 0.15,
                  align_radius: float = 0.7, turn_gain: float = 1.5, speed_gain: float = 1.0):
         self.robot_cfg = robot_cfg
         self.lookahead, self.align_radius = lookahead, align_radius
