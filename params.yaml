@@ -80,6 +80,7 @@ train:
   mode: image           # image | state (ground-truth pose features, diagnostic)
   reward: similarity    # similarity | ground_truth (diagnostic)
   history: 4
+  reward_history: 4     # similarity reward / success proxy: the newest min(this, history) frames
   steps: 10000          # rung 1 (pose + true reward) SR 0.14/0.50/0.72/0.68 at 3k/6k/9k/12k steps
   batch_size: 256
   save_every: 1000

@@ -140,6 +140,7 @@ class TrainConfig(Section):
     mode: Literal["image", "state"] = "image"  # state: ground-truth pose features (diagnostic, simulation only)
     reward: Literal["similarity", "ground_truth"] = "similarity"  # ground_truth: pose within distance/heading (diagnostic)
     history: int = Field(4, ge=1, le=16)  # stacked frames per state
+    reward_history: int = Field(4, ge=1, le=16)  # the similarity reward and success proxy average the newest min(this, history) frames
     steps: int = Field(10000, ge=1)  # gradient steps
     batch_size: int = Field(256, ge=2)
     save_every: int = Field(1000, ge=1)  # checkpoint period, steps
@@ -184,6 +185,11 @@ class TrainConfig(Section):
         if self.mode == "state" and self.reward != "ground_truth":
             raise ValueError("train.mode=state needs train.reward=ground_truth (pose features have no image similarity)")
         return self
+
+    @property
+    def similarity_frames(self) -> int:
+        """The newest frames of a state the similarity reward and success proxy average over."""
+        return min(self.reward_history, self.history)
 
 
 class DistanceConfig(Section):

@@ -14,7 +14,8 @@ start). The goal image is embedded the same way (once per distinct goal). Then
     command = policy(stack, goal)                      float32 [3] in [-1, 1]^3 = [vx, vy, wz]
     reached = S(stack, goal) >= success threshold,     S = mean_h cos(f_h, goal)
 
-S is the paper's state-goal similarity over the stacked frames. The policy is the actor, or,
+S is the paper's state-goal similarity over the newest `thresholds.similarity_frames` stacked
+frames (the training reward's; older artifacts without it: the whole stack). The policy is the actor, or,
 when the artifact carries its critic (train.candidates > 0, the default), the critic's choice
 among the actor's action and random candidates (`choice.CriticChoice`). The caller sends `command`
 to the robot at the artifact's control rate (`Navigator.control_hz`) and stops when
@@ -77,8 +78,10 @@ class PolicyRuntime:
         self.center = self.meta.get("center")
         try:
             self.success_threshold = float(self.meta["thresholds"]["success"])
+            self.similarity_frames = int(self.meta["thresholds"].get("similarity_frames", self.history))
         except (KeyError, TypeError, ValueError):
-            raise CheckpointError(f"{self.policy_dir}: config.json has no thresholds.success") from None
+            raise CheckpointError(f"{self.policy_dir}: config.json needs thresholds.success (a number) and, if given, "
+                                  "thresholds.similarity_frames (an integer)") from None
         self.encoder = encoder
         if encoder is None and self.mode == "image" and load_image_encoder:
             info = self.meta.get("encoder") or {}
@@ -142,5 +145,5 @@ class Navigator:
         else:
             self._stack = torch.cat([self._stack[:, 1:], f[:, None]], dim=1)
         command = self.runtime.act(self._stack, self._goal)[0]
-        self.last_similarity = float(similarity(self._stack, self._goal)[0])
+        self.last_similarity = float(similarity(self._stack[:, -self.runtime.similarity_frames:], self._goal)[0])
         return command, self.last_similarity >= self.runtime.success_threshold

@@ -23,7 +23,8 @@ Success, after each executed step (the state the action arrives in, as the train
 - ground truth: within evaluate.success_distance metres and evaluate.success_heading_deg
   of the goal pose (`relabel.pose_reached`); the episode ends at the first one;
 - similarity proxy (the paper's, for real robots): S(stack, goal) = mean_h cos(f_h, g)
-  over the stacked encoder features >= the success threshold; its first step is recorded.
+  over the newest similarity_frames stacked encoder features (the training reward's,
+  train.reward_history) >= the success threshold; its first step is recorded.
   Proxy success = the proxy fired by the episode's end. Agreement = share of episodes
   where both say the same.
 Episodes that never succeed run `evaluate.max_steps` steps. time = steps / control_hz;
@@ -382,7 +383,7 @@ class Evaluator:
             center = center if bool(torch.any(center != 0)) else None
             encoder = self.encoder(stats["encoder"])
             self._goals_proxy = Proxy(lambda frames, poses: embed_frames(encoder, frames, center),
-                                      float(stats["success_threshold"]), self.params.train.history)
+                                      float(stats["success_threshold"]), self.params.train.similarity_frames)
         return self._goals_proxy
 
     def runtime(self, policy_dir: Path) -> PolicyRuntime:
@@ -400,7 +401,7 @@ class Evaluator:
         runtime = self.runtime(Path(policy_dir))
         policy = checkpoint_policy(runtime, name)
         if runtime.mode == "image":  # the artifact's own proxy, as Navigator computes it
-            return policy, Proxy(policy.features, runtime.success_threshold, runtime.history)
+            return policy, Proxy(policy.features, runtime.success_threshold, runtime.similarity_frames)
         return policy, self.goals_proxy()
 
     def prepared(self, policy_dir: Path | None, name: str = "policy") -> PreparedPolicy:

@@ -24,7 +24,8 @@ future f_{min(t+k, T)} with P(K=k) = p^(k-1) (1-p), k >= 1, inside the same epis
 Reward: the scored state is s_{t+1}, the state the action arrives in, so the reward depends
 on a_t ("the reward for arriving"); with n = 1, r = done = 1 when
 
-    similarity:   S(s_{t+1}, g) = mean_h cos(f_h, g) over the H stacked frames of s_{t+1} >= delta
+    similarity:   S(s_{t+1}, g) = mean_h cos(f_h, g) over the newest R frames of s_{t+1} >= delta
+                  (R = min(train.reward_history, H): a longer state need not blur the reward)
     ground_truth: pose_{t+1} within train.gt_distance metres and train.gt_heading_deg of the
                   goal frame's pose.
 
@@ -164,7 +165,7 @@ class HindsightSampler:
         return t, critic_goals(t, self.data, self.cfg, self.gen), uniform_goals(batch_size, self.data.goal_index, self.gen)
 
     def reward(self, t: torch.Tensor, next_frames: torch.Tensor, goal_idx: torch.Tensor) -> torch.Tensor:
-        """r(s_{t+1}, g) in {0, 1} as float [B]; next_frames [B, H]: the indices of s_{t+1}."""
+        """r(s_{t+1}, g) in {0, 1} as float [B]; next_frames [B, R]: the newest R frames of s_{t+1}."""
         feat = self.data.feat
         if self.cfg.reward == "ground_truth":
             pose = self.data.pose
@@ -177,7 +178,7 @@ class HindsightSampler:
         """gamma^(j-1) for the first j in 1..n whose s_{t+j} reaches the goal, else 0 (float [B])."""
         r = torch.zeros(t.shape, device=t.device)
         for j in range(1, self.n_step + 1):
-            hit = self.reward(t + j - 1, stack_indices(t + j, self.data.ep_start, self.cfg.history), goal_idx)
+            hit = self.reward(t + j - 1, stack_indices(t + j, self.data.ep_start, self.cfg.similarity_frames), goal_idx)
             r = torch.where(r > 0, r, hit * self.cfg.gamma ** (j - 1))
         return r
 

@@ -45,6 +45,7 @@ def policy_meta(params, data) -> dict:
         "reward": cfg.reward,
         "encoder": data.encoder,
         "thresholds": {"reward": data.reward_threshold, "success": data.success_threshold,
+                       "similarity_frames": cfg.similarity_frames,
                        "gt_distance": cfg.gt_distance, "gt_heading_deg": cfg.gt_heading_deg},
         "robot": {k: getattr(robot, k) for k in ("vx_max", "vy_max", "w_max", "control_hz", "smooth_hz")},
         "world": params.world.name,

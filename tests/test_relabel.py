@@ -105,8 +105,10 @@ def test_stacks_repeat_the_first_frame_at_episode_starts(tmp_path):
     assert torch.equal(b.goal[0], f[s + 3]) and torch.equal(b.action[0], data.actions[s])
 
 
-def test_similarity_reward_and_done_follow_the_threshold_on_the_next_state(tmp_path):
-    params, data, x = corridor(tmp_path, critic_future=0.5, critic_uniform=0.5)
+@pytest.mark.parametrize("history,reward_history,scored", [(4, 4, 4), (4, 2, 2), (2, 4, 2)])
+def test_similarity_reward_and_done_follow_the_threshold_on_the_next_state(tmp_path, history, reward_history, scored):
+    params, data, x = corridor(tmp_path, critic_future=0.5, critic_uniform=0.5, history=history,
+                               reward_history=reward_history)
     sampler = HindsightSampler(data, params.train)
     torch.manual_seed(0)
     t, g, ga = sampler.sample_indices(4000)
@@ -114,7 +116,8 @@ def test_similarity_reward_and_done_follow_the_threshold_on_the_next_state(tmp_p
     b = sampler.sample(4000)
     emb = features(x)  # the stored features, recomputed independently
     ep_start = data.ep_start.numpy()
-    nxt = np.maximum(t.numpy()[:, None] + 1 - np.arange(3, -1, -1), ep_start[t.numpy()][:, None])
+    # the newest `scored` frames of s_{t+1}: min(reward_history, history)
+    nxt = np.maximum(t.numpy()[:, None] + 1 - np.arange(scored - 1, -1, -1), ep_start[t.numpy()][:, None])
     sim = (emb[nxt] * emb[g.numpy()][:, None]).sum(-1).mean(-1)  # S(s_{t+1}, g)
     expect = (sim >= data.reward_threshold).astype(np.float32)
     clear = np.abs(sim - data.reward_threshold) > 1e-3  # fp16 storage may flip exact ties

@@ -141,7 +141,8 @@ def test_missing_checkpoints_are_named(corridor, capsys):
     assert "data/train/checkpoints" in capsys.readouterr().err
 
 
-def test_artifact_round_trips_through_navigator(tmp_path):
+@pytest.mark.parametrize("similarity_frames", [None, 1])
+def test_artifact_round_trips_through_navigator(tmp_path, similarity_frames):
     cfg = EncodeConfig(model="random-cnn", feature="grid", grid=2, input_height=32, input_width=32, seed=3)
     encoder = load_encoder(cfg)
     dim = encoder.info["dim"]
@@ -151,8 +152,10 @@ def test_artifact_round_trips_through_navigator(tmp_path):
     emb, _ = encoder.encode(np.concatenate([frames, goal[None]]))
     center = emb.mean(axis=0)
     actor = _actor(dim, seed=7)
-    ckpt = save_policy(tmp_path / "data/train/checkpoints/step_000010", actor,
-                       _meta(10, dim, encoder.info, center=center))
+    meta = _meta(10, dim, encoder.info, center=center)
+    if similarity_frames is not None:  # the proxy scores the newest frames only (absent: the whole stack)
+        meta["thresholds"]["similarity_frames"] = similarity_frames
+    ckpt = save_policy(tmp_path / "data/train/checkpoints/step_000010", actor, meta)
     shipped = fqe_select.ship(ckpt, tmp_path / "data/select/policy")
 
     # By hand: float16-rounded embeddings (as the shards store them), centred, stacked
@@ -169,7 +172,7 @@ def test_artifact_round_trips_through_navigator(tmp_path):
             direct = actor(stack.reshape(1, -1), feats[-1:])[0].numpy()
         np.testing.assert_allclose(command, expected, atol=1e-6)
         np.testing.assert_allclose(command, direct, atol=1e-6)
-        s = float((stack @ feats[-1]).mean())
+        s = float((stack[-(similarity_frames or HISTORY):] @ feats[-1]).mean())
         assert nav.last_similarity == pytest.approx(s, abs=1e-5)
         assert reached == (s >= meta["thresholds"]["success"])
         assert command.dtype == np.float32 and np.all(np.abs(command) <= 1)

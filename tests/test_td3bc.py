@@ -216,7 +216,8 @@ def test_nan_in_a_batch_stops_training_and_keeps_the_last_good_checkpoint(tmp_pa
 def test_train_stage_writes_checkpoints_curves_and_metrics(tmp_path, monkeypatch):
     from stages import distance, train as stage
 
-    write_corridor(tmp_path, {"a": 2, "b": 1}, length=40, train=dict(SMALL, steps=20, save_every=10, log_every=5),
+    write_corridor(tmp_path, {"a": 2, "b": 1}, length=40,
+                   train=dict(SMALL, steps=20, save_every=10, log_every=5, reward_history=2),
                    distance=dict(dim=4, steps=10, width=16, batch_size=32))
     monkeypatch.chdir(tmp_path)
     (tmp_path / "data/train/checkpoints/step_999999").mkdir(parents=True)  # stale, from an earlier run
@@ -231,6 +232,7 @@ def test_train_stage_writes_checkpoints_curves_and_metrics(tmp_path, monkeypatch
     assert curve[0].split("\t")[:2] == ["step", "critic_loss"] and len(curve) == 1 + 4
     _, meta = load_policy(tmp_path / "data/train/checkpoints/step_000020")
     assert meta["thresholds"]["reward"] == 0.9 and meta["robot"]["control_hz"] == 2.0 and meta["mode"] == "image"
+    assert meta["thresholds"]["similarity_frames"] == 2  # train.reward_history rides along to the run-time proxy
     policy, meta = load_policy(tmp_path / "data/train/checkpoints/step_000020")
     assert isinstance(policy, CriticChoice) and meta["candidates"] == 256  # the critic chooses at run time
     assert policy.spec.embedding == 4 and policy.spec.feature_dim == 16  # the embedding rides in front of the actor
