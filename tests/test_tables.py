@@ -170,3 +170,26 @@ def test_a_named_block_takes_the_table_and_leaves_the_ladder(tmp_path, monkeypat
     doc = (tmp_path / "README.md").read_text()
     assert "old exp-table" in doc and "old ladder" in doc and "old day" not in doc
     assert "| wide | train.steps=20 |" in doc
+
+
+def test_seed_pairs_pairs_arms_seed_by_seed_and_refuses_a_seed_run_twice():
+    import seed_pairs
+
+    def run(name, history, seed, sr):
+        params = {**BASE, "train": {"mode": "image", "steps": 10, "history": history, "seed": seed}}
+        return {"name": name, "revs": [_rev(name, params, {**EVAL, "success_rate": sr, "stl": sr / 2}, name=name)]}
+
+    commit = _rev("abc1234", BASE, None, name="main")
+    commit["experiments"] = [run("h4-s1", 4, 1, 0.20), run("h4-s2", 4, 2, 0.30),
+                             run("h8-s1", 8, 1, 0.25), run("h8-s2", 8, 2, 0.45), run("h8-s3", 8, 3, 0.9)]
+    table = seed_pairs.arms([commit], ["train.history"])
+    assert list(table) == [(4,), (8,)] and sorted(table[(8,)]) == [1, 2, 3]
+    text = seed_pairs.markdown(table, ["train.history"])
+    h4, h8 = text.splitlines()[2:]
+    assert "| 4 | 2 | 25.0% (7.1%) | 12.5% (3.5%) |" in h4 and h4.endswith("| - |")
+    # paired over seeds 1 and 2 only: differences +5 and +15 points, mean +10, SE 5
+    assert h8.endswith("| +10.0% (5.0%, +2.0, 2) |") and "3: 90.0%" in h8
+    commit["experiments"].append(run("h8-s2-again", 8, 2, 0.1))
+    with pytest.raises(SystemExit, match="'h8-s2' and 'h8-s2-again'.*--only"):
+        seed_pairs.arms([commit], ["train.history"])
+    assert sorted(seed_pairs.arms([commit], ["train.history"], only="^h8-s2-again$")[(8,)]) == [2]
