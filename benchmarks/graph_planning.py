@@ -160,7 +160,7 @@ def main() -> None:
         graph = FrameGraph(phi(feat), data.ep_end, args.neighbours, args.radius, args.hop_cost)
     quality = graph_quality(graph, data.pose.numpy(), evaluator.world)
     shipped = checkpoint_policy(runtime, "shipped")
-    proxy = Proxy(shipped.features, runtime.success_threshold, runtime.history)
+    proxy = Proxy(shipped.features, runtime.success_threshold, runtime.similarity_frames)
     runs = [("the artifact as shipped", runtime.act)]
     runs += [(f"subgoal, lookahead {L:g}", subgoal_policy(graph, phi, feat, runtime.act, L)) for L in args.lookahead]
     runs += [(f"replay of recorded actions, lookahead {L:g}", replay_policy(graph, phi, data.actions.numpy(), L))
