@@ -203,6 +203,21 @@ def markdown(rows: list[dict[str, str]]) -> str:
     return "\n".join(lines + _notes("\n".join(lines))) + "\n"
 
 
+def load_exp_show(path: Path | None, num: int = 1) -> list[dict]:
+    """A saved `dvc exp show --json` (path), or its live output over the last `num` commits."""
+    if path:
+        text = path.read_text()
+    else:
+        text = subprocess.run(["dvc", "exp", "show", "--json", "-n", str(num)], check=True, capture_output=True, text=True).stdout
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SystemExit(f"{path or 'dvc exp show --json'}: not JSON ({exc})") from None
+    if not isinstance(data, list):
+        raise SystemExit(f"{path or 'dvc exp show --json'}: expected a JSON list of commits")
+    return data
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", type=Path, help="a saved `dvc exp show --json` (default: run it)")
@@ -213,16 +228,7 @@ def main() -> None:
                     help=f"with --readme, the README block for the experiment table; a block other than {MARKER} "
                          "(e.g. one session's saved runs) leaves the ladder as it is")
     args = ap.parse_args()
-    if args.json:
-        text = args.json.read_text()
-    else:
-        text = subprocess.run(["dvc", "exp", "show", "--json", "-n", str(args.num)], check=True, capture_output=True, text=True).stdout
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SystemExit(f"{args.json or 'dvc exp show --json'}: not JSON ({exc})") from None
-    if not isinstance(data, list):
-        raise SystemExit(f"{args.json or 'dvc exp show --json'}: expected a JSON list of commits")
+    data = load_exp_show(args.json, args.num)
     table, ladder = markdown(rows_from_exp_show(data)), ladder_markdown(data)
     print(table, ladder, sep="\n")
     if args.readme:

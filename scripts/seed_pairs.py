@@ -1,7 +1,8 @@
 """Compare arms of `dvc exp` runs over training seeds, paired seed by seed.
 
     python scripts/seed_pairs.py --by train.history --only 'ws-seed|h8r4|workspace'
-    python scripts/seed_pairs.py --json benchmarks/results/exp_show_2026-12-20b.json --by train.history
+    python scripts/seed_pairs.py --json benchmarks/results/exp_show_2026-12-20b.json --by train.history \
+        --readme seed-pairs-2026-12-20      # ... and rewrites that README block
 
 One seed moves a run here by over 20 points of success rate, so one run per choice says little.
 Runs are grouped into arms by the values of the `--by` parameters, and within an arm by
@@ -15,15 +16,15 @@ whose code differed under the same parameters). Two runs of one arm and seed are
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import statistics
-import subprocess
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from exp_table import runs  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from exp_table import load_exp_show, runs  # noqa: E402
+from machine import replace_block  # noqa: E402
 
 
 def arms(data: list[dict], by: list[str], seed_key: str = "train.seed",
@@ -73,19 +74,15 @@ def main() -> None:
     ap.add_argument("--by", action="append", required=True, help="a parameter that tells the arms apart (repeatable)")
     ap.add_argument("--seed", default="train.seed", help="the parameter that pairs the runs")
     ap.add_argument("--only", help="keep only runs whose names match this regular expression")
+    ap.add_argument("--readme", metavar="BLOCK", help="also write the table into this README.md block")
     args = ap.parse_args()
-    if args.json:
-        try:
-            data = json.loads(args.json.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise SystemExit(f"{args.json}: expected the output of `dvc exp show --json` ({exc})") from None
-    else:
-        data = json.loads(subprocess.run(["dvc", "exp", "show", "--json", "-n", str(args.num)], check=True,
-                                         capture_output=True, text=True).stdout)
-    table = arms(data, args.by, args.seed, args.only)
+    table = arms(load_exp_show(args.json, args.num), args.by, args.seed, args.only)
     if not table:
         raise SystemExit("no evaluated runs matched")
-    print(markdown(table, args.by))
+    text = markdown(table, args.by)
+    print(text)
+    if args.readme:
+        replace_block(Path("README.md"), args.readme, text)
 
 
 if __name__ == "__main__":
