@@ -79,7 +79,7 @@ distance:               # the distance embedding of frames, learned before train
 train:
   mode: image           # image | state (ground-truth pose features, diagnostic)
   reward: similarity    # similarity | ground_truth (diagnostic)
-  history: 4
+  history: 8            # stacked frames per state (4 s at 2 Hz)
   reward_history: 4     # similarity reward / success proxy: the newest min(this, history) frames
   steps: 10000          # rung 1 (pose + true reward) SR 0.14/0.50/0.72/0.68 at 3k/6k/9k/12k steps
   batch_size: 256
