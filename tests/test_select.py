@@ -17,9 +17,9 @@ import pytest
 import torch
 import yaml
 
-from minav_core.checkpoint import load_policy, save_policy
+from minav_core.checkpoint import CheckpointError, load_policy, save_policy
 from minav_core.config import EncodeConfig
-from minav_core.deploy import Navigator
+from minav_core.deploy import Navigator, PolicyRuntime
 from minav_core.encoders import load_encoder
 from minav_core.goals import apply_center
 from minav_core.policy import Actor, ActorSpec
@@ -184,3 +184,11 @@ def test_artifact_round_trips_through_navigator(tmp_path, similarity_frames):
     # Reaching the goal: the goal image itself, held for a full history, scores S = 1.
     nav.reset()
     assert nav.act(goal, goal)[1] is True
+
+
+@pytest.mark.parametrize("thresholds", [{"reward": 0.9}, {"reward": 0.9, "success": 0.9, "similarity_frames": "four"}])
+def test_an_artifact_without_a_usable_success_test_fails_naming_its_directory(tmp_path, thresholds):
+    policy = save_policy(tmp_path / "policy", _actor(len(CENTRES), seed=0),
+                         {**_meta(10, len(CENTRES), {"id": "corridor-bumps"}), "thresholds": thresholds})
+    with pytest.raises(CheckpointError, match=rf"{policy}: config.json needs thresholds.success .*similarity_frames"):
+        PolicyRuntime(policy, load_image_encoder=False)
