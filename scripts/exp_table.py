@@ -7,7 +7,8 @@
 
 refs/exps live in the checkout that ran them (a new clone has none), so a session's runs are kept
 as a saved `dvc exp show --json` under benchmarks/results/ and their table in a block of its own
-(`--block`: only that experiment table is rewritten, never the ladder), regenerable from the file.
+(`--block`: only that experiment table is rewritten, and the ladder only into a block named by
+`--ladder-block`), regenerable from the file.
 
 The experiment table has one row per experiment, one for the workspace (the last `dvc repro`)
 and one for the baseline commit when its metrics are in git: the parameters each changed from
@@ -227,12 +228,15 @@ def main() -> None:
     ap.add_argument("--block", default=MARKER,
                     help=f"with --readme, the README block for the experiment table; a block other than {MARKER} "
                          "(e.g. one session's saved runs) leaves the ladder as it is")
+    ap.add_argument("--ladder-block", help=f"with --readme, the README block for the ladder (default: {LADDER_MARKER} "
+                                           f"when --block is {MARKER}, else none), e.g. one session's ladder")
     args = ap.parse_args()
     data = load_exp_show(args.json, args.num)
     table, ladder = markdown(rows_from_exp_show(data)), ladder_markdown(data)
     print(table, ladder, sep="\n")
     if args.readme:
-        blocks = [(args.block, table)] + ([(LADDER_MARKER, ladder)] if args.block == MARKER else [])
+        ladder_block = args.ladder_block or (LADDER_MARKER if args.block == MARKER else None)
+        blocks = [(args.block, table)] + ([(ladder_block, ladder)] if ladder_block else [])
         for marker, text in blocks:
             replace_block(Path("README.md"), marker, text)
         print(f"README.md: {' and '.join(m for m, _ in blocks)} block(s) rewritten", file=sys.stderr)

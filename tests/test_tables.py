@@ -160,7 +160,8 @@ def variant_world(params: dict, world: str) -> dict:
 def test_a_named_block_takes_the_table_and_leaves_the_ladder(tmp_path, monkeypatch):
     commit = _rev("abc1234", BASE, None, name="main")
     commit["experiments"] = [{"name": "wide", "revs": [_rev("e1", {**BASE, "train": {"mode": "image", "steps": 20}},
-                                                            EVAL, name="wide")]}]
+                                                            EVAL, name="wide")]},
+                             {"name": "maze", "revs": [_rev("e2", variant_world(BASE, "medium"), EVAL, name="maze")]}]
     (tmp_path / "exps.json").write_text(json.dumps([commit]))
     readme = "\n".join(f"<!-- {m}:begin -->\nold {m}\n<!-- {m}:end -->" for m in ("exp-table", "ladder", "day")) + "\n"
     (tmp_path / "README.md").write_text(readme)
@@ -170,6 +171,14 @@ def test_a_named_block_takes_the_table_and_leaves_the_ladder(tmp_path, monkeypat
     doc = (tmp_path / "README.md").read_text()
     assert "old exp-table" in doc and "old ladder" in doc and "old day" not in doc
     assert "| wide | train.steps=20 |" in doc
+    monkeypatch.setattr(sys, "argv", ["exp_table.py", "--json", "exps.json", "--readme", "--block", "day",
+                                      "--ladder-block", "day-ladder"])
+    with pytest.raises(SystemExit, match="day-ladder"):  # a ladder block the README lacks is named
+        exp_table.main()
+    (tmp_path / "README.md").write_text(doc + "<!-- day-ladder:begin -->\nold\n<!-- day-ladder:end -->\n")
+    exp_table.main()
+    doc = (tmp_path / "README.md").read_text()
+    assert "old ladder" in doc and "| 50.0% / 25.0% |" in doc.split("day-ladder:begin")[1]  # the maze run's cell
 
 
 def test_seed_pairs_pairs_arms_seed_by_seed_and_refuses_a_seed_run_twice():
