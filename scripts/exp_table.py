@@ -227,7 +227,7 @@ def main() -> None:
     ap.add_argument("--readme", action="store_true", help="rewrite the exp-table and ladder blocks of README.md")
     ap.add_argument("--block", default=MARKER,
                     help=f"with --readme, the README block for the experiment table; a block other than {MARKER} "
-                         "(e.g. one session's saved runs) leaves the ladder as it is")
+                         "(e.g. one session's saved runs) leaves the ladder block as it is (see --ladder-block)")
     ap.add_argument("--ladder-block", help=f"with --readme, the README block for the ladder (default: {LADDER_MARKER} "
                                            f"when --block is {MARKER}, else none), e.g. one session's ladder")
     args = ap.parse_args()
