@@ -56,13 +56,15 @@ def joint_obs(data, t: torch.Tensor, goal: torch.Tensor, history: int) -> torch.
     return torch.cat([data.feat[stack_indices(t, data.ep_start, history)].float().flatten(1), data.feat[goal].float()], 1)
 
 
-def train(params, overrides: dict, steps: int):
+def train(params, overrides: dict, steps: int, data=None):
+    """A TD3BC trainer after `steps` updates on the train config with `overrides`, on `data`
+    (default: the dataset that config loads); returns it, the data and the seconds taken."""
     from minav_core.dataset import load_offline_data
     from minav_core.relabel import HindsightSampler
     from minav_core.td3bc import TD3BC, train_loop
 
     p = params.model_copy(update={"train": params.train.model_copy(update={**overrides, "steps": steps})})
-    data = load_offline_data(p)
+    data = load_offline_data(p) if data is None else data
     trainer = TD3BC(p.train, data.feature_dim, "cpu")
     t0 = time.perf_counter()
     train_loop(trainer, HindsightSampler(data, p.train).sample, steps, save_every=steps, log_every=p.train.log_every)

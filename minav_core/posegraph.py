@@ -1,0 +1,197 @@
+"""A map of the recorded frames from odometry and visual loop closures (a pose graph).
+
+Nodes are the frames' poses (x, y, yaw) in one map frame. Edges are each recorded step's
+odometry (the next pose in the axes of the current one) and visual loop closures: frame pairs
+whose centred embeddings are near-identical, and stay so one step before and one step after,
+taken as the same pose. Episodes start anywhere and odometry stops at their ends, so closures
+alone tie them together: each episode's odometry chain is placed rigidly, one episode at a
+time (the one with most closures to those already placed, by a least-squares fit of the
+closures' positions), then all poses are optimized jointly (L-BFGS): squared odometry residuals
+plus a Cauchy loss on the closures, which keeps the few false ones from pulling the map apart.
+The map is unique up to a rigid motion; ground truth, where there is one, only measures it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    closure_similarity: float = 0.93  # cosine of a closure's pair
+    closure_verify: float = 0.85  # cosine both step neighbours of the pair must keep
+    closure_min_gap: int = 20  # frames of one episode closer than this in time never close
+    odometry_sigma: tuple[float, float, float] = (0.02, 0.02, 0.03)  # m, m, rad per step
+    closure_sigma: float = 0.3  # m (and rad for the heading): a closure's scale in the Cauchy loss
+    iterations: int = 100  # L-BFGS steps of up to 50 evaluations each
+
+
+@dataclass
+class PoseGraphMap:
+    poses: torch.Tensor  # [N, 3] float64 map poses (x, y, yaw)
+    closures: torch.Tensor  # [C, 2] int64 frame pairs taken as the same place
+    unplaced_episodes: int  # episodes without a closure to the others (left at their own origin)
+
+
+def wrap(angle: torch.Tensor) -> torch.Tensor:
+    return torch.atan2(torch.sin(angle), torch.cos(angle))
+
+
+def relative_pose(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Pose b in the axes of pose a ([..., 3] each)."""
+    dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    c, s = torch.cos(a[..., 2]), torch.sin(a[..., 2])
+    return torch.stack([c * dx + s * dy, -s * dx + c * dy, wrap(b[..., 2] - a[..., 2])], -1)
+
+
+def compose(a: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """The pose reached from a by the relative motion z (the inverse of relative_pose)."""
+    c, s = torch.cos(a[..., 2]), torch.sin(a[..., 2])
+    return torch.stack([a[..., 0] + c * z[..., 0] - s * z[..., 1], a[..., 1] + s * z[..., 0] + c * z[..., 1],
+                        wrap(a[..., 2] + z[..., 2])], -1)
+
+
+def odometry_steps(ep_end: torch.Tensor) -> torch.Tensor:
+    """Frames t whose successor t + 1 lies in the same episode (the odometry edges' tails)."""
+    t = torch.arange(ep_end.numel())
+    return t[t < ep_end]
+
+
+def simulated_odometry(pose: torch.Tensor, ep_end: torch.Tensor, relative_noise: float = 0.05,
+                       seed: int = 0) -> torch.Tensor:
+    """Wheel odometry of the simulated robot: each step's true relative motion [M, 3], its
+    translation and rotation scaled by 1 + N(0, relative_noise) per component, plus N(0, 5 mm)
+    and N(0, 0.01 rad) (rows follow odometry_steps)."""
+    t = odometry_steps(ep_end)
+    z = relative_pose(pose[t].double(), pose[t + 1].double())
+    g = torch.Generator().manual_seed(seed)
+    scale = 1 + relative_noise * torch.randn(z.shape, generator=g, dtype=torch.float64)
+    floor = torch.randn(z.shape, generator=g, dtype=torch.float64) * torch.tensor([0.005, 0.005, 0.01], dtype=torch.float64)
+    return z * scale + floor
+
+
+def visual_closures(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, cfg: GraphConfig,
+                    chunk: int = 2048) -> torch.Tensor:
+    """Pairs (i < j) [C, 2] with cos(f_i, f_j) >= closure_similarity and cos(f_{i-1}, f_{j-1}),
+    cos(f_{i+1}, f_{j+1}) >= closure_verify, all four neighbours inside their episodes; rows of
+    one episode closer than closure_min_gap steps are never a closure (they are odometry's)."""
+    f = feat.float()
+    n = f.shape[0]
+    idx = torch.arange(n)
+    inner = (idx > ep_start) & (idx < ep_end)  # both step neighbours exist
+    prev, nxt = f[(idx - 1).clamp(min=0)], f[(idx + 1).clamp(max=n - 1)]
+    pairs = []
+    for a in range(0, n, chunk):
+        rows = idx[a:a + chunk]
+        ok = (f[rows] @ f.T >= cfg.closure_similarity) & (prev[rows] @ prev.T >= cfg.closure_verify)
+        ok &= nxt[rows] @ nxt.T >= cfg.closure_verify
+        ok &= inner[rows, None] & inner[None, :] & (idx[None, :] > rows[:, None])
+        ok &= ~((ep_start[rows, None] == ep_start[None, :]) & (idx[None, :] - rows[:, None] < cfg.closure_min_gap))
+        i, j = ok.nonzero(as_tuple=True)
+        pairs.append(torch.stack([rows[i], j], 1))
+    return torch.cat(pairs)
+
+
+def odometry_chains(z: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor) -> torch.Tensor:
+    """Each episode's poses integrated from its own origin [N, 3] (z rows follow odometry_steps)."""
+    chains = np.zeros((ep_start.numel(), 3))
+    zz = z.numpy()
+    for row, t in enumerate(odometry_steps(ep_end).tolist()):
+        x, y, yaw = chains[t]
+        dx, dy, dyaw = zz[row]
+        c, s = math.cos(yaw), math.sin(yaw)
+        chains[t + 1] = (x + c * dx - s * dy, y + s * dx + c * dy, math.atan2(math.sin(yaw + dyaw), math.cos(yaw + dyaw)))
+    return torch.from_numpy(chains)
+
+
+def fit_rigid(src: torch.Tensor, dst: torch.Tensor, rounds: int = 3) -> torch.Tensor:
+    """The rotation + translation (tx, ty, theta) taking points src [K, 2] onto dst [K, 2] in least
+    squares, refitted `rounds` times without the pairs beyond 3 median residuals (at least 0.3 m)."""
+    keep = torch.ones(src.shape[0], dtype=torch.bool)
+    for _ in range(rounds):
+        a, b = src[keep], dst[keep]
+        ma, mb = a.mean(0), b.mean(0)
+        h = (a - ma).T @ (b - mb)
+        theta = math.atan2(float(h[0, 1] - h[1, 0]), float(h[0, 0] + h[1, 1]))
+        rot = torch.tensor([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]], dtype=src.dtype)
+        shift = mb - rot @ ma
+        residual = (src @ rot.T + shift - dst).norm(dim=1)
+        keep = residual <= max(3 * float(residual[keep].median()), 0.3)
+    return torch.tensor([float(shift[0]), float(shift[1]), theta], dtype=torch.float64)
+
+
+def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.Tensor) -> tuple[torch.Tensor, int]:
+    """Chains moved into one frame, greedily: start from the episode with most closures, then
+    always the one with most closures to those placed. Returns the poses and the number of
+    episodes no closure reaches (left where their own chain puts them)."""
+    n_ep = int(episode.max()) + 1
+    ea, eb = episode[closures[:, 0]], episode[closures[:, 1]]
+    cross = ea != eb
+    counts = torch.zeros(n_ep, n_ep, dtype=torch.long)
+    counts.index_put_((ea[cross], eb[cross]), torch.ones(int(cross.sum()), dtype=torch.long), accumulate=True)
+    counts = counts + counts.T
+    placed = torch.zeros(n_ep, dtype=torch.bool)
+    placed[int(counts.sum(1).argmax())] = True
+    poses, unplaced = chains.clone(), 0
+    while not bool(placed.all()):
+        links = counts[:, placed].sum(1).masked_fill(placed, -1)
+        e = int(links.argmax())
+        placed[e] = True
+        if int(links[e]) == 0:
+            unplaced += 1
+            continue
+        here = (ea == e) & placed[eb] & (eb != e)
+        there = (eb == e) & placed[ea] & (ea != e)
+        mine = torch.cat([closures[here, 0], closures[there, 1]])
+        theirs = torch.cat([closures[here, 1], closures[there, 0]])
+        move = fit_rigid(chains[mine, :2], poses[theirs, :2])
+        rows = episode == e
+        poses[rows] = compose(move.expand(int(rows.sum()), 3), chains[rows])
+    return poses, unplaced
+
+
+def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.Tensor,
+                   cfg: GraphConfig) -> torch.Tensor:
+    """Poses minimizing sum ||(relative_pose(x_t, x_{t+1}) - z_t) / sigma_odo||^2
+    + sum log(1 + (||p_i - p_j||^2 + wrap(yaw_i - yaw_j)^2) / sigma_c^2) over the closures."""
+    x = init.clone().requires_grad_(True)
+    sigma = torch.tensor(cfg.odometry_sigma, dtype=torch.float64)
+    ci, cj = closures[:, 0], closures[:, 1]
+    opt = torch.optim.LBFGS([x], lr=1, max_iter=50, history_size=20, line_search_fn="strong_wolfe")
+
+    def loss() -> torch.Tensor:
+        opt.zero_grad()
+        r = relative_pose(x[t], x[t + 1]) - z
+        r = torch.cat([r[:, :2], wrap(r[:, 2:])], 1) / sigma
+        c = ((x[ci, :2] - x[cj, :2]).pow(2).sum(1) + wrap(x[ci, 2] - x[cj, 2]).pow(2)) / cfg.closure_sigma ** 2
+        total = r.pow(2).sum() + torch.log1p(c).sum()
+        total.backward()
+        return total
+
+    for _ in range(cfg.iterations):
+        opt.step(loss)
+    return x.detach()
+
+
+def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, odometry: torch.Tensor,
+              cfg: GraphConfig = GraphConfig()) -> PoseGraphMap:
+    """The pose-graph map of N frames: features [N, D] (centred, unit norm), episode bounds [N],
+    odometry [M, 3] on the rows of odometry_steps(ep_end)."""
+    t = odometry_steps(ep_end)
+    if odometry.shape != (t.numel(), 3):
+        raise ValueError(f"odometry has shape {list(odometry.shape)}, expected [{t.numel()}, 3] (one row per step)")
+    closures = visual_closures(feat, ep_start, ep_end, cfg)
+    episode = torch.unique(ep_start, return_inverse=True)[1]
+    init, unplaced = place_episodes(odometry_chains(odometry.double(), ep_start, ep_end), episode, closures)
+    return PoseGraphMap(optimize_graph(init, t, odometry.double(), closures, cfg), closures, unplaced)
+
+
+def aligned_errors(map_pose: torch.Tensor, true_pose: torch.Tensor) -> torch.Tensor:
+    """Per-frame position errors [N] after the rigid motion that best fits the map onto the truth."""
+    move = fit_rigid(map_pose[:, :2].double(), true_pose[:, :2].double(), rounds=1)
+    moved = compose(move.expand(map_pose.shape[0], 3), map_pose.double())
+    return (moved[:, :2] - true_pose[:, :2].double()).norm(dim=1)
