@@ -36,8 +36,49 @@ from localization_bound import train  # noqa: E402
 from machine import describe_machine, publish  # noqa: E402
 
 
+class TrackedPose:
+    """The evaluator's features for a policy on map poses, localized by a MapLocalizer: at each
+    announced step the robots' odometry (simulated: their true motion since the last step, read
+    as the recording's odometer reads it) moves their estimates and their frames correct them;
+    goal images, never announced, take the map pose of their most similar recorded frame."""
+
+    def __init__(self, embed, bank, map_pose, norm: dict, noise: float, cfg=None):
+        from minav_core.localize import LocalizerConfig
+
+        self.embed, self.bank, self.map_pose, self.norm, self.noise = embed, bank, map_pose, norm, noise
+        self.cfg = cfg or LocalizerConfig()
+        self.pending, self.localizer, self.last = None, None, None
+        self.gen = torch.Generator()
+
+    def reseed(self, chunk: int) -> None:
+        self.gen.manual_seed(chunk)
+
+    def rows(self, rows: np.ndarray, start: bool) -> None:
+        self.pending = (torch.from_numpy(rows), start)
+
+    def __call__(self, frames, poses) -> torch.Tensor:
+        from minav_core.localize import MapLocalizer
+        from minav_core.policy import pose_features
+        from minav_core.posegraph import noisy_motion, relative_pose
+
+        feat = self.embed(frames)
+        if self.pending is None:
+            return pose_features(MapLocalizer(self.bank, self.map_pose, 0, self.cfg).retrieve(feat).float(), self.norm)
+        (rows, start), self.pending = self.pending, None
+        true = torch.from_numpy(np.asarray(poses)).double()
+        if start:
+            self.localizer, self.last = MapLocalizer(self.bank, self.map_pose, len(rows), self.cfg), true.clone()
+            est = self.localizer.reset(rows, feat)
+        else:
+            odometry = noisy_motion(relative_pose(self.last[rows], true), self.noise, self.gen)
+            self.last[rows] = true
+            est = self.localizer.update(rows, feat, odometry)
+        return pose_features(est.float(), self.norm)
+
+
 def retrieval_policy(name: str, trainer, candidates: int, history: int, locate):
-    """The trainer's critic's choice (or its actor alone at candidates 0) fed `locate(frames, poses)`."""
+    """The trainer's critic's choice (or its actor alone at candidates 0) fed `locate(frames, poses)`
+    (a TrackedPose is told the rows and restarted per chunk)."""
     from minav_core.choice import CriticChoice
     from minav_core.evaluate import EvalPolicy
 
@@ -48,7 +89,14 @@ def retrieval_policy(name: str, trainer, candidates: int, history: int, locate):
         with torch.no_grad():
             return policy(stack.flatten(1).float(), goal.float()).numpy()
 
-    return EvalPolicy(name, act, locate, history, reseed=None if reset is None else lambda k: reset(stream=k))
+    def reseed(k: int) -> None:
+        if reset is not None:
+            reset(stream=k)
+        if isinstance(locate, TrackedPose):
+            locate.reseed(k)
+
+    return EvalPolicy(name, act, locate, history, reseed=reseed,
+                      rows=locate.rows if isinstance(locate, TrackedPose) else None)
 
 
 def main() -> None:

@@ -89,6 +89,9 @@ class EvalPolicy:
     features: FeatureFn | None
     history: int = 1
     reseed: Callable[[int], None] | None = None  # restart the random draws for chunk k (stochastic policies)
+    # stateful features (a localizer): told the robots (rows) and whether their episodes begin,
+    # before each of their features calls in the episodes (goal images are never announced)
+    rows: Callable[[np.ndarray, bool], None] | None = None
 
 
 @dataclass
@@ -206,6 +209,8 @@ def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, 
     x_stack = _Stacks(px, proxy.history)
     p_stack = None
     if policy.features is not None:
+        if policy.rows is not None:
+            policy.rows(np.arange(n), True)
         p_stack = _Stacks(px if share else policy.features(frames, poses), policy.history)
     traj = np.zeros((steps + 1, n, 3))
     traj[0] = poses
@@ -228,6 +233,8 @@ def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, 
         px = proxy.features(frames, poses[rows])  # one encoder batch for all active robots
         x_stack.push(rows, px)
         if p_stack is not None:
+            if policy.rows is not None:
+                policy.rows(rows, False)
             p_stack.push(rows, px if share else policy.features(frames, poses[rows]))
         s = similarity(x_stack.x[sub], goal_px[sub]).numpy()
         sim_now[rows] = s

@@ -61,17 +61,21 @@ def odometry_steps(ep_end: torch.Tensor) -> torch.Tensor:
     return t[t < ep_end]
 
 
+def noisy_motion(z: torch.Tensor, relative_noise: float, gen: torch.Generator) -> torch.Tensor:
+    """What a wheel odometer reads for the true relative motions z [M, 3]: each component scaled
+    by 1 + N(0, relative_noise), plus N(0, 5 mm) on the translation and N(0, 0.01 rad) on the turn."""
+    z = z.double()
+    scale = 1 + relative_noise * torch.randn(z.shape, generator=gen, dtype=torch.float64)
+    floor = torch.randn(z.shape, generator=gen, dtype=torch.float64) * torch.tensor([0.005, 0.005, 0.01], dtype=torch.float64)
+    return z * scale + floor
+
+
 def simulated_odometry(pose: torch.Tensor, ep_end: torch.Tensor, relative_noise: float = 0.05,
                        seed: int = 0) -> torch.Tensor:
-    """Wheel odometry of the simulated robot: each step's true relative motion [M, 3], its
-    translation and rotation scaled by 1 + N(0, relative_noise) per component, plus N(0, 5 mm)
-    and N(0, 0.01 rad) (rows follow odometry_steps)."""
+    """The simulated robot's odometry of its recorded steps [M, 3] (rows follow odometry_steps)."""
     t = odometry_steps(ep_end)
-    z = relative_pose(pose[t].double(), pose[t + 1].double())
-    g = torch.Generator().manual_seed(seed)
-    scale = 1 + relative_noise * torch.randn(z.shape, generator=g, dtype=torch.float64)
-    floor = torch.randn(z.shape, generator=g, dtype=torch.float64) * torch.tensor([0.005, 0.005, 0.01], dtype=torch.float64)
-    return z * scale + floor
+    return noisy_motion(relative_pose(pose[t].double(), pose[t + 1].double()), relative_noise,
+                        torch.Generator().manual_seed(seed))
 
 
 def visual_closures(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, cfg: GraphConfig,

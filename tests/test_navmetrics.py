@@ -125,3 +125,32 @@ def test_batched_episodes_equal_one_robot_at_a_time(room):
     cols = ["success", "steps", "path_m", "final_distance_m"]
     pd_equal = batched.episodes[cols].reset_index(drop=True).equals(single.episodes[cols].reset_index(drop=True))
     assert pd_equal, (batched.episodes[cols], single.episodes[cols])
+
+
+def test_stateful_features_are_told_their_robots(room):
+    """A localizer's features learn which robots each call is for: all rows when a chunk's
+    episodes begin, then the active ones each step (finished robots drop out); goal images
+    are encoded unannounced."""
+    import torch
+
+    from minav_core.evaluate import EvalPolicy, run_episodes
+    from minav_core.sim.robot import SimBatch
+
+    params, world, tasks, proxy = room
+    with SimBatch(world, params.robot, params.camera, n=1) as sim:
+        goal_images = sim.render_at(tasks.goal_poses)
+    calls, told = [], []
+
+    def features(frames, poses):
+        calls.append((told.pop() if told else None, len(frames)))
+        return torch.zeros(len(frames), 2)
+
+    policy = EvalPolicy("forward", lambda stack, goal: np.tile([1.0, 0.0, 0.0], (goal.shape[0], 1)), features,
+                        rows=lambda rows, start: told.append((tuple(rows), start)))
+    df = run_episodes(world, params, tasks, policy, proxy, goal_images, batch=4).episodes
+    assert calls[0] == (None, len(goal_images))  # the goal images, once
+    assert calls[1] == (((0, 1, 2, 3), True), 4)
+    steps = [c[0] for c in calls[2:]]
+    assert all(not start and len(rows) == n for (rows, start), n in zip(steps, (c[1] for c in calls[2:])))
+    assert steps[-1][0] == (2, 3)  # the robots facing away still drive at the end; the others arrived
+    assert len(steps) == params.evaluate.max_steps and list(df["success"]) == [True, True, False, False]

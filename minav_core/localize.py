@@ -1,0 +1,70 @@
+"""Run-time pose on a map of recorded frames: odometry predicts, image retrieval corrects.
+
+The map is the recorded frames' embeddings (centred, unit norm) and their map poses
+(minav_core/posegraph.py). A robot starts at the map pose of its most similar recorded
+frame. Each step its odometry moves the estimate; of the `top_k` most similar recorded
+frames, the one whose map position lies nearest that prediction corrects it by `gain` of the
+difference when within `gate` metres. A robot that finds no such frame `max_misses` steps in a
+row is lost and restarts from its most similar frame alone. Retrieval by itself (gain 1,
+top_k 1, no odometry) is the special case the estimate falls back to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from minav_core.posegraph import compose, wrap
+
+
+@dataclass(frozen=True)
+class LocalizerConfig:
+    top_k: int = 10  # recorded frames considered per step
+    gate: float = 1.0  # m: a candidate farther from the odometry prediction does not correct it
+    gain: float = 0.5  # share of the difference to the chosen candidate taken each step
+    max_misses: int = 4  # steps without a candidate within the gate before restarting from retrieval
+
+
+class MapLocalizer:
+    """Pose estimates [n, 3] (float64) of n robots on one map, updated per row."""
+
+    def __init__(self, bank: torch.Tensor, poses: torch.Tensor, n: int, cfg: LocalizerConfig = LocalizerConfig()):
+        if bank.ndim != 2 or poses.shape != (bank.shape[0], 3):
+            raise ValueError(f"map: {bank.shape[0]} embeddings need poses of shape [{bank.shape[0]}, 3], got {list(poses.shape)}")
+        self.bank, self.poses, self.cfg = bank.float(), poses.double(), cfg
+        self.estimate = torch.zeros(n, 3, dtype=torch.float64)
+        self.misses = torch.zeros(n, dtype=torch.long)
+
+    def candidates(self, feat: torch.Tensor) -> torch.Tensor:
+        """Map poses [B, k, 3] of the k most similar recorded frames, most similar first."""
+        k = min(self.cfg.top_k, self.bank.shape[0])
+        return self.poses[(feat.float() @ self.bank.T).topk(k, dim=1).indices]
+
+    def retrieve(self, feat: torch.Tensor) -> torch.Tensor:
+        """The map pose of the most similar recorded frame [B, 3] (goal images, restarts)."""
+        return self.candidates(feat)[:, 0]
+
+    def reset(self, rows: torch.Tensor, feat: torch.Tensor) -> torch.Tensor:
+        self.estimate[rows] = self.retrieve(feat)
+        self.misses[rows] = 0
+        return self.estimate[rows]
+
+    def update(self, rows: torch.Tensor, feat: torch.Tensor, odometry: torch.Tensor) -> torch.Tensor:
+        """Move rows by their odometry [B, 3] (relative motions in their own axes), correct by
+        the images' features [B, D]; returns their estimates [B, 3]."""
+        pred = compose(self.estimate[rows], odometry.double())
+        cand = self.candidates(feat)
+        gap = (cand[..., :2] - pred[:, None, :2]).norm(dim=2)
+        best = gap.argmin(dim=1)
+        chosen = cand[torch.arange(len(rows)), best]
+        hit = gap[torch.arange(len(rows)), best] <= self.cfg.gate
+        step = torch.cat([chosen[:, :2] - pred[:, :2], wrap(chosen[:, 2:] - pred[:, 2:])], 1)
+        corrected = pred + self.cfg.gain * step
+        corrected[:, 2] = wrap(corrected[:, 2])
+        misses = torch.where(hit, 0, self.misses[rows] + 1)
+        lost = misses >= self.cfg.max_misses
+        est = torch.where(hit[:, None], corrected, pred)
+        est[lost] = cand[lost, 0]
+        self.estimate[rows], self.misses[rows] = est, torch.where(lost, 0, misses)
+        return est

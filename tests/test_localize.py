@@ -1,0 +1,57 @@
+"""The run-time localizer: odometry predicts, the most consistent similar recorded frame corrects."""
+
+import pytest
+import torch
+
+from minav_core.localize import LocalizerConfig, MapLocalizer
+from minav_core.posegraph import relative_pose
+from tests._places import loop_episode, place_codes
+
+
+def recorded_lap_with_decoys():
+    """A recorded lap (its frames' features and poses) plus decoys: every fifth place also
+    recorded 2.5 m away with a view more like the live robot's than the true record is."""
+    lap = loop_episode(60, 2.0, 0.0)
+    live = loop_episode(60, 2.0, 0.05)  # the robot drives the lap again, slightly off the records
+    decoy_at = torch.arange(0, 60, 5)
+    bank = torch.cat([place_codes(lap), place_codes(live[decoy_at])])
+    poses = torch.cat([lap, live[decoy_at] + torch.tensor([2.5, 0.0, 0.0], dtype=torch.float64)])
+    return bank, poses, live, decoy_at
+
+
+def position_error(est: torch.Tensor, truth: torch.Tensor) -> float:
+    return float((est[:, :2] - truth[:, :2]).norm(dim=1).max())
+
+
+def test_odometry_keeps_the_estimate_off_the_decoys_that_retrieval_takes():
+    bank, poses, live, decoy_at = recorded_lap_with_decoys()
+    loc = MapLocalizer(bank, poses, n=1)
+    rows = torch.tensor([0])
+    feat = place_codes(live)
+    loc.reset(rows, feat[1:2])
+    retrieval_errors, tracked_errors = [], []
+    for t in range(2, 60):
+        odometry = relative_pose(live[t - 1:t], live[t:t + 1])
+        tracked_errors.append(position_error(loc.update(rows, feat[t:t + 1], odometry), live[t:t + 1]))
+        retrieval_errors.append(position_error(loc.retrieve(feat[t:t + 1]), live[t:t + 1]))
+    decoy_steps = [t - 2 for t in decoy_at.tolist() if t >= 2]
+    assert min(retrieval_errors[i] for i in decoy_steps) > 2.0  # retrieval alone jumps to the decoy
+    assert max(tracked_errors) < 0.3
+
+
+def test_a_lost_robot_restarts_from_retrieval():
+    bank, poses, live, _ = recorded_lap_with_decoys()
+    cfg = LocalizerConfig(max_misses=3)
+    loc = MapLocalizer(bank, poses, n=2, cfg=cfg)
+    rows = torch.tensor([1])
+    feat = place_codes(live)
+    loc.reset(rows, feat[31:32])  # believes it is across the lap, 4 m from where it is
+    for t in range(2, 2 + cfg.max_misses):
+        est = loc.update(rows, feat[t:t + 1], relative_pose(live[t - 1:t], live[t:t + 1]))
+        assert (position_error(est, live[t:t + 1]) < 0.3) == (t == 1 + cfg.max_misses)
+    assert loc.estimate[0].abs().sum() == 0  # the other robot is untouched
+
+
+def test_poses_that_do_not_match_the_embeddings_are_named():
+    with pytest.raises(ValueError, match=r"map: 5 embeddings need poses of shape \[5, 3\], got \[4, 3\]"):
+        MapLocalizer(torch.zeros(5, 8), torch.zeros(4, 3), n=1)
