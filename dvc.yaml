@@ -149,6 +149,32 @@ stages:
       - metrics/distance.json:
           cache: false
 
+  map:
+    # the pose-graph map of the recorded frames (odometry + visual loop closures): train.mode map
+    cmd: python -m stages.cli map
+    deps:
+      - data/emb
+      - data/traj
+      - data/goals
+      - minav_core/dataset.py
+      - minav_core/posegraph.py
+      - stages/map.py
+    params:
+      - collect.shards
+      - ingest.shards
+      - map.odometry_noise
+      - map.closure_similarity
+      - map.closure_verify
+      - map.closure_min_gap
+      - map.closure_sigma
+      - map.iterations
+      - map.seed
+    outs:
+      - data/map
+    metrics:
+      - metrics/map.json:
+          cache: false
+
   train:
     # the policy, and beside it (a process of its own) the behaviour-cloning baseline of the
     # evaluation table: same data, actor and goals, RL term off
@@ -158,6 +184,7 @@ stages:
       - data/traj
       - data/goals
       - data/distance
+      - data/map
       - minav_core/dataset.py
       - minav_core/relabel.py
       - minav_core/td3bc.py
@@ -171,6 +198,10 @@ stages:
       - collect.shards
       - ingest.shards
       - train
+      - map.top_k
+      - map.gate
+      - map.gain
+      - map.max_misses
     outs:
       - data/train/checkpoints
       - data/train_bc/checkpoints
@@ -191,6 +222,7 @@ stages:
       - data/emb
       - data/traj
       - data/goals
+      - data/map
       - minav_core/fqe.py
       - minav_core/distance.py
       - minav_core/dataset.py
@@ -202,6 +234,8 @@ stages:
       - minav_core/policy.py
       - minav_core/evaluate.py
       - minav_core/deploy.py
+      - minav_core/localize.py
+      - minav_core/posegraph.py
       - minav_core/navmetrics.py
       - minav_core/sim
       - stages/fqe_select.py
@@ -210,6 +244,8 @@ stages:
       - ingest.shards
       - fqe
       - train
+      - map.odometry_noise
+      - map.seed
       - world
       - camera
       - robot
@@ -239,6 +275,8 @@ stages:
       - data/goals
       - minav_core/evaluate.py
       - minav_core/deploy.py
+      - minav_core/localize.py
+      - minav_core/posegraph.py
       - minav_core/navmetrics.py
       - minav_core/policy.py
       - minav_core/checkpoint.py
@@ -255,6 +293,8 @@ stages:
       - robot
       - evaluate
       - train.history
+      - map.odometry_noise
+      - map.seed
       - encode.device
       - encode.batch_size
     metrics:

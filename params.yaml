@@ -76,6 +76,19 @@ distance:               # the distance embedding of frames, learned before train
   gamma: 0.99           # discount, and p of the geometric future goals
   seed: 0
 
+map:                    # the pose-graph map of the recorded frames and the run-time localizer (train.mode map)
+  odometry_noise: 0.05  # simulated shards: the odometer reads each step's motion with this relative noise per component
+  closure_similarity: 0.93  # loop closure: frame pairs this similar (centred cosine) ...
+  closure_verify: 0.85  # ... whose step neighbours stay this similar (standard: 5,341 closures, median 0.13 m apart)
+  closure_min_gap: 20   # frames of one episode closer in time never close
+  closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad
+  iterations: 100       # L-BFGS steps (standard: frames a median 0.16 m from the truth, p90 0.51 m)
+  top_k: 10             # localizer: similar recorded frames considered per step
+  gate: 1.0             # localizer: metres from the odometry prediction a correction may lie
+  gain: 0.5             # localizer: share of the difference corrected per step
+  max_misses: 4         # localizer: steps without a correction before restarting from retrieval
+  seed: 0               # seeds the simulated odometer
+
 train:
   mode: image           # image | state (ground-truth pose features, diagnostic)
   reward: similarity    # similarity | ground_truth (diagnostic)

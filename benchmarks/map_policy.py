@@ -13,9 +13,11 @@ Run from a repository root whose data/ holds simulator shards and their embeddin
 2. The map policy: the trainer in state mode on the map poses, rewarded where the map pose
    reaches the goal's (train.gt_distance, train.gt_heading_deg): no ground truth is used,
    only odometry and images.
-3. At run time each frame, and the goal image, takes the map pose of its most similar
-   recorded frame (cosine of the centred embeddings); actions are the critic's choice among the
-   actor's and train.candidates random ones, as the shipped policy's.
+3. At run time the goal image takes the map pose of its most similar recorded frame (cosine
+   of the centred embeddings), and each frame either the same (retrieval) or the localizer's
+   estimate (minav_core/localize.py, params.yaml's map settings: the odometer, simulated as in
+   1, moves it and the most similar frames correct it); actions are the critic's choice among
+   the actor's and train.candidates random ones, as the shipped policy's.
 For reference, the pose policy trained on the true poses and reward (rung 1), fed the true
 poses and, as the map policy, the retrieved true poses of the recorded frames (privileged).
 """
@@ -36,51 +38,11 @@ from localization_bound import train  # noqa: E402
 from machine import describe_machine, publish  # noqa: E402
 
 
-class TrackedPose:
-    """The evaluator's features for a policy on map poses, localized by a MapLocalizer: at each
-    announced step the robots' odometry (simulated: their true motion since the last step, read
-    as the recording's odometer reads it) moves their estimates and their frames correct them;
-    goal images, never announced, take the map pose of their most similar recorded frame."""
-
-    def __init__(self, embed, bank, map_pose, norm: dict, noise: float, cfg=None):
-        from minav_core.localize import LocalizerConfig
-
-        self.embed, self.bank, self.map_pose, self.norm, self.noise = embed, bank, map_pose, norm, noise
-        self.cfg = cfg or LocalizerConfig()
-        self.pending, self.localizer, self.last = None, None, None
-        self.gen = torch.Generator()
-
-    def reseed(self, chunk: int) -> None:
-        self.gen.manual_seed(chunk)
-
-    def rows(self, rows: np.ndarray, start: bool) -> None:
-        self.pending = (torch.from_numpy(rows), start)
-
-    def __call__(self, frames, poses) -> torch.Tensor:
-        from minav_core.localize import MapLocalizer
-        from minav_core.policy import pose_features
-        from minav_core.posegraph import noisy_motion, relative_pose
-
-        feat = self.embed(frames)
-        if self.pending is None:
-            return pose_features(MapLocalizer(self.bank, self.map_pose, 0, self.cfg).retrieve(feat).float(), self.norm)
-        (rows, start), self.pending = self.pending, None
-        true = torch.from_numpy(np.asarray(poses)).double()
-        if start:
-            self.localizer, self.last = MapLocalizer(self.bank, self.map_pose, len(rows), self.cfg), true.clone()
-            est = self.localizer.reset(rows, feat)
-        else:
-            odometry = noisy_motion(relative_pose(self.last[rows], true), self.noise, self.gen)
-            self.last[rows] = true
-            est = self.localizer.update(rows, feat, odometry)
-        return pose_features(est.float(), self.norm)
-
-
 def retrieval_policy(name: str, trainer, candidates: int, history: int, locate):
     """The trainer's critic's choice (or its actor alone at candidates 0) fed `locate(frames, poses)`
-    (a TrackedPose is told the rows and restarted per chunk)."""
+    (a TrackedMapPose is told the rows and restarted per chunk)."""
     from minav_core.choice import CriticChoice
-    from minav_core.evaluate import EvalPolicy
+    from minav_core.evaluate import EvalPolicy, TrackedMapPose
 
     policy = CriticChoice(trainer.actor, trainer.critic, candidates) if candidates else trainer.actor
     reset = getattr(policy, "reset_generator", None)
@@ -92,11 +54,11 @@ def retrieval_policy(name: str, trainer, candidates: int, history: int, locate):
     def reseed(k: int) -> None:
         if reset is not None:
             reset(stream=k)
-        if isinstance(locate, TrackedPose):
+        if isinstance(locate, TrackedMapPose):
             locate.reseed(k)
 
     return EvalPolicy(name, act, locate, history, reseed=reseed,
-                      rows=locate.rows if isinstance(locate, TrackedPose) else None)
+                      rows=locate.rows if isinstance(locate, TrackedMapPose) else None)
 
 
 def main() -> None:
@@ -114,7 +76,8 @@ def main() -> None:
     from minav_core.dataset import fit_state_norm, load_offline_data
     from minav_core.deploy import embed_frames
     from minav_core.encoders import load_encoder
-    from minav_core.evaluate import Evaluator, summarize
+    from minav_core.evaluate import Evaluator, TrackedMapPose, summarize
+    from minav_core.localize import MapLocalizer
     from minav_core.policy import pose_features
 
     params = load_params(args.params)
@@ -122,7 +85,7 @@ def main() -> None:
     image = load_offline_data(params.model_copy(update={"train": cfg.model_copy(update={"reward": "ground_truth"})}))
     t0 = time.perf_counter()
     odometry = posegraph.simulated_odometry(image.pose, image.ep_end, args.odometry_noise, seed=cfg.seed)
-    graph = posegraph.build_map(image.feat, image.ep_start, image.ep_end, odometry)
+    graph = posegraph.build_map(image.feat, image.ep_start, image.ep_end, odometry, params.map)
     map_s = time.perf_counter() - t0
     err = posegraph.aligned_errors(graph.poses, image.pose)
     pair = graph.closures
@@ -137,16 +100,25 @@ def main() -> None:
 
     encoder, bank = load_encoder(params.encode), image.feat.float()
 
+    def embed(frames):
+        return embed_frames(encoder, frames, image.center).float()
+
     def nearest(frames):  # index of the most similar recorded frame
-        return (embed_frames(encoder, frames, image.center).float() @ bank.T).argmax(dim=1)
+        return (embed(frames) @ bank.T).argmax(dim=1)
 
     def on(poses, norm):
         return lambda frames, _: pose_features(poses[nearest(frames)], norm)
 
+    def tracked(poses, norm):  # the localizer on `poses`, with the simulated odometer
+        return TrackedMapPose(embed, lambda n: MapLocalizer(bank, poses, n, params.map),
+                              lambda est: pose_features(est.float(), norm), args.odometry_noise, params.map.seed)
+
     runs = {
         "pose policy fed the true pose (rung 1)": (true_tr, lambda f, p: pose_features(torch.from_numpy(np.asarray(p)), true_data.state_norm)),
         "pose policy fed the retrieved true pose (privileged)": (true_tr, on(image.pose.float(), true_data.state_norm)),
+        "pose policy on the true poses, localized (privileged)": (true_tr, tracked(image.pose.float(), true_data.state_norm)),
         "map policy fed the retrieved map pose (odometry + images)": (map_tr, on(map_pose, map_norm)),
+        "map policy, localized: odometry + retrieval (odometry + images)": (map_tr, tracked(map_pose, map_norm)),
     }
     evaluator, rows = Evaluator(params), []
     for name, (trainer, locate) in runs.items():

@@ -5,7 +5,9 @@
                         and for a critic-chosen policy "critic": CriticSpec fields,
                         "candidates", "candidate_seed"}
     model.safetensors  actor weights under "actor.*", critic weights under "critic.*" (when
-                        carried), plus "center" [D] when centring is used
+                        carried), plus "center" [D] when centring is used, and for a map-mode
+                        policy its localization map: "map.bank" [N, D] (the recorded frames'
+                        centred embeddings, float16) and "map.poses" [N, 3] (their map poses)
 
 Everything needed to rebuild and run the policy without the training code: deployment imports
 only this module, `minav_core.policy`, `critic` and `choice`. A directory with a critic loads
@@ -56,6 +58,7 @@ def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict)
     directory = Path(directory)
     meta = dict(meta)
     center = meta.pop("center", None)
+    local_map = meta.pop("map", None)
     actor = policy.actor if isinstance(policy, CriticChoice) else policy
     tensors = _tensors("actor", actor)
     if isinstance(policy, CriticChoice):
@@ -63,9 +66,12 @@ def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict)
         meta |= {"critic": policy.critic.spec.to_dict(), "candidates": policy.candidates, "candidate_seed": policy.seed}
     if center is not None:
         tensors["center"] = torch.as_tensor(np.asarray(center), dtype=torch.float32).contiguous()
+    if local_map is not None:
+        tensors["map.bank"] = torch.as_tensor(local_map["bank"]).half().contiguous()
+        tensors["map.poses"] = torch.as_tensor(local_map["poses"], dtype=torch.float32).contiguous()
     spec = actor.spec.to_dict()
     config = {**meta, "format": FORMAT, "actor": spec, "history": spec["history"],
-              "feature_dim": spec["feature_dim"], "has_center": center is not None}
+              "feature_dim": spec["feature_dim"], "has_center": center is not None, "has_map": local_map is not None}
     with atomic_dir(directory) as tmp:
         tmp.mkdir(parents=True, exist_ok=True)
         save_file(tensors, str(tmp / WEIGHTS), metadata={"format": FORMAT})
@@ -114,7 +120,8 @@ def _critic_choice(directory: Path, actor: Actor, config: dict, tensors: dict) -
 def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tuple[Actor | CriticChoice, dict]:
     """-> (policy in eval mode on `device`, meta): a CriticChoice when the directory carries a
     critic, else the Actor. meta is config.json plus "center": float32 tensor [D] or None
-    (apply with policy.embedding_features before calling the policy)."""
+    (apply with policy.embedding_features before calling the policy) and "map": None or the
+    localization map {"bank": [N, D], "poses": [N, 3]} of a map-mode policy."""
     directory = Path(directory)
     config = read_config(directory)
     try:
@@ -134,7 +141,13 @@ def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tu
     center = tensors.get("center")
     if config.get("has_center") and center is None:
         raise CheckpointError(f"{directory}: {CONFIG} says has_center but {WEIGHTS} has no 'center' tensor")
-    meta = {**config, "center": None if center is None else center.to(device)}
+    local_map = None
+    if config.get("has_map"):
+        bank, poses = tensors.get("map.bank"), tensors.get("map.poses")
+        if bank is None or poses is None or poses.shape != (bank.shape[0], 3):
+            raise CheckpointError(f"{directory}: {CONFIG} says has_map but {WEIGHTS} lacks map.bank [N, D] and map.poses [N, 3]")
+        local_map = {"bank": bank.float().to(device), "poses": poses.to(device)}
+    meta = {**config, "center": None if center is None else center.to(device), "map": local_map}
     policy = policy.to(device).eval()
     if isinstance(policy, CriticChoice):
         policy.reset_generator()  # on the device it now lives on

@@ -137,8 +137,8 @@ class GoalsConfig(Section):
 
 # ---------------------------------------------------------------- train
 class TrainConfig(Section):
-    mode: Literal["image", "state"] = "image"  # state: ground-truth pose features (diagnostic, simulation only)
-    reward: Literal["similarity", "ground_truth"] = "similarity"  # ground_truth: pose within distance/heading (diagnostic)
+    mode: Literal["image", "state", "map"] = "image"  # image: embeddings (the paper); map: pose-graph map poses, localized at run time; state: ground-truth poses (diagnostic, simulation only)
+    reward: Literal["similarity", "ground_truth", "map"] = "similarity"  # ground_truth: true pose within distance/heading (diagnostic); map: map pose within them
     history: int = Field(4, ge=1, le=16)  # stacked frames per state
     reward_history: int = Field(4, ge=1, le=16)  # the similarity reward and success proxy average the newest min(this, history) frames
     steps: int = Field(10000, ge=1)  # gradient steps
@@ -184,6 +184,8 @@ class TrainConfig(Section):
             raise ValueError(f"train.critic_future + critic_uniform + critic_current must sum to 1 (got {total:g})")
         if self.mode == "state" and self.reward != "ground_truth":
             raise ValueError("train.mode=state needs train.reward=ground_truth (pose features have no image similarity)")
+        if (self.mode == "map") != (self.reward == "map"):
+            raise ValueError("train.mode=map and train.reward=map go together (the reward reads the map's poses)")
         return self
 
     @property
@@ -204,6 +206,23 @@ class DistanceConfig(Section):
     expectile: float = Field(0.95, gt=0.5, lt=1)  # > 0.5: values follow the best recorded futures
     gamma: float = Field(0.99, gt=0, lt=1)  # discount, and p of the geometric future goals
     seed: int = Field(0, ge=0)
+
+
+class MapConfig(Section):
+    """The pose-graph map of the recorded frames (posegraph.py) and the run-time localizer
+    (localize.py), used when train.mode is map."""
+
+    odometry_noise: float = Field(0.05, ge=0, le=1)  # simulated shards: the odometer's relative noise per component
+    closure_similarity: float = Field(0.93, gt=0, le=1)  # cosine of a loop closure's frame pair
+    closure_verify: float = Field(0.85, gt=0, le=1)  # cosine both step neighbours of the pair must keep
+    closure_min_gap: int = Field(20, ge=1)  # frames of one episode closer than this in time never close
+    closure_sigma: float = Field(0.3, gt=0)  # metres (and rad): a closure's scale in the robust loss
+    iterations: int = Field(100, ge=0)  # L-BFGS steps of the joint optimization
+    top_k: int = Field(10, ge=1)  # localizer: similar recorded frames considered per step
+    gate: float = Field(1.0, gt=0)  # localizer: metres from the odometry prediction a correction may lie
+    gain: float = Field(0.5, gt=0, le=1)  # localizer: share of the difference corrected per step
+    max_misses: int = Field(4, ge=1)  # localizer: steps without a correction before restarting from retrieval
+    seed: int = Field(0, ge=0)  # seeds the simulated odometer's noise
 
 
 class FQEConfig(Section):
@@ -279,6 +298,7 @@ class Params(Section):
     encode: EncodeConfig = EncodeConfig()
     filter_goals: GoalsConfig = GoalsConfig()
     distance: DistanceConfig = DistanceConfig()
+    map: MapConfig = MapConfig()
     train: TrainConfig = TrainConfig()
     fqe: FQEConfig = FQEConfig()
     evaluate: EvalConfig = EvalConfig()

@@ -5,7 +5,9 @@ index of docs/interfaces.md). Image mode: features are the encoder embeddings, c
 (subtract `center`, renormalize) when filter-goals stored a non-zero center. State mode
 (diagnostic, simulation only): per-frame features from the pose,
 [(x - cx)/s, (y - cy)/s, cos yaw, sin yaw], with cx, cy, s fitted on the data's pose bounds.
-Trajectory frames are never read.
+Map mode: the state is the same pose features of the frames' map poses (data/map/, the map
+stage's pose graph of odometry and loop closures), and the embeddings are kept beside them as
+the localizer's bank. Trajectory frames are never read.
 """
 
 from __future__ import annotations
@@ -41,8 +43,9 @@ class OfflineData:
     reward_threshold: float  # delta_done on the similarity S
     success_threshold: float  # similarity proxy of success
     mode: str = "image"  # image | state
-    center: torch.Tensor | None = None  # [D] embedding centre applied (image mode), else None
-    state_norm: dict | None = None  # state mode: {"center": [cx, cy], "scale": s}
+    center: torch.Tensor | None = None  # [D] embedding centre applied (image and map modes), else None
+    state_norm: dict | None = None  # state and map modes: {"center": [cx, cy], "scale": s}
+    bank: torch.Tensor | None = None  # map mode: [N, D] the frames' centred unit embeddings (localization)
     encoder: dict = field(default_factory=dict)  # encoder info dict
     shards: list[str] = field(default_factory=list)
 
@@ -62,7 +65,7 @@ class OfflineData:
         move = lambda t: None if t is None else t.to(device)  # noqa: E731
         return replace(self, feat=move(self.feat), actions=move(self.actions), ep_start=move(self.ep_start),
                        ep_end=move(self.ep_end), goal_index=move(self.goal_index), pose=move(self.pose),
-                       center=move(self.center))
+                       center=move(self.center), bank=move(self.bank))
 
 
 def episode_bounds(episode_ends: np.ndarray, offset: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -103,6 +106,21 @@ def _read_goals(root: Path, n_frames: int) -> tuple[np.ndarray, np.ndarray, dict
     return goal_index, center, stats
 
 
+def read_map(root: Path, n_frames: int) -> np.ndarray:
+    """The map stage's poses [N, 3] of the N frames (data/map/map.npz)."""
+    path = root / "data/map/map.npz"
+    try:
+        with np.load(path) as z:
+            poses = np.asarray(z["poses"], np.float32)
+    except FileNotFoundError:
+        raise DatasetError(f"{path}: not found (run the map stage first)") from None
+    except (KeyError, ValueError, OSError) as exc:
+        raise DatasetError(f"{path}: expected an array poses ({exc})") from None
+    if poses.shape != (n_frames, 3):
+        raise DatasetError(f"{path}: poses has shape {list(poses.shape)}, expected [{n_frames}, 3] (re-run map)")
+    return poses
+
+
 def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
     """Read every shard named in params (in order) plus data/goals/ into memory."""
     cfg = params.train
@@ -117,7 +135,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         n = len(traj)
         if need_pose and traj.pose is None:
             raise DatasetError(f"{traj.path}: no pose array, but train.mode={cfg.mode} / train.reward={cfg.reward} need it")
-        if cfg.mode == "image":
+        if cfg.mode in ("image", "map"):
             emb = store.open_embedding_shard(root / "data/emb" / f"{name}.zarr")
             if len(emb) != n:
                 raise DatasetError(f"{emb.path}: {len(emb)} embeddings for {n} trajectory frames (re-run encode)")
@@ -134,14 +152,16 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
 
     goal_index, center, stats = _read_goals(root, offset)
     pose = np.concatenate(poses) if all(p is not None for p in poses) else None
-    center_t, state_norm = None, None
-    if cfg.mode == "image":
+    center_t, state_norm, bank = None, None, None
+    if cfg.mode in ("image", "map"):
         emb = np.concatenate(embs)
         if center.shape != (emb.shape[1],):
             raise DatasetError(f"{root / 'data/goals/goals.npz'}: center has shape {list(center.shape)}, embeddings dim {emb.shape[1]}")
         center_t = torch.from_numpy(center) if np.any(center != 0) else None
         feat = _embedding_features_chunked(emb, center_t)
-    else:
+    if cfg.mode == "map":
+        pose, bank = read_map(root, offset), feat
+    if cfg.mode != "image":
         state_norm = fit_state_norm(pose)
         feat = pose_features(torch.from_numpy(pose), state_norm)
     if feat.numel() * 4 > FLOAT16_ABOVE_BYTES:
@@ -158,6 +178,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         mode=cfg.mode,
         center=center_t,
         state_norm=state_norm,
+        bank=bank,
         encoder=dict(stats.get("encoder") or encoder_attrs),
         shards=names,
     )

@@ -30,9 +30,11 @@ import numpy as np
 import torch
 
 from minav_core.checkpoint import CheckpointError, load_policy
-from minav_core.config import EncodeConfig
+from minav_core.config import EncodeConfig, MapConfig
 from minav_core.encoders import FrameEncoder, load_encoder
 from minav_core.goals import apply_center
+from minav_core.localize import MapLocalizer
+from minav_core.policy import pose_features
 
 
 def encoder_config(info: dict, *, model: str | None = None, device: str = "auto",
@@ -82,19 +84,32 @@ class PolicyRuntime:
         except (KeyError, TypeError, ValueError):
             raise CheckpointError(f"{self.policy_dir}: config.json needs thresholds.success (a number) and, if given, "
                                   "thresholds.similarity_frames (an integer)") from None
+        self.map = self.meta.get("map")
+        if self.mode == "map" and (self.map is None or not self.meta.get("state_norm") or "localizer" not in self.meta):
+            raise CheckpointError(f"{self.policy_dir}: a map-mode policy needs its map, state_norm and localizer in the artifact")
         self.encoder = encoder
-        if encoder is None and self.mode == "image" and load_image_encoder:
+        sees_images = self.mode in ("image", "map")
+        if encoder is None and sees_images and load_image_encoder:
             info = self.meta.get("encoder") or {}
             self.encoder = load_encoder(encoder_config(info, model=encoder_model, device=device))
-        if self.encoder is not None and self.mode == "image":
-            dim, want = self.encoder.info["dim"], int(self.meta["feature_dim"])
+        if self.encoder is not None and sees_images:
+            dim = self.encoder.info["dim"]
+            want = int(self.meta["feature_dim"]) if self.mode == "image" else int(self.map["bank"].shape[1])
             if dim != want:
                 raise CheckpointError(f"{self.policy_dir}: encoder '{self.encoder.info['id']}' gives {dim}-d features, "
-                                      f"the actor expects {want}")
+                                      f"the {'actor' if self.mode == 'image' else 'map'} expects {want}")
 
     def features(self, frames: np.ndarray) -> torch.Tensor:
         """uint8 [B, H, W, 3] -> the actor's frame features [B, D] (`embed_frames`)."""
         return embed_frames(self.encoder, frames, self.center, self.device)
+
+    def localizer(self, n: int) -> MapLocalizer:
+        """A localizer of n robots on a map-mode artifact's map (its own settings)."""
+        return MapLocalizer(self.map["bank"], self.map["poses"], n, MapConfig(**self.meta["localizer"]))
+
+    def pose_features(self, poses: torch.Tensor) -> torch.Tensor:
+        """Map poses [B, 3] -> the actor's frame features [B, 4] (the artifact's state_norm)."""
+        return pose_features(poses.float(), self.meta["state_norm"]).to(self.device)
 
     @torch.no_grad()
     def act(self, stack: torch.Tensor, goal: torch.Tensor) -> np.ndarray:
@@ -103,24 +118,31 @@ class PolicyRuntime:
 
 
 class Navigator:
-    """One robot: `act(frame, goal_image) -> (command float32 [3], reached bool)`; `reset()`
-    starts a new episode (clears the frame history)."""
+    """One robot: `act(frame, goal_image[, odometry]) -> (command float32 [3], reached bool)`;
+    `reset()` starts a new episode (clears the frame history). A map-mode artifact localizes
+    the robot on its map: from the second frame of an episode on, `odometry` is the robot's
+    motion since the previous frame (dx forward, dy left in metres, dyaw in rad, in the axes of
+    the previous pose), as its wheel odometry reports it."""
 
     def __init__(self, policy_dir: str | Path, *, device: str = "cpu", encoder_model: str | None = None):
         self.runtime = PolicyRuntime(policy_dir, device=device, encoder_model=encoder_model)
-        if self.runtime.mode != "image":
+        if self.runtime.mode not in ("image", "map"):
             raise CheckpointError(f"{policy_dir}: a mode={self.runtime.mode!r} policy needs ground-truth poses, "
-                                  "not camera frames; Navigator runs image-mode policies")
+                                  "not camera frames; Navigator runs image- and map-mode policies")
         robot = self.runtime.meta.get("robot") or {}
         self.control_hz = float(robot.get("control_hz", 2.0))
         self.action_ranges = {k: robot[k] for k in ("vx_max", "vy_max", "w_max") if k in robot}
         self.last_similarity = float("nan")
         self._goal_image: np.ndarray | None = None
-        self._goal: torch.Tensor | None = None
+        self._goal: torch.Tensor | None = None  # the goal image's features
+        self._goal_state: torch.Tensor | None = None  # ... as the policy reads it
         self.reset()
 
     def reset(self) -> None:
-        self._stack: torch.Tensor | None = None  # [1, H, D]
+        self._stack: torch.Tensor | None = None  # [1, H, D'] what the policy reads
+        self._seen: torch.Tensor | None = None  # [1, H, D] the frames' features (the success test)
+        self._localizer = self.runtime.localizer(1) if self.runtime.mode == "map" else None
+        self._localized = False
 
     def _check(self, name: str, image: np.ndarray) -> np.ndarray:
         image = np.asarray(image)
@@ -128,7 +150,21 @@ class Navigator:
             raise ValueError(f"Navigator.act: {name} must be uint8 [H, W, 3], got {image.dtype} {list(image.shape)}")
         return image
 
-    def act(self, frame: np.ndarray, goal_image: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _state(self, f: torch.Tensor, odometry) -> torch.Tensor:
+        """The policy's feature of this frame: the image's, or the localizer's map pose."""
+        if self._localizer is None:
+            return f
+        row = torch.zeros(1, dtype=torch.long)
+        if not self._localized:
+            self._localized = True
+            return self.runtime.pose_features(self._localizer.reset(row, f))
+        z = None if odometry is None else torch.as_tensor(np.asarray(odometry, dtype=np.float64))
+        if z is None or z.shape != (3,) or not bool(torch.isfinite(z).all()):
+            raise ValueError("Navigator.act: a map-mode policy needs odometry = (dx, dy, dyaw) since the last frame, "
+                             f"3 finite numbers; got {odometry!r}")
+        return self.runtime.pose_features(self._localizer.update(row, f, z[None]))
+
+    def act(self, frame: np.ndarray, goal_image: np.ndarray, odometry=None) -> tuple[np.ndarray, bool]:
         frame, goal_image = self._check("frame", frame), self._check("goal_image", goal_image)
         new_goal = self._goal_image is None or not np.array_equal(goal_image, self._goal_image)
         if new_goal and goal_image.shape == frame.shape:  # one encoder batch for frame and goal
@@ -140,10 +176,18 @@ class Navigator:
             f = self.runtime.features(frame[None])
         if new_goal:
             self._goal_image = goal_image.copy()
-        if self._stack is None:
-            self._stack = f[:, None].repeat(1, self.runtime.history, 1)
-        else:
-            self._stack = torch.cat([self._stack[:, 1:], f[:, None]], dim=1)
-        command = self.runtime.act(self._stack, self._goal)[0]
-        self.last_similarity = float(similarity(self._stack[:, -self.runtime.similarity_frames:], self._goal)[0])
+            self._goal_state = self._goal if self._localizer is None else \
+                self.runtime.pose_features(self._localizer.retrieve(self._goal))
+        x = self._state(f, odometry)
+        self._stack = push_frame(self._stack, x, self.runtime.history)
+        self._seen = push_frame(self._seen, f, self.runtime.history)
+        command = self.runtime.act(self._stack, self._goal_state)[0]
+        self.last_similarity = float(similarity(self._seen[:, -self.runtime.similarity_frames:], self._goal)[0])
         return command, self.last_similarity >= self.runtime.success_threshold
+
+
+def push_frame(stack: torch.Tensor | None, f: torch.Tensor, history: int) -> torch.Tensor:
+    """A [1, H, D] history with f [1, D] as its newest frame (the first fills every slot)."""
+    if stack is None:
+        return f[:, None].repeat(1, history, 1)
+    return torch.cat([stack[:, 1:], f[:, None]], dim=1)

@@ -51,7 +51,9 @@ from minav_core.checkpoint import read_config
 from minav_core.config import Params
 from minav_core.deploy import PolicyRuntime, embed_frames, encoder_config, similarity
 from minav_core.encoders import FrameEncoder, load_encoder
+from minav_core.localize import MapLocalizer
 from minav_core.policy import pose_features
+from minav_core.posegraph import noisy_motion, relative_pose
 from minav_core.relabel import pose_reached
 from minav_core.sim.robot import SimBatch
 from minav_core.sim.world import World
@@ -157,9 +159,56 @@ def image_features(runtime: PolicyRuntime) -> FeatureFn:
     return lambda frames, poses: runtime.features(frames)
 
 
-def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy") -> EvalPolicy:
-    """An artifact's actor fed what it was trained on (image features or pose features); with a
-    critic's choice, its candidate stream restarts per chunk."""
+class TrackedMapPose:
+    """The features of a map-mode policy in simulation. At each announced step the robots'
+    odometer (their true motion since the last step, read with the `noise` of the odometry the
+    map was built from) moves their localizer's estimates and their frames correct them; goal
+    images, never announced, take the map pose of their most similar recorded frame.
+    embed: frames -> centred embeddings; localizer: n -> a MapLocalizer of n robots; state:
+    map poses -> the actor's frame features."""
+
+    def __init__(self, embed: Callable[[np.ndarray], torch.Tensor], localizer: Callable[[int], MapLocalizer],
+                 state: Callable[[torch.Tensor], torch.Tensor], noise: float, seed: int):
+        self.embed, self.new_localizer, self.state, self.noise, self.seed = embed, localizer, state, noise, seed
+        self.pending: tuple[torch.Tensor, bool] | None = None
+        self.localizer, self.last = localizer(0), torch.zeros(0, 3, dtype=torch.float64)
+        self.gen = torch.Generator()
+        self.reseed(0)
+
+    def reseed(self, chunk: int) -> None:
+        self.gen.manual_seed(self.seed * 2**32 + chunk)
+
+    def rows(self, rows: np.ndarray, start: bool) -> None:
+        self.pending = (torch.from_numpy(rows), start)
+
+    def __call__(self, frames: np.ndarray, poses: np.ndarray) -> torch.Tensor:
+        feat = self.embed(frames)
+        if self.pending is None:
+            return self.state(self.localizer.retrieve(feat))
+        (rows, start), self.pending = self.pending, None
+        true = torch.from_numpy(np.asarray(poses)).double()
+        if start:
+            self.localizer, self.last = self.new_localizer(len(rows)), true.clone()
+            return self.state(self.localizer.reset(rows, feat))
+        odometry = noisy_motion(relative_pose(self.last[rows], true), self.noise, self.gen)
+        self.last[rows] = true
+        return self.state(self.localizer.update(rows, feat, odometry))
+
+
+def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tuple[float, int] = (0.05, 0)) -> EvalPolicy:
+    """An artifact's actor fed what it was trained on (image features, true pose features, or
+    for a map-mode artifact its localizer's map poses, with a simulated odometer of (relative
+    noise, seed)); with a critic's choice, its candidate stream restarts per chunk."""
+    reset = getattr(runtime.policy, "reset_generator", None)
+    if runtime.mode == "map":
+        tracked = TrackedMapPose(runtime.features, runtime.localizer, runtime.pose_features, *odometer)
+
+        def reseed(k: int) -> None:
+            tracked.reseed(k)
+            if reset is not None:
+                reset(stream=k)
+
+        return EvalPolicy(name, runtime.act, tracked, runtime.history, reseed=reseed, rows=tracked.rows)
     if runtime.mode == "state":
         norm = runtime.meta.get("state_norm")
         if not norm:
@@ -167,7 +216,6 @@ def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy") -> EvalPolic
         feats: FeatureFn = lambda frames, poses: pose_features(torch.from_numpy(np.asarray(poses)), norm)  # noqa: E731
     else:
         feats = image_features(runtime)
-    reset = getattr(runtime.policy, "reset_generator", None)
     return EvalPolicy(name, runtime.act, feats, runtime.history,
                       reseed=None if reset is None else lambda k: reset(stream=k))
 
@@ -395,8 +443,8 @@ class Evaluator:
 
     def runtime(self, policy_dir: Path) -> PolicyRuntime:
         meta = read_config(policy_dir)
-        image = meta.get("mode", "image") == "image"
-        return PolicyRuntime(policy_dir, encoder=self.encoder(meta.get("encoder") or {}) if image else None)
+        sees_images = meta.get("mode", "image") in ("image", "map")
+        return PolicyRuntime(policy_dir, encoder=self.encoder(meta.get("encoder") or {}) if sees_images else None)
 
     def run(self, policy: EvalPolicy, proxy: Proxy, **kwargs) -> EvalResult:
         return run_episodes(self.world, self.params, self.tasks, policy, proxy, self.goal_images, **kwargs)
@@ -406,7 +454,7 @@ class Evaluator:
         if policy_dir is None:
             return random_policy(self.params.evaluate.seed), self.goals_proxy()
         runtime = self.runtime(Path(policy_dir))
-        policy = checkpoint_policy(runtime, name)
+        policy = checkpoint_policy(runtime, name, odometer=(self.params.map.odometry_noise, self.params.map.seed))
         if runtime.mode == "image":  # the artifact's own proxy, as Navigator computes it
             return policy, Proxy(policy.features, runtime.success_threshold, runtime.similarity_frames)
         return policy, self.goals_proxy()

@@ -11,25 +11,16 @@ top_k 1, no odometry) is the special case the estimate falls back to.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
 
+from minav_core.config import MapConfig
 from minav_core.posegraph import compose, wrap
-
-
-@dataclass(frozen=True)
-class LocalizerConfig:
-    top_k: int = 10  # recorded frames considered per step
-    gate: float = 1.0  # m: a candidate farther from the odometry prediction does not correct it
-    gain: float = 0.5  # share of the difference to the chosen candidate taken each step
-    max_misses: int = 4  # steps without a candidate within the gate before restarting from retrieval
 
 
 class MapLocalizer:
     """Pose estimates [n, 3] (float64) of n robots on one map, updated per row."""
 
-    def __init__(self, bank: torch.Tensor, poses: torch.Tensor, n: int, cfg: LocalizerConfig = LocalizerConfig()):
+    def __init__(self, bank: torch.Tensor, poses: torch.Tensor, n: int, cfg: MapConfig = MapConfig()):
         if bank.ndim != 2 or poses.shape != (bank.shape[0], 3):
             raise ValueError(f"map: {bank.shape[0]} embeddings need poses of shape [{bank.shape[0]}, 3], got {list(poses.shape)}")
         self.bank, self.poses, self.cfg = bank.float(), poses.double(), cfg

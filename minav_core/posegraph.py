@@ -19,15 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from minav_core.config import MapConfig
 
-@dataclass(frozen=True)
-class GraphConfig:
-    closure_similarity: float = 0.93  # cosine of a closure's pair
-    closure_verify: float = 0.85  # cosine both step neighbours of the pair must keep
-    closure_min_gap: int = 20  # frames of one episode closer than this in time never close
-    odometry_sigma: tuple[float, float, float] = (0.02, 0.02, 0.03)  # m, m, rad per step
-    closure_sigma: float = 0.3  # m (and rad for the heading): a closure's scale in the Cauchy loss
-    iterations: int = 100  # L-BFGS steps of up to 50 evaluations each
+
+# The odometer's assumed noise per recorded step (m, m, rad): the odometry residuals' scale.
+ODOMETRY_SIGMA = (0.02, 0.02, 0.03)
 
 
 @dataclass
@@ -78,7 +74,7 @@ def simulated_odometry(pose: torch.Tensor, ep_end: torch.Tensor, relative_noise:
                         torch.Generator().manual_seed(seed))
 
 
-def visual_closures(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, cfg: GraphConfig,
+def visual_closures(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, cfg: MapConfig,
                     chunk: int = 2048) -> torch.Tensor:
     """Pairs (i < j) [C, 2] with cos(f_i, f_j) >= closure_similarity and cos(f_{i-1}, f_{j-1}),
     cos(f_{i+1}, f_{j+1}) >= closure_verify, all four neighbours inside their episodes; rows of
@@ -159,11 +155,11 @@ def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.
 
 
 def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.Tensor,
-                   cfg: GraphConfig) -> torch.Tensor:
+                   cfg: MapConfig) -> torch.Tensor:
     """Poses minimizing sum ||(relative_pose(x_t, x_{t+1}) - z_t) / sigma_odo||^2
     + sum log(1 + (||p_i - p_j||^2 + wrap(yaw_i - yaw_j)^2) / sigma_c^2) over the closures."""
     x = init.clone().requires_grad_(True)
-    sigma = torch.tensor(cfg.odometry_sigma, dtype=torch.float64)
+    sigma = torch.tensor(ODOMETRY_SIGMA, dtype=torch.float64)
     ci, cj = closures[:, 0], closures[:, 1]
     opt = torch.optim.LBFGS([x], lr=1, max_iter=50, history_size=20, line_search_fn="strong_wolfe")
 
@@ -182,7 +178,7 @@ def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closure
 
 
 def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, odometry: torch.Tensor,
-              cfg: GraphConfig = GraphConfig()) -> PoseGraphMap:
+              cfg: MapConfig = MapConfig()) -> PoseGraphMap:
     """The pose-graph map of N frames: features [N, D] (centred, unit norm), episode bounds [N],
     odometry [M, 3] on the rows of odometry_steps(ep_end)."""
     t = odometry_steps(ep_end)

@@ -146,8 +146,8 @@ class HindsightSampler:
                  obs_feat: torch.Tensor | None = None):
         """obs_feat [N, D'] (default data.feat): the per-frame features the observations are
         made of (the distance embedding's); rewards always score data.feat."""
-        if cfg.reward == "ground_truth" and data.pose is None:
-            raise ValueError("train.reward=ground_truth needs poses in the trajectory shards")
+        if cfg.reward in ("ground_truth", "map") and data.pose is None:
+            raise ValueError(f"train.reward={cfg.reward} needs poses (the trajectory shards' or the map's)")
         self.data, self.cfg = data, cfg
         self.obs_feat = data.feat if obs_feat is None else obs_feat
         self.device = data.feat.device
@@ -167,7 +167,7 @@ class HindsightSampler:
     def reward(self, t: torch.Tensor, next_frames: torch.Tensor, goal_idx: torch.Tensor) -> torch.Tensor:
         """r(s_{t+1}, g) in {0, 1} as float [B]; next_frames [B, R]: the newest R frames of s_{t+1}."""
         feat = self.data.feat
-        if self.cfg.reward == "ground_truth":
+        if self.cfg.reward in ("ground_truth", "map"):  # data.pose: the true poses, or the map's in map mode
             pose = self.data.pose
             hit = pose_reached(pose[t + 1], pose[goal_idx], self.cfg.gt_distance, self.cfg.gt_heading_deg)
         else:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import typer
 
 from stages import collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_select, ingest, navigate, train
+from stages import map as map_stage
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="MINav: image-goal navigation from autonomous exploration, as a DVC pipeline.")
@@ -18,6 +19,7 @@ app.command("coverage", help="Coverage entropies and trajectory plot over all sh
 app.command("encode", help="Encode one trajectory shard with the frozen encoder -> data/emb/<shard>.zarr.")(encode.main)
 app.command("filter-goals", help="Valid goal set by SSD, centring and thresholds -> data/goals/.")(filter_goals.main)
 app.command("distance", help="Learn the distance embedding of frames (label-free) -> data/distance/.")(distance.main)
+app.command("map", help="The pose-graph map of the recorded frames from odometry and loop closures -> data/map/.")(map_stage.main)
 app.command("train", help="Goal-conditioned TD3+BC with hindsight relabeling -> data/train/checkpoints/.")(train.main)
 app.command("fqe-select", help="Score every checkpoint by FQE and ship the best -> data/select/policy/.")(fqe_select.main)
 app.command("evaluate", help="Evaluate the selected policy and baselines in simulation -> metrics/eval.json.")(evaluate.main)

@@ -1,7 +1,7 @@
 """distance: learn the distance embedding of frames (minav_core/distance.py) -> data/distance/.
 
 Reads data/emb, data/traj and data/goals (the reward threshold); writes data/distance/
-(config.json + embedding.safetensors; "off" when distance.dim is 0 or train.mode is state)
+(config.json + embedding.safetensors; "off" when distance.dim is 0 or train.mode is not image)
 and metrics/distance.json. Its own stage, so that train parameters rerun train only.
 """
 
@@ -27,10 +27,10 @@ def main(params: Path = Path("params.yaml")) -> None:
     p = params_of(params)
     cfg = p.distance
     limit_threads(p)
-    if cfg.dim == 0 or p.train.mode == "state":
+    if cfg.dim == 0 or p.train.mode != "image":
         save_embedding(DISTANCE_DIR, None, {})
         write_metrics(METRICS, {"dim": 0})
-        print(f"distance: off ({'distance.dim is 0' if cfg.dim == 0 else 'train.mode is state'})", file=sys.stderr)
+        print(f"distance: off ({'distance.dim is 0' if cfg.dim == 0 else f'train.mode is {p.train.mode}'})", file=sys.stderr)
         return
     data = load_offline_data(p).to(resolve_device(p.train.device))
     with tqdm(total=cfg.steps, desc="distance", unit="step", file=sys.stderr, mininterval=1.0) as bar:

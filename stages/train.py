@@ -52,6 +52,9 @@ def policy_meta(params, data) -> dict:
         "state_norm": data.state_norm,
         "center": None if data.center is None else data.center.cpu(),
         "shards": data.shards,
+        **({} if data.mode != "map" else {
+            "localizer": {k: getattr(params.map, k) for k in ("top_k", "gate", "gain", "max_misses")},
+            "map": {"bank": data.bank.cpu(), "poses": data.pose.cpu()}}),
     }
 
 

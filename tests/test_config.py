@@ -35,6 +35,9 @@ def test_shipped_params_validate():
         (lambda r: r.update(evalute={}), "evalute"),
         (lambda r: r["collect"].update(shards=[]), "collect.shards"),
         (lambda r: r["ingest"].update(shards=[{"name": "s0", "source": "bags/x"}]), "unique"),
+        (lambda r: r["train"].update(mode="map", reward="similarity"), "train.mode=map and train.reward=map go together"),
+        (lambda r: r["train"].update(mode="image", reward="map"), "train.mode=map and train.reward=map go together"),
+        (lambda r: r["map"].update(gain=0), "map.gain"),
     ],
 )
 def test_bad_value_names_the_key(tmp_path, mutate, key):

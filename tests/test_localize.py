@@ -3,7 +3,8 @@
 import pytest
 import torch
 
-from minav_core.localize import LocalizerConfig, MapLocalizer
+from minav_core.config import MapConfig
+from minav_core.localize import MapLocalizer
 from minav_core.posegraph import relative_pose
 from tests._places import loop_episode, place_codes
 
@@ -41,7 +42,7 @@ def test_odometry_keeps_the_estimate_off_the_decoys_that_retrieval_takes():
 
 def test_a_lost_robot_restarts_from_retrieval():
     bank, poses, live, _ = recorded_lap_with_decoys()
-    cfg = LocalizerConfig(max_misses=3)
+    cfg = MapConfig(max_misses=3)
     loc = MapLocalizer(bank, poses, n=2, cfg=cfg)
     rows = torch.tensor([1])
     feat = place_codes(live)

@@ -4,6 +4,7 @@ import pytest
 import torch
 
 from minav_core import posegraph as pg
+from minav_core.config import MapConfig
 from tests._places import episodes, loop_episode, place_codes
 
 
@@ -18,7 +19,7 @@ def test_exact_chains_and_closures_place_episodes_rigidly():
     z = pg.relative_pose(truth[pg.odometry_steps(end)], truth[pg.odometry_steps(end) + 1])
     chains = pg.odometry_chains(z, start, end)
     assert chains[start.unique()].abs().max() == 0  # each episode starts at its own origin
-    closures = pg.visual_closures(place_codes(truth), start, end, pg.GraphConfig())
+    closures = pg.visual_closures(place_codes(truth), start, end, MapConfig())
     assert closures.shape[0] > 30
     placed, unplaced = pg.place_episodes(chains, torch.unique(start, return_inverse=True)[1], closures)
     assert unplaced == 0
@@ -30,7 +31,7 @@ def test_exact_chains_and_closures_place_episodes_rigidly():
 def test_closures_need_similar_neighbours_and_skip_near_frames_of_one_episode():
     truth, start, end = episodes(loop_episode(120, 2.0, 0.0))
     feat = place_codes(truth)
-    cfg = pg.GraphConfig(closure_min_gap=20)
+    cfg = MapConfig(closure_min_gap=20)
     pairs = pg.visual_closures(feat, start, end, cfg)
     assert pairs.shape[0] > 0 and bool((pairs[:, 1] - pairs[:, 0] >= 20).all())  # only the second lap's returns
     lap = (pairs[:, 1] - pairs[:, 0]) % 60
@@ -44,9 +45,9 @@ def test_noisy_odometry_map_lands_near_the_truth():
     truth, start, end = episodes(loop_episode(150, 2.0, 0.0), loop_episode(150, 2.0, 2.0), loop_episode(150, 2.0, 3.5))
     odometry = pg.simulated_odometry(truth, end, relative_noise=0.2, seed=3)
     chains, episode = pg.odometry_chains(odometry, start, end), torch.unique(start, return_inverse=True)[1]
-    closures = pg.visual_closures(place_codes(truth), start, end, pg.GraphConfig())
+    closures = pg.visual_closures(place_codes(truth), start, end, MapConfig())
     placed, _ = pg.place_episodes(chains, episode, closures)
-    graph = pg.build_map(place_codes(truth), start, end, odometry, pg.GraphConfig(iterations=30))
+    graph = pg.build_map(place_codes(truth), start, end, odometry, MapConfig(iterations=30))
     assert torch.equal(graph.closures, closures)
     before, after = pg.aligned_errors(placed, truth).median(), pg.aligned_errors(graph.poses, truth).median()
     assert after < 0.1 and after < 0.5 * before  # the joint optimization removes the drift placement leaves

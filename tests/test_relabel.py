@@ -12,7 +12,7 @@ from minav_core import store
 from minav_core.config import load_params
 from minav_core.dataset import DatasetError, load_offline_data
 from minav_core.relabel import HindsightSampler, geometric_offsets, rows, stack_indices, transition_starts
-from tests._corridor import corridor_x, features, write_corridor
+from tests._corridor import CENTRES, corridor_x, features, write_corridor
 
 LENGTH = 30
 
@@ -230,3 +230,28 @@ def test_geometric_inversion_matches_the_pmf():
     for j in range(1, 6):
         assert abs((k == j).double().mean().item() - p ** (j - 1) * (1 - p)) < 0.004
     assert math.isclose(k.double().var().item(), p / (1 - p) ** 2, rel_tol=0.03)
+
+
+def test_map_mode_reads_the_map_and_rewards_arrivals_in_it(tmp_path):
+    """train.mode map: the state is the map's poses (not the shards' true ones), the map reward
+    fires where the map pose reaches the goal's, and the embeddings stay beside them as the bank;
+    a map of another length fails naming its file."""
+    p = write_corridor(tmp_path, {"s0": 2}, length=LENGTH, train={"mode": "map", "reward": "map", "n_step": 1})
+    params = load_params(p)
+    with pytest.raises(DatasetError, match=r"data/map/map\.npz: not found \(run the map stage first\)"):
+        load_offline_data(params, tmp_path)
+    x = corridor_x(tmp_path, p)
+    shifted = np.stack([x * 0 + 5.0, 10 * x, np.full_like(x, np.pi / 2)], 1).astype(np.float32)  # the map's own frame
+    (tmp_path / "data/map").mkdir()
+    np.savez(tmp_path / "data/map/map.npz", poses=shifted[:-1])
+    with pytest.raises(DatasetError, match=rf"map\.npz: poses has shape \[{len(x) - 1}, 3\], expected \[{len(x)}, 3\]"):
+        load_offline_data(params, tmp_path)
+    np.savez(tmp_path / "data/map/map.npz", poses=shifted)
+    data = load_offline_data(params, tmp_path)
+    assert data.mode == "map" and torch.equal(data.pose, torch.from_numpy(shifted))
+    assert data.bank.shape == (len(x), len(CENTRES)) and data.feat.shape == (len(x), 4)
+    t, far = torch.arange(len(x) - 1), torch.full((len(x) - 1,), int(np.argmax(np.abs(x - x[0]))))
+    assert float(HindsightSampler(data, params.train).reward(t, far[:, None], far).mean()) < 0.5  # far in the map too
+    np.savez(tmp_path / "data/map/map.npz", poses=np.zeros_like(shifted))  # a map that puts every frame in one place
+    sampler = HindsightSampler(load_offline_data(params, tmp_path), params.train)
+    assert bool((sampler.reward(t, far[:, None], far) == 1).all())  # the map's poses decide, not the true ones

@@ -1,0 +1,55 @@
+"""map: the pose-graph map of the recorded frames (minav_core/posegraph.py) -> data/map/.
+
+Reads data/traj, data/emb and data/goals: the loop closures compare the frames' centred
+embeddings, and the odometry is the simulated robot's odometer (each recorded step's motion
+read with map.odometry_noise; real-robot shards do not record odometry yet, so they cannot be
+mapped). Writes data/map/map.npz (poses [N, 3], the frames' map poses; closures [C, 2]) and
+metrics/map.json: the closures and, as the simulator knows the true poses, the map's error
+after a rigid alignment (measured only: nothing downstream reads the true poses in map mode).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+from stages.common import limit_threads, params_of, stage, write_metrics
+
+MAP_DIR, METRICS = Path("data/map"), Path("metrics/map.json")
+
+
+@stage
+def main(params: Path = Path("params.yaml")) -> None:
+    """Build the map; save data/map/map.npz and metrics/map.json."""
+    import numpy as np
+
+    from minav_core import posegraph
+    from minav_core.dataset import load_offline_data
+    from minav_core.store import atomic_dir
+
+    p = params_of(params)
+    cfg = p.map
+    limit_threads(p)
+    data = load_offline_data(p.model_copy(update={"train": p.train.model_copy(update={"mode": "image", "reward": "similarity"})}))
+    if data.pose is None:
+        raise ValueError("map: the shards carry no poses to read odometry from (real-robot shards do not record odometry yet)")
+    t0 = time.perf_counter()
+    odometry = posegraph.simulated_odometry(data.pose, data.ep_end, cfg.odometry_noise, cfg.seed)
+    graph = posegraph.build_map(data.feat, data.ep_start, data.ep_end, odometry, cfg)
+    seconds = time.perf_counter() - t0
+    with atomic_dir(MAP_DIR) as tmp:
+        tmp.mkdir(parents=True, exist_ok=True)
+        np.savez(tmp / "map.npz", poses=graph.poses.float().numpy(), closures=graph.closures.numpy())
+    err = posegraph.aligned_errors(graph.poses, data.pose)
+    pair = graph.closures
+    closure_m = (data.pose[pair[:, 0], :2] - data.pose[pair[:, 1], :2]).double().norm(dim=1)
+    metrics = {"frames": data.n_frames, "episodes": data.n_episodes, "closures": int(pair.shape[0]),
+               "unplaced_episodes": graph.unplaced_episodes, "map_seconds": round(seconds, 2),
+               "closure_true_distance_median_m": float(closure_m.median()) if len(closure_m) else None,
+               "closures_over_1m": float((closure_m > 1).double().mean()) if len(closure_m) else None,
+               "map_error_median_m": float(err.median()), "map_error_p90_m": float(err.quantile(0.9))}
+    write_metrics(METRICS, metrics)
+    print(f"map: {data.n_frames} frames, {pair.shape[0]} loop closures, {graph.unplaced_episodes} episodes without one; "
+          f"{seconds:.0f} s; map error median {metrics['map_error_median_m']:.2f} m, p90 {metrics['map_error_p90_m']:.2f} m "
+          "(true poses measure only)", file=sys.stderr)
