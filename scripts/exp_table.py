@@ -152,6 +152,8 @@ def rung_of(params: dict[str, Any]) -> str | None:
     if mode == "state":
         return f"1: pose state + true reward (the learner alone{trainer})" if reward == "ground_truth" else None
     encoder = encoder_name(params)
+    if mode == "map":
+        return f"4: map poses (odometry + loop closures on {encoder}) + map reward, localized at run time{trainer}"
     if reward == "ground_truth":
         return f"2: image ({encoder}) + true reward{trainer}"
     return f"3: image ({encoder}) + similarity reward (the method{trainer})"
@@ -165,7 +167,7 @@ def _cell(sr: float | None, stl: float | None, episodes: int | None, old_referen
 def ladder_markdown(data: list[dict]) -> str:
     """The ladder (rows: baselines and rungs; columns: worlds; cells: SR / STL), the first run
     of each rung and world taken; the random and BC rows are the evaluations' own baselines of
-    the rung-3 runs on the baseline encoder."""
+    the rung-3 runs on the baseline encoder and of the rung-4 (map) runs."""
     cells: dict[tuple[str, str], tuple] = {}  # (row, world) -> (SR, STL, episodes)
     order: list[str] = []
     for _, params, changed, metrics in runs(data):
@@ -174,8 +176,9 @@ def ladder_markdown(data: list[dict]) -> str:
             continue
         ev, world = metrics["metrics/eval.json"], str(params.get("world.name"))
         rows = [(rung, "")]
-        if rung.startswith("3") and not any(k.startswith("encode.") for k in changed):
-            rows += [("random policy", "random_"), (f"BC (behaviour cloning on {encoder_name(params)})", "bc_")]
+        if rung[0] in "34" and not any(k.startswith("encode.") for k in changed):
+            bc_input = encoder_name(params) if rung[0] == "3" else "the map poses"
+            rows += [("random policy", "random_"), (f"BC (behaviour cloning on {bc_input})", "bc_")]
         for row, prefix in rows:
             if row not in order:
                 order.append(row)

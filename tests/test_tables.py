@@ -202,3 +202,14 @@ def test_seed_pairs_pairs_arms_seed_by_seed_and_refuses_a_seed_run_twice():
     with pytest.raises(SystemExit, match="'h8-s2' and 'h8-s2-again'.*--only"):
         seed_pairs.arms([commit], ["train.history"])
     assert sorted(seed_pairs.arms([commit], ["train.history"], only="^h8-s2-again$")[(8,)]) == [2]
+
+
+def test_map_mode_runs_make_rung_4_with_their_own_baselines():
+    params = {"world": {"name": "standard"}, "train": {"mode": "map", "reward": "map", "n_step": 4},
+              "encode": {"model": "minav_core/assets/sim_encoder", "feature": "cls"}}
+    lines = exp_table.ladder_markdown([_rev("workspace", params, {**EVAL, "bc_stl": 0.01, "random_stl": 0.02})]).splitlines()
+    cells = {line.split(" | ")[0]: line.split(" | ")[1] for line in lines[2:] if line.startswith("| ")}
+    assert cells["| 4: map poses (odometry + loop closures on sim_encoder cls) + map reward, localized at run time, "
+                 "4-step TD"].startswith("50.0%")
+    assert cells["| BC (behaviour cloning on the map poses)"].startswith("2.0%")
+    assert cells["| random policy"].startswith("4.0%")
