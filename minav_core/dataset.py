@@ -113,6 +113,9 @@ def read_map(root: Path, n_frames: int) -> np.ndarray:
         with np.load(path) as z:
             poses = np.asarray(z["poses"], np.float32)
     except FileNotFoundError:
+        off = path.with_name("off.json")
+        if off.is_file():
+            raise DatasetError(f"{path}: the map stage built no map ({json.loads(off.read_text()).get('reason')})") from None
         raise DatasetError(f"{path}: not found (run the map stage first)") from None
     except (KeyError, ValueError, OSError) as exc:
         raise DatasetError(f"{path}: expected an array poses ({exc})") from None

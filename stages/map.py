@@ -2,14 +2,16 @@
 
 Reads data/traj, data/emb and data/goals: the loop closures compare the frames' centred
 embeddings, and the odometry is the simulated robot's odometer (each recorded step's motion
-read with map.odometry_noise; real-robot shards do not record odometry yet, so they cannot be
-mapped). Writes data/map/map.npz (poses [N, 3], the frames' map poses; closures [C, 2]) and
-metrics/map.json: the closures and, as the simulator knows the true poses, the map's error
-after a rigid alignment (measured only: nothing downstream reads the true poses in map mode).
+read with map.odometry_noise). Writes data/map/map.npz (poses [N, 3], the frames' map poses;
+closures [C, 2]) and metrics/map.json: the closures and, as the simulator knows the true
+poses, the map's error after a rigid alignment (measured only: nothing downstream reads the
+true poses in map mode). Real-robot shards do not record odometry yet, so they cannot be
+mapped: the stage then writes data/map/off.json with the reason, and only map mode stops.
 """
 
 from __future__ import annotations
 
+import json
 import sys
 import time
 from pathlib import Path
@@ -17,6 +19,7 @@ from pathlib import Path
 from stages.common import limit_threads, params_of, stage, write_metrics
 
 MAP_DIR, METRICS = Path("data/map"), Path("metrics/map.json")
+OFF = "off.json"  # written instead of map.npz when the shards cannot be mapped: why
 
 
 @stage
@@ -32,8 +35,13 @@ def main(params: Path = Path("params.yaml")) -> None:
     cfg = p.map
     limit_threads(p)
     data = load_offline_data(p.model_copy(update={"train": p.train.model_copy(update={"mode": "image", "reward": "similarity"})}))
-    if data.pose is None:
-        raise ValueError("map: the shards carry no poses to read odometry from (real-robot shards do not record odometry yet)")
+    if data.pose is None:  # only map mode needs the map: the other modes train on without one
+        reason = "the shards carry no poses to read odometry from (real-robot shards do not record odometry yet)"
+        with atomic_dir(MAP_DIR) as tmp:
+            (tmp / OFF).write_text(json.dumps({"reason": reason}) + "\n")
+        write_metrics(METRICS, {"frames": data.n_frames, "off": reason})
+        print(f"map: off ({reason})", file=sys.stderr)
+        return
     t0 = time.perf_counter()
     odometry = posegraph.simulated_odometry(data.pose, data.ep_end, cfg.odometry_noise, cfg.seed)
     graph = posegraph.build_map(data.feat, data.ep_start, data.ep_end, odometry, cfg)

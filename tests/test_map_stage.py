@@ -1,0 +1,40 @@
+"""The map stage: a map of the recorded frames where the shards allow one, and a named
+reason (that only map mode stops on) where they do not."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from minav_core import store
+from minav_core.config import load_params
+from minav_core.dataset import DatasetError, load_offline_data
+from stages import map as map_stage
+from tests._corridor import write_corridor
+
+
+def test_the_map_stage_maps_simulator_shards(tmp_path, monkeypatch):
+    params = write_corridor(tmp_path, {"s0": 3}, length=40)
+    monkeypatch.chdir(tmp_path)
+    map_stage.main(params)
+    metrics = json.loads((tmp_path / "metrics/map.json").read_text())
+    with np.load(tmp_path / "data/map/map.npz") as z:
+        assert z["poses"].shape == (120, 3) and z["closures"].shape == (metrics["closures"], 2)
+    assert metrics["frames"] == 120 and metrics["map_error_median_m"] >= 0
+
+
+def test_shards_without_poses_get_no_map_and_map_mode_names_why(tmp_path, monkeypatch, capsys):
+    params = write_corridor(tmp_path, {"s0": 2}, length=30)
+    shard = store.open_trajectory_shard(tmp_path / "data/traj/s0.zarr")
+    store.write_trajectory_shard(tmp_path / "data/traj/s0.zarr", np.asarray(shard.frames[:]), shard.actions,
+                                 shard.episode_ends, None, {"world": "corridor"})  # as a real robot's shard
+    monkeypatch.chdir(tmp_path)
+    map_stage.main(params)
+    assert "map: off (the shards carry no poses" in capsys.readouterr().err
+    assert json.loads((tmp_path / "metrics/map.json").read_text())["off"].startswith("the shards carry no poses")
+    raw = yaml.safe_load(params.read_text())
+    raw["train"] = {"mode": "map", "reward": "map"}
+    params.write_text(yaml.safe_dump(raw))
+    with pytest.raises(DatasetError, match=r"data/map/map\.npz: the map stage built no map \(the shards carry no poses"):
+        load_offline_data(load_params(params), tmp_path)
