@@ -90,8 +90,8 @@ map:                    # the pose-graph map of the recorded frames and the run-
   seed: 0               # seeds the simulated odometer
 
 train:
-  mode: image           # image | state (ground-truth pose features, diagnostic)
-  reward: similarity    # similarity | ground_truth (diagnostic)
+  mode: map             # map (the pose-graph map's poses, localized at run time; 200 episodes: 58.0% SR vs 19.0% for image) | image (the paper's: embeddings) | state (ground-truth poses, diagnostic)
+  reward: map           # map (arrival in the map; goes with mode map) | similarity (the paper's, image mode) | ground_truth (diagnostic)
   history: 8            # stacked frames per state (4 s at 2 Hz)
   reward_history: 4     # similarity reward / success proxy: the newest min(this, history) frames
   steps: 10000          # rung 1 (pose + true reward) SR 0.14/0.50/0.72/0.68 at 3k/6k/9k/12k steps

@@ -169,20 +169,22 @@ def test_kill_during_train_then_rerun_matches(repo):
     assert _lock_outs(repo, "train") == reference["outs"]
 
 
-def test_map_mode_reruns_train_onward_and_ships_its_map(repo):
-    """train.mode map: the map stage's poses are the state; the shipped artifact carries the map
-    (the frames' embeddings and map poses) and its localizer, and the evaluator drives it."""
+def test_image_mode_reruns_train_onward_and_ships_the_papers_policy(repo):
+    """The default (train.mode map) ships its map; train.mode image, the paper's state, reruns the
+    distance embedding and train onward and ships an artifact without one."""
     from safetensors.torch import load_file
 
-    params = yaml.safe_load((repo / "params.yaml").read_text())
-    params["train"].update(mode="map", reward="map", steps=40)
-    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    ran = _ran_stages(_run(repo, "dvc", "repro"))
-    assert {"train", "fqe-select", "evaluate"} <= ran and "map" not in ran, ran
-    assert not any(name.split("@")[0] in {"collect", "encode", "filter-goals"} for name in ran), ran
-    frames = json.loads((repo / "metrics/map.json").read_text())["frames"]
     config = json.loads((repo / "data/select/policy/config.json").read_text())
+    frames = json.loads((repo / "metrics/map.json").read_text())["frames"]
     assert config["mode"] == "map" and config["has_map"] and set(config["localizer"]) == {"top_k", "gate", "gain", "max_misses"}
     tensors = load_file(str(repo / "data/select/policy/model.safetensors"))
     assert tensors["map.poses"].shape == (frames, 3) and tensors["map.bank"].shape[0] == frames
+    params = yaml.safe_load((repo / "params.yaml").read_text())
+    params["train"].update(mode="image", reward="similarity", steps=40)
+    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+    ran = _ran_stages(_run(repo, "dvc", "repro"))
+    assert {"distance", "train", "fqe-select", "evaluate"} <= ran and "map" not in ran, ran
+    assert not any(name.split("@")[0] in {"collect", "encode", "filter-goals"} for name in ran), ran
+    config = json.loads((repo / "data/select/policy/config.json").read_text())
+    assert config["mode"] == "image" and not config["has_map"]
     assert json.loads((repo / "metrics/eval.json").read_text())["episodes"] == params["evaluate"]["goals"]
