@@ -106,12 +106,14 @@ def _read_goals(root: Path, n_frames: int) -> tuple[np.ndarray, np.ndarray, dict
     return goal_index, center, stats
 
 
-def read_map(root: Path, n_frames: int) -> np.ndarray:
-    """The map stage's poses [N, 3] of the N frames (data/map/map.npz)."""
+def read_map(root: Path, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """The map stage's poses [N, 3] of the N frames and which of them the map holds [N] bool
+    (data/map/map.npz)."""
     path = root / "data/map/map.npz"
     try:
         with np.load(path) as z:
             poses = np.asarray(z["poses"], np.float32)
+            mapped = np.asarray(z["mapped"], bool) if "mapped" in z else np.ones(len(poses), bool)
     except FileNotFoundError:
         off = path.with_name("off.json")
         if off.is_file():
@@ -119,9 +121,24 @@ def read_map(root: Path, n_frames: int) -> np.ndarray:
         raise DatasetError(f"{path}: not found (run the map stage first)") from None
     except (KeyError, ValueError, OSError) as exc:
         raise DatasetError(f"{path}: expected an array poses ({exc})") from None
-    if poses.shape != (n_frames, 3):
-        raise DatasetError(f"{path}: poses has shape {list(poses.shape)}, expected [{n_frames}, 3] (re-run map)")
-    return poses
+    if poses.shape != (n_frames, 3) or mapped.shape != (n_frames,):
+        raise DatasetError(f"{path}: poses has shape {list(poses.shape)} and mapped {list(mapped.shape)}, "
+                           f"expected [{n_frames}, 3] and [{n_frames}] (re-run map)")
+    if not mapped.any():
+        raise DatasetError(f"{path}: the map holds none of the frames")
+    return poses, mapped
+
+
+def keep_frames(data: OfflineData, keep: torch.Tensor) -> OfflineData:
+    """The data without the frames where keep [N] is False (whole episodes: the map's
+    unplaced ones), renumbered; the goal set keeps its kept frames."""
+    if bool(keep.all()):
+        return data
+    new = torch.cumsum(keep.long(), 0) - 1  # old global index -> new
+    sub = lambda t: None if t is None else t[keep]  # noqa: E731
+    goals = data.goal_index[keep[data.goal_index]]
+    return replace(data, feat=data.feat[keep], actions=data.actions[keep], ep_start=new[data.ep_start[keep]],
+                   ep_end=new[data.ep_end[keep]], goal_index=new[goals], pose=sub(data.pose), bank=sub(data.bank))
 
 
 def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
@@ -155,7 +172,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
 
     goal_index, center, stats = _read_goals(root, offset)
     pose = np.concatenate(poses) if all(p is not None for p in poses) else None
-    center_t, state_norm, bank = None, None, None
+    center_t, state_norm, bank, mapped = None, None, None, None
     if cfg.mode in ("image", "map"):
         emb = np.concatenate(embs)
         if center.shape != (emb.shape[1],):
@@ -163,13 +180,13 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         center_t = torch.from_numpy(center) if np.any(center != 0) else None
         feat = _embedding_features_chunked(emb, center_t)
     if cfg.mode == "map":
-        pose, bank = read_map(root, offset), feat
+        (pose, mapped), bank = read_map(root, offset), feat
     if cfg.mode != "image":
-        state_norm = fit_state_norm(pose)
+        state_norm = fit_state_norm(pose if mapped is None else pose[mapped])  # the frames it keeps
         feat = pose_features(torch.from_numpy(pose), state_norm)
     if feat.numel() * 4 > FLOAT16_ABOVE_BYTES:
         feat = feat.half()
-    return OfflineData(
+    data = OfflineData(
         feat=feat,
         actions=torch.from_numpy(np.concatenate(actions)),
         ep_start=torch.from_numpy(np.concatenate(starts)),
@@ -185,6 +202,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         encoder=dict(stats.get("encoder") or encoder_attrs),
         shards=names,
     )
+    return data if mapped is None else keep_frames(data, torch.from_numpy(mapped))
 
 
 def _embedding_features_chunked(emb: np.ndarray, center: torch.Tensor | None, chunk: int = 65536) -> torch.Tensor:

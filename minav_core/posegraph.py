@@ -30,7 +30,13 @@ ODOMETRY_SIGMA = (0.02, 0.02, 0.03)
 class PoseGraphMap:
     poses: torch.Tensor  # [N, 3] float64 map poses (x, y, yaw)
     closures: torch.Tensor  # [C, 2] int64 frame pairs taken as the same place
-    unplaced_episodes: int  # episodes without a closure to the others (left at their own origin)
+    mapped: torch.Tensor  # [N] bool: frames of the placed episodes (the largest group closures join)
+    episode_mapped: torch.Tensor  # [E] bool: the same per episode
+
+    @property
+    def unplaced_episodes(self) -> int:
+        """Episodes outside the map (no chain of closures joins them to it)."""
+        return len(self.episode_mapped) - int(self.episode_mapped.sum())
 
 
 def wrap(angle: torch.Tensor) -> torch.Tensor:
@@ -124,26 +130,28 @@ def fit_rigid(src: torch.Tensor, dst: torch.Tensor, rounds: int = 3) -> torch.Te
     return torch.tensor([float(shift[0]), float(shift[1]), theta], dtype=torch.float64)
 
 
-def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.Tensor) -> tuple[torch.Tensor, int]:
-    """Chains moved into one frame, greedily: start from the episode with most closures, then
-    always the one with most closures to those placed. Returns the poses and the number of
-    episodes no closure reaches (left where their own chain puts them)."""
+def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Chains moved into one frame, greedily: start from the best-linked episode of the
+    largest group that closures join (most frames), then always place the episode with most
+    closures to those placed. Returns the poses and which episodes were placed [E] (bool);
+    the others share no closure with that group, so no map can hold them with it, and keep
+    their own chains' poses."""
     n_ep = int(episode.max()) + 1
     ea, eb = episode[closures[:, 0]], episode[closures[:, 1]]
     cross = ea != eb
     counts = torch.zeros(n_ep, n_ep, dtype=torch.long)
     counts.index_put_((ea[cross], eb[cross]), torch.ones(int(cross.sum()), dtype=torch.long), accumulate=True)
     counts = counts + counts.T
+    group = largest_group(counts > 0, torch.bincount(episode, minlength=n_ep))
     placed = torch.zeros(n_ep, dtype=torch.bool)
-    placed[int(counts.sum(1).argmax())] = True
-    poses, unplaced = chains.clone(), 0
-    while not bool(placed.all()):
-        links = counts[:, placed].sum(1).masked_fill(placed, -1)
+    placed[int(counts.sum(1).masked_fill(~group, -1).argmax())] = True
+    poses = chains.clone()
+    while True:
+        links = counts[:, placed].sum(1).masked_fill(placed, 0)
         e = int(links.argmax())
-        placed[e] = True
         if int(links[e]) == 0:
-            unplaced += 1
-            continue
+            return poses, placed
+        placed[e] = True
         here = (ea == e) & placed[eb] & (eb != e)
         there = (eb == e) & placed[ea] & (ea != e)
         mine = torch.cat([closures[here, 0], closures[there, 1]])
@@ -151,7 +159,18 @@ def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.
         move = fit_rigid(chains[mine, :2], poses[theirs, :2])
         rows = episode == e
         poses[rows] = compose(move.expand(int(rows.sum()), 3), chains[rows])
-    return poses, unplaced
+
+
+def largest_group(linked: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
+    """The connected group of nodes (linked: [E, E] bool adjacency) of the largest total `size`, as a mask [E]."""
+    label = torch.arange(linked.shape[0])
+    while True:  # every node takes the smallest label among itself and its neighbours, until none changes
+        spread = torch.where(linked, label[None, :], label[:, None]).min(dim=1).values
+        if torch.equal(spread, label):
+            break
+        label = spread
+    totals = torch.zeros(linked.shape[0], dtype=size.dtype).index_add_(0, label, size)
+    return label == int(totals.argmax())
 
 
 def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.Tensor,
@@ -186,8 +205,8 @@ def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, 
         raise ValueError(f"odometry has shape {list(odometry.shape)}, expected [{t.numel()}, 3] (one row per step)")
     closures = visual_closures(feat, ep_start, ep_end, cfg)
     episode = torch.unique(ep_start, return_inverse=True)[1]
-    init, unplaced = place_episodes(odometry_chains(odometry.double(), ep_start, ep_end), episode, closures)
-    return PoseGraphMap(optimize_graph(init, t, odometry.double(), closures, cfg), closures, unplaced)
+    init, placed = place_episodes(odometry_chains(odometry.double(), ep_start, ep_end), episode, closures)
+    return PoseGraphMap(optimize_graph(init, t, odometry.double(), closures, cfg), closures, placed[episode], placed)
 
 
 def aligned_errors(map_pose: torch.Tensor, true_pose: torch.Tensor) -> torch.Tensor:

@@ -5,8 +5,10 @@ embeddings, and the odometry is the simulated robot's odometer (each recorded st
 read with map.odometry_noise). Writes data/map/map.npz (poses [N, 3], the frames' map poses;
 closures [C, 2]) and metrics/map.json: the closures and, as the simulator knows the true
 poses, the map's error after a rigid alignment (measured only: nothing downstream reads the
-true poses in map mode). Real-robot shards do not record odometry yet, so they cannot be
-mapped: the stage then writes data/map/off.json with the reason, and only map mode stops.
+true poses in map mode). Episodes that no chain of closures joins to the largest group are
+left out of the map (map.npz's `mapped`), and map mode trains and localizes on the others.
+Real-robot shards do not record odometry yet, so they cannot be mapped: the stage then
+writes data/map/off.json with the reason, and only map mode stops.
 """
 
 from __future__ import annotations
@@ -48,16 +50,18 @@ def main(params: Path = Path("params.yaml")) -> None:
     seconds = time.perf_counter() - t0
     with atomic_dir(MAP_DIR) as tmp:
         tmp.mkdir(parents=True, exist_ok=True)
-        np.savez(tmp / "map.npz", poses=graph.poses.float().numpy(), closures=graph.closures.numpy())
-    err = posegraph.aligned_errors(graph.poses, data.pose)
+        np.savez(tmp / "map.npz", poses=graph.poses.float().numpy(), closures=graph.closures.numpy(),
+                 mapped=graph.mapped.numpy())
+    err = posegraph.aligned_errors(graph.poses[graph.mapped], data.pose[graph.mapped])
     pair = graph.closures
     closure_m = (data.pose[pair[:, 0], :2] - data.pose[pair[:, 1], :2]).double().norm(dim=1)
     metrics = {"frames": data.n_frames, "episodes": data.n_episodes, "closures": int(pair.shape[0]),
-               "unplaced_episodes": graph.unplaced_episodes, "map_seconds": round(seconds, 2),
+               "unplaced_episodes": graph.unplaced_episodes, "mapped_frames": int(graph.mapped.sum()),
+               "map_seconds": round(seconds, 2),
                "closure_true_distance_median_m": float(closure_m.median()) if len(closure_m) else None,
                "closures_over_1m": float((closure_m > 1).double().mean()) if len(closure_m) else None,
                "map_error_median_m": float(err.median()), "map_error_p90_m": float(err.quantile(0.9))}
     write_metrics(METRICS, metrics)
-    print(f"map: {data.n_frames} frames, {pair.shape[0]} loop closures, {graph.unplaced_episodes} episodes without one; "
-          f"{seconds:.0f} s; map error median {metrics['map_error_median_m']:.2f} m, p90 {metrics['map_error_p90_m']:.2f} m "
+    print(f"map: {data.n_frames} frames, {pair.shape[0]} loop closures; {graph.unplaced_episodes} episodes no closure joins "
+          f"to the map (left out: train and the localizer use {metrics['mapped_frames']} frames); {seconds:.0f} s; map error median {metrics['map_error_median_m']:.2f} m, p90 {metrics['map_error_p90_m']:.2f} m "
           "(true poses measure only)", file=sys.stderr)

@@ -1,5 +1,7 @@
 """The pose-graph map: odometry chains, loop closures, placement and the joint optimization."""
 
+import math
+
 import pytest
 import torch
 
@@ -21,8 +23,8 @@ def test_exact_chains_and_closures_place_episodes_rigidly():
     assert chains[start.unique()].abs().max() == 0  # each episode starts at its own origin
     closures = pg.visual_closures(place_codes(truth), start, end, MapConfig())
     assert closures.shape[0] > 30
-    placed, unplaced = pg.place_episodes(chains, torch.unique(start, return_inverse=True)[1], closures)
-    assert unplaced == 0
+    placed, mapped = pg.place_episodes(chains, torch.unique(start, return_inverse=True)[1], closures)
+    assert bool(mapped.all())
     assert pg.aligned_errors(placed, truth).max() < 0.05
     # each chain alone is right, but not in one frame: the placement is what aligns them
     assert pg.aligned_errors(chains, truth).median() > 0.5
@@ -57,3 +59,21 @@ def test_odometry_of_the_wrong_length_is_named():
     truth, start, end = episodes(loop_episode(30, 2.0, 0.0))
     with pytest.raises(ValueError, match=r"odometry has shape \[28, 3\], expected \[29, 3\]"):
         pg.build_map(place_codes(truth), start, end, torch.zeros(28, 3))
+
+
+def test_episodes_no_closure_joins_stay_off_the_map():
+    """Two laps that see each other and a third elsewhere: the map holds the larger group only."""
+    lap_step = 2 * math.pi / 60  # the second lap starts 13 of its steps on: the same places, seen again
+    truth, start, end = episodes(loop_episode(90, 2.0, 0.0), loop_episode(90, 2.0, 13 * lap_step),
+                                 loop_episode(90, 0.8, 0.0, centre=(10.0, 0.0)))
+    odometry = pg.simulated_odometry(truth, end, relative_noise=0.05, seed=1)
+    graph = pg.build_map(place_codes(truth), start, end, odometry, MapConfig(iterations=10))
+    assert graph.episode_mapped.tolist() == [True, True, False] and graph.unplaced_episodes == 1
+    assert torch.equal(graph.mapped, torch.arange(270) < 180)
+    assert pg.aligned_errors(graph.poses[graph.mapped], truth[graph.mapped]).median() < 0.1
+
+
+def test_the_largest_group_counts_frames_not_episodes():
+    linked = torch.tensor([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]], dtype=torch.bool)
+    assert pg.largest_group(linked, torch.tensor([10, 10, 30, 5])).tolist() == [False, False, True, False]
+    assert pg.largest_group(linked, torch.tensor([10, 10, 15, 5])).tolist() == [True, True, False, False]

@@ -244,7 +244,7 @@ def test_map_mode_reads_the_map_and_rewards_arrivals_in_it(tmp_path):
     shifted = np.stack([x * 0 + 5.0, 10 * x, np.full_like(x, np.pi / 2)], 1).astype(np.float32)  # the map's own frame
     (tmp_path / "data/map").mkdir()
     np.savez(tmp_path / "data/map/map.npz", poses=shifted[:-1])
-    with pytest.raises(DatasetError, match=rf"map\.npz: poses has shape \[{len(x) - 1}, 3\], expected \[{len(x)}, 3\]"):
+    with pytest.raises(DatasetError, match=rf"map\.npz: poses has shape \[{len(x) - 1}, 3\] and mapped \[{len(x) - 1}\], expected \[{len(x)}, 3\]"):
         load_offline_data(params, tmp_path)
     np.savez(tmp_path / "data/map/map.npz", poses=shifted)
     data = load_offline_data(params, tmp_path)
@@ -255,3 +255,25 @@ def test_map_mode_reads_the_map_and_rewards_arrivals_in_it(tmp_path):
     np.savez(tmp_path / "data/map/map.npz", poses=np.zeros_like(shifted))  # a map that puts every frame in one place
     sampler = HindsightSampler(load_offline_data(params, tmp_path), params.train)
     assert bool((sampler.reward(t, far[:, None], far) == 1).all())  # the map's poses decide, not the true ones
+
+
+def test_map_mode_leaves_out_the_episodes_off_the_map(tmp_path):
+    p = write_corridor(tmp_path, {"s0": 3}, length=LENGTH, train={"mode": "map", "reward": "map"})
+    params = load_params(p)
+    x = corridor_x(tmp_path, p)
+    mapped = np.ones(len(x), bool)
+    mapped[LENGTH:2 * LENGTH] = False  # the second episode: no closure joins it to the others
+    (tmp_path / "data/map").mkdir()
+    np.savez(tmp_path / "data/map/map.npz", poses=np.stack([x, x, x], 1).astype(np.float32), mapped=mapped)
+    full = load_offline_data(params.model_copy(update={"train": params.train.model_copy(update={"mode": "image", "reward": "similarity"})}), tmp_path)
+    data = load_offline_data(params, tmp_path)
+    assert data.n_frames == 2 * LENGTH and data.n_episodes == 2
+    assert data.ep_start.tolist() == [0] * LENGTH + [LENGTH] * LENGTH
+    assert data.ep_end.tolist() == [LENGTH - 1] * LENGTH + [2 * LENGTH - 1] * LENGTH
+    np.testing.assert_allclose(data.pose[LENGTH:, 0].numpy(), x[2 * LENGTH:])  # the third episode, renumbered
+    assert torch.equal(data.bank[LENGTH:], full.feat[2 * LENGTH:]) and torch.equal(data.actions[LENGTH:], full.actions[2 * LENGTH:])
+    kept_goals = full.goal_index[(full.goal_index < LENGTH) | (full.goal_index >= 2 * LENGTH)]
+    assert torch.equal(data.goal_index, torch.where(kept_goals >= 2 * LENGTH, kept_goals - LENGTH, kept_goals))
+    np.savez(tmp_path / "data/map/map.npz", poses=np.zeros((len(x), 3), np.float32), mapped=np.zeros(len(x), bool))
+    with pytest.raises(DatasetError, match=r"map\.npz: the map holds none of the frames"):
+        load_offline_data(params, tmp_path)
