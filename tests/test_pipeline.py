@@ -175,7 +175,7 @@ def test_image_mode_reruns_train_onward_and_ships_the_papers_policy(repo):
     from safetensors.torch import load_file
 
     config = json.loads((repo / "data/select/policy/config.json").read_text())
-    frames = json.loads((repo / "metrics/map.json").read_text())["frames"]
+    frames = json.loads((repo / "metrics/map.json").read_text())["mapped_frames"]  # the map's frames: its bank
     assert config["mode"] == "map" and config["has_map"] and set(config["localizer"]) == {"top_k", "gate", "gain", "max_misses"}
     tensors = load_file(str(repo / "data/select/policy/model.safetensors"))
     assert tensors["map.poses"].shape == (frames, 3) and tensors["map.bank"].shape[0] == frames
