@@ -187,3 +187,13 @@ def test_trained_policy_reaches_an_evaluation_goal(monkeypatch):
             if result.reached and bool(pose_reached(final, goal, cfg.success_distance, cfg.success_heading_deg)):
                 return  # task i: reached, and stopped there by the proxy
     pytest.fail(f"no evaluation task reached (proxy stop within the success radius) in {len(tasks)}")
+
+
+def test_a_robot_that_reports_its_pose_gives_its_step_odometry():
+    from minav_core.drivers.navigate import step_odometry
+
+    odometry, last = step_odometry(None, [1.0, 2.0, np.pi / 2])
+    assert odometry is None and last.tolist() == [1.0, 2.0, np.pi / 2]  # the first frame: nothing moved yet
+    odometry, last = step_odometry(last, [1.0, 2.5, np.pi / 2 + 0.1])  # 0.5 m along its heading, turning left
+    np.testing.assert_allclose(odometry, [0.5, 0.0, 0.1], atol=1e-12)
+    assert step_odometry(last, None) == (None, None)  # a real driver reports no pose: no odometry

@@ -18,6 +18,22 @@ from typing import Callable
 import numpy as np
 
 
+def step_odometry(last_pose, pose) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """(the motion since last_pose in its axes, or None; the new last pose). A robot that reports
+    its pose (the simulator) gives its exact odometry; one that does not (real drivers, which do
+    not read wheel odometry yet) gives None, which only a map-mode policy refuses."""
+    if pose is None:
+        return None, None
+    pose = np.asarray(pose, dtype=np.float64)
+    if last_pose is None:
+        return None, pose
+    import torch
+
+    from minav_core.posegraph import relative_pose
+
+    return relative_pose(torch.from_numpy(last_pose), torch.from_numpy(pose)).numpy(), pose
+
+
 @dataclass
 class NavigationResult:
     reached: bool  # the similarity proxy fired
@@ -38,11 +54,13 @@ def navigate(robot, navigator, goal_image: np.ndarray, max_steps: int,
     records: list[dict] = []
     reached, sent = False, 0
     start = time.perf_counter()
+    last_pose = None
     try:
         for step in range(max_steps + 1):  # the last observation only checks the proxy
             frame = robot.observe()
+            odometry, last_pose = step_odometry(last_pose, robot.pose)
             t0, c0 = time.perf_counter(), time.process_time()
-            command, reached = navigator.act(frame, goal_image)
+            command, reached = navigator.act(frame, goal_image, odometry=odometry)
             latency, cpu = (time.perf_counter() - t0) * 1e3, (time.process_time() - c0) * 1e3
             record = {"step": step, "t_s": round(t0 - start, 4), "command": [round(float(c), 5) for c in command],
                       "similarity": round(float(navigator.last_similarity), 5), "reached": bool(reached),
