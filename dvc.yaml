@@ -202,6 +202,8 @@ stages:
       - map.gate
       - map.gain
       - map.max_misses
+      - map.lookahead
+      - map.link
     outs:
       - data/train/checkpoints
       - data/train_bc/checkpoints
@@ -235,6 +237,7 @@ stages:
       - minav_core/evaluate.py
       - minav_core/deploy.py
       - minav_core/localize.py
+      - minav_core/waypoints.py
       - minav_core/posegraph.py
       - minav_core/navmetrics.py
       - minav_core/sim
@@ -276,6 +279,7 @@ stages:
       - minav_core/evaluate.py
       - minav_core/deploy.py
       - minav_core/localize.py
+      - minav_core/waypoints.py
       - minav_core/posegraph.py
       - minav_core/navmetrics.py
       - minav_core/policy.py

@@ -17,7 +17,9 @@ Run from a repository root whose data/ holds simulator shards and their embeddin
    of the centred embeddings), and each frame either the same (retrieval) or the localizer's
    estimate (minav_core/localize.py, params.yaml's map settings: the odometer, simulated as in
    1, moves it and the most similar frames correct it); actions are the critic's choice among
-   the actor's and train.candidates random ones, as the shipped policy's.
+   the actor's and train.candidates random ones, as the shipped policy's. Last, the shipped
+   policy's goal: a waypoint map.lookahead metres along the map's path to the goal
+   (minav_core/waypoints.py).
 For reference, the pose policy trained on the true poses and reward (rung 1), fed the true
 poses and, as the map policy, the retrieved true poses of the recorded frames (privileged).
 """
@@ -40,7 +42,7 @@ from machine import describe_machine, publish  # noqa: E402
 
 def retrieval_policy(name: str, trainer, candidates: int, history: int, locate):
     """The trainer's critic's choice (or its actor alone at candidates 0) fed `locate(frames, poses)`
-    (a TrackedMapPose is told the rows and restarted per chunk)."""
+    (a TrackedMapPose is told the rows, restarted per chunk and asked for the goals)."""
     from minav_core.choice import CriticChoice
     from minav_core.evaluate import EvalPolicy, TrackedMapPose
 
@@ -57,8 +59,9 @@ def retrieval_policy(name: str, trainer, candidates: int, history: int, locate):
         if isinstance(locate, TrackedMapPose):
             locate.reseed(k)
 
+    tracked = isinstance(locate, TrackedMapPose)
     return EvalPolicy(name, act, locate, history, reseed=reseed,
-                      rows=locate.rows if isinstance(locate, TrackedMapPose) else None)
+                      rows=locate.rows if tracked else None, goal=locate.goal if tracked else None)
 
 
 def main() -> None:
@@ -79,6 +82,7 @@ def main() -> None:
     from minav_core.evaluate import Evaluator, TrackedMapPose, summarize
     from minav_core.localize import MapLocalizer
     from minav_core.policy import pose_features
+    from minav_core.waypoints import Waypoints
 
     params = load_params(args.params)
     steps, cfg = args.steps or params.train.steps, params.train
@@ -109,9 +113,10 @@ def main() -> None:
     def on(poses, norm):
         return lambda frames, _: pose_features(poses[nearest(frames)], norm)
 
-    def tracked(poses, norm):  # the localizer on `poses`, with the simulated odometer
+    def tracked(poses, norm, waypoints=None):  # the localizer on `poses`, with the simulated odometer
         return TrackedMapPose(embed, lambda n: MapLocalizer(bank, poses, n, params.map),
-                              lambda est: pose_features(est.float(), norm), args.odometry_noise, params.map.seed)
+                              lambda est: pose_features(est.float(), norm), args.odometry_noise, params.map.seed,
+                              waypoints=waypoints)
 
     runs = {
         "pose policy fed the true pose (rung 1)": (true_tr, lambda f, p: pose_features(torch.from_numpy(np.asarray(p)), true_data.state_norm)),
@@ -119,6 +124,8 @@ def main() -> None:
         "pose policy on the true poses, localized (privileged)": (true_tr, tracked(image.pose.float(), true_data.state_norm)),
         "map policy fed the retrieved map pose (odometry + images)": (map_tr, on(map_pose, map_norm)),
         "map policy, localized: odometry + retrieval (odometry + images)": (map_tr, tracked(map_pose, map_norm)),
+        f"map policy, localized, waypoints {params.map.lookahead:g} m along the map's paths (odometry + images)":
+            (map_tr, tracked(map_pose, map_norm, Waypoints(map_pose, params.map))),
     }
     evaluator, rows = Evaluator(params), []
     for name, (trainer, locate) in runs.items():

@@ -21,6 +21,10 @@ when the artifact carries its critic (train.candidates > 0, the default), the cr
 among the actor's action and random candidates (`choice.CriticChoice`). The caller sends `command`
 to the robot at the artifact's control rate (`Navigator.control_hz`) and stops when
 `reached`. `PolicyRuntime` is the batched core shared with the simulator evaluator.
+
+A map-mode artifact's policy reads map poses instead of image features: the localizer's
+estimate of the robot (localize.py), and for the goal its waypoint (waypoints.py), the point
+`lookahead` metres along the map's path to the goal image's most similar recorded frame.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from minav_core.encoders import FrameEncoder, load_encoder
 from minav_core.goals import apply_center
 from minav_core.localize import MapLocalizer
 from minav_core.policy import pose_features
+from minav_core.waypoints import Waypoints
 
 
 def encoder_config(info: dict, *, model: str | None = None, device: str = "auto",
@@ -88,7 +93,7 @@ class PolicyRuntime:
         self.map = self.meta.get("map")
         if self.mode == "map" and (self.map is None or not self.meta.get("state_norm") or "localizer" not in self.meta):
             raise CheckpointError(f"{self.policy_dir}: a map-mode policy needs its map, state_norm and localizer in the artifact")
-        self.encoder = encoder
+        self.encoder, self._waypoints = encoder, None
         sees_images = self.mode in ("image", "map")
         if encoder is None and sees_images and load_image_encoder:
             info = self.meta.get("encoder") or {}
@@ -107,6 +112,13 @@ class PolicyRuntime:
     def localizer(self, n: int) -> MapLocalizer:
         """A localizer of n robots on a map-mode artifact's map (its own settings)."""
         return MapLocalizer(self.map["bank"], self.map["poses"], n, MapConfig(**self.meta["localizer"]))
+
+    def waypoints(self) -> Waypoints | None:
+        """A map-mode artifact's path graph (built once), or None when its lookahead is 0."""
+        cfg = MapConfig(**self.meta["localizer"])
+        if self._waypoints is None and cfg.lookahead > 0:
+            self._waypoints = Waypoints(self.map["poses"], cfg)
+        return self._waypoints
 
     def pose_features(self, poses: torch.Tensor) -> torch.Tensor:
         """Map poses [B, 3] -> the actor's frame features [B, 4] (the artifact's state_norm)."""
@@ -136,7 +148,8 @@ class Navigator:
         self.last_similarity = float("nan")
         self._goal_image: np.ndarray | None = None
         self._goal: torch.Tensor | None = None  # the goal image's features
-        self._goal_state: torch.Tensor | None = None  # ... as the policy reads it
+        self._goal_pose: torch.Tensor | None = None  # map mode: the goal image's map pose ...
+        self._route = None  # ... and its waypoints.Route when the artifact plans waypoints
         self.reset()
 
     def reset(self) -> None:
@@ -165,6 +178,18 @@ class Navigator:
                              f"3 finite numbers; got {odometry!r}")
         return self.runtime.pose_features(self._localizer.update(row, f, z[None]))
 
+    def _goal_state(self) -> torch.Tensor:
+        """The goal as the policy reads it: the goal image's features, or on the map the robot's
+        waypoint (waypoints.py) toward the goal image's map pose (of its most similar frame)."""
+        if self._localizer is None:
+            return self._goal
+        waypoints = self.runtime.waypoints()
+        if self._goal_pose is None:
+            self._goal_pose = self._localizer.retrieve(self._goal)[0]
+            self._route = None if waypoints is None else waypoints.route(self._goal_pose)
+        pose = self._goal_pose if self._route is None else waypoints.waypoint(self._route, self._localizer.estimate[0])
+        return self.runtime.pose_features(pose[None])
+
     def act(self, frame: np.ndarray, goal_image: np.ndarray, odometry=None) -> tuple[np.ndarray, bool]:
         frame, goal_image = self._check("frame", frame), self._check("goal_image", goal_image)
         new_goal = self._goal_image is None or not np.array_equal(goal_image, self._goal_image)
@@ -176,13 +201,12 @@ class Navigator:
                 self._goal = self.runtime.features(goal_image[None])
             f = self.runtime.features(frame[None])
         if new_goal:
-            self._goal_image = goal_image.copy()
-            self._goal_state = self._goal if self._localizer is None else \
-                self.runtime.pose_features(self._localizer.retrieve(self._goal))
+            self._goal_image, self._goal_pose = goal_image.copy(), None
         x = self._state(f, odometry)
+        goal = self._goal_state()
         self._stack = push_frame(self._stack, x, self.runtime.history)
         self._seen = push_frame(self._seen, f, self.runtime.history)
-        command = self.runtime.act(self._stack, self._goal_state)[0]
+        command = self.runtime.act(self._stack, goal)[0]
         self.last_similarity = float(similarity(self._seen[:, -self.runtime.similarity_frames:], self._goal)[0])
         return command, self.last_similarity >= self.runtime.success_threshold
 

@@ -57,6 +57,7 @@ from minav_core.posegraph import noisy_motion, relative_pose
 from minav_core.relabel import pose_reached
 from minav_core.sim.robot import SimBatch
 from minav_core.sim.world import World
+from minav_core.waypoints import Waypoints
 
 FeatureFn = Callable[[np.ndarray, np.ndarray], torch.Tensor]  # (frames uint8 [B,H,W,3], poses [B,3]) -> [B, D]
 ActFn = Callable[[torch.Tensor | None, torch.Tensor | None], np.ndarray]  # (stack [B,H,D], goal [B,D]) -> [B, 3]
@@ -94,6 +95,9 @@ class EvalPolicy:
     # stateful features (a localizer): told the robots (rows) and whether their episodes begin,
     # before each of their features calls in the episodes (goal images are never announced)
     rows: Callable[[np.ndarray, bool], None] | None = None
+    # stateful goals (waypoints): (rows, their goal images' features) -> the goal features the
+    # actor reads now, asked before each act
+    goal: Callable[[np.ndarray, torch.Tensor], torch.Tensor] | None = None
 
 
 @dataclass
@@ -162,14 +166,18 @@ def image_features(runtime: PolicyRuntime) -> FeatureFn:
 class TrackedMapPose:
     """The features of a map-mode policy in simulation. At each announced step the robots'
     odometer (their true motion since the last step, read with the `noise` of the odometry the
-    map was built from) moves their localizer's estimates and their frames correct them; goal
-    images, never announced, take the map pose of their most similar recorded frame.
+    map was built from) moves their localizer's estimates and their frames correct them.
+    Goal images, never announced, keep their embeddings: a goal takes the map pose of its most
+    similar recorded frame, and `goal` gives the actor each robot's waypoint on the way to it
+    (waypoints.py; the goal itself when waypoints is None).
     embed: frames -> centred embeddings; localizer: n -> a MapLocalizer of n robots; state:
     map poses -> the actor's frame features."""
 
     def __init__(self, embed: Callable[[np.ndarray], torch.Tensor], localizer: Callable[[int], MapLocalizer],
-                 state: Callable[[torch.Tensor], torch.Tensor], noise: float, seed: int):
+                 state: Callable[[torch.Tensor], torch.Tensor], noise: float, seed: int,
+                 waypoints: Waypoints | None = None):
         self.embed, self.new_localizer, self.state, self.noise, self.seed = embed, localizer, state, noise, seed
+        self.waypoints, self.goals, self.routes = waypoints, {}, {}
         self.pending: tuple[torch.Tensor, bool] | None = None
         self.localizer, self.last = localizer(0), torch.zeros(0, 3, dtype=torch.float64)
         self.gen = torch.Generator()
@@ -184,15 +192,28 @@ class TrackedMapPose:
     def __call__(self, frames: np.ndarray, poses: np.ndarray) -> torch.Tensor:
         feat = self.embed(frames)
         if self.pending is None:
-            return self.state(self.localizer.retrieve(feat))
+            return feat
         (rows, start), self.pending = self.pending, None
         true = torch.from_numpy(np.asarray(poses)).double()
         if start:
             self.localizer, self.last = self.new_localizer(len(rows)), true.clone()
+            self.goals, self.routes = {}, {}
             return self.state(self.localizer.reset(rows, feat))
         odometry = noisy_motion(relative_pose(self.last[rows], true), self.noise, self.gen)
         self.last[rows] = true
         return self.state(self.localizer.update(rows, feat, odometry))
+
+    def goal(self, rows: np.ndarray, goal_feat: torch.Tensor) -> torch.Tensor:
+        """The actor's goal features [B, 4] of rows, given their goal images' embeddings."""
+        for i, row in enumerate(rows.tolist()):
+            if row not in self.goals:  # the episode's first step
+                self.goals[row] = self.localizer.retrieve(goal_feat[i:i + 1])[0]
+                if self.waypoints is not None:
+                    self.routes[row] = self.waypoints.route(self.goals[row])
+        if self.waypoints is None:
+            return self.state(torch.stack([self.goals[row] for row in rows.tolist()]))
+        return self.state(torch.stack([self.waypoints.waypoint(self.routes[row], self.localizer.estimate[row])
+                                       for row in rows.tolist()]))
 
 
 def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tuple[float, int] = (0.05, 0)) -> EvalPolicy:
@@ -201,14 +222,15 @@ def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tu
     noise, seed)); with a critic's choice, its candidate stream restarts per chunk."""
     reset = getattr(runtime.policy, "reset_generator", None)
     if runtime.mode == "map":
-        tracked = TrackedMapPose(runtime.features, runtime.localizer, runtime.pose_features, *odometer)
+        tracked = TrackedMapPose(runtime.features, runtime.localizer, runtime.pose_features, *odometer,
+                                 waypoints=runtime.waypoints())
 
         def reseed(k: int) -> None:
             tracked.reseed(k)
             if reset is not None:
                 reset(stream=k)
 
-        return EvalPolicy(name, runtime.act, tracked, runtime.history, reseed=reseed, rows=tracked.rows)
+        return EvalPolicy(name, runtime.act, tracked, runtime.history, reseed=reseed, rows=tracked.rows, goal=tracked.goal)
     if runtime.mode == "state":
         norm = runtime.meta.get("state_norm")
         if not norm:
@@ -273,8 +295,9 @@ def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, 
         rows = np.flatnonzero(active)
         actions = np.tile(STOP, (n, 1))
         sub = torch.from_numpy(rows)
+        goal = goal_px[sub] if goal_feat is None else goal_feat[sub]
         actions[rows] = policy.act(None if p_stack is None else p_stack.x[sub],
-                                   goal_px[sub] if goal_feat is None else goal_feat[sub])
+                                   goal if policy.goal is None else policy.goal(rows, goal))
         sim.step(actions)
         frames, poses = sim.observe(rows), sim.poses  # finished robots are not rendered
         traj[t] = poses

@@ -53,7 +53,7 @@ def policy_meta(params, data) -> dict:
         "center": None if data.center is None else data.center.cpu(),
         "shards": data.shards,
         **({} if data.mode != "map" else {
-            "localizer": {k: getattr(params.map, k) for k in ("top_k", "gate", "gain", "max_misses")},
+            "localizer": {k: getattr(params.map, k) for k in ("top_k", "gate", "gain", "max_misses", "lookahead", "link")},
             "map": {"bank": data.bank.cpu(), "poses": data.pose.cpu()}}),
     }
 

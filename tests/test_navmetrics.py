@@ -130,7 +130,8 @@ def test_batched_episodes_equal_one_robot_at_a_time(room):
 def test_stateful_features_are_told_their_robots(room):
     """A localizer's features learn which robots each call is for: all rows when a chunk's
     episodes begin, then the active ones each step (finished robots drop out); goal images
-    are encoded unannounced."""
+    are encoded unannounced. Stateful goals (waypoints) are asked for the active rows before
+    each act, and the actor gets what they answer."""
     import torch
 
     from minav_core.evaluate import EvalPolicy, run_episodes
@@ -139,14 +140,21 @@ def test_stateful_features_are_told_their_robots(room):
     params, world, tasks, proxy = room
     with SimBatch(world, params.robot, params.camera, n=1) as sim:
         goal_images = sim.render_at(tasks.goal_poses)
-    calls, told = [], []
+    calls, told, asked = [], [], []
 
     def features(frames, poses):
         calls.append((told.pop() if told else None, len(frames)))
         return torch.zeros(len(frames), 2)
 
-    policy = EvalPolicy("forward", lambda stack, goal: np.tile([1.0, 0.0, 0.0], (goal.shape[0], 1)), features,
-                        rows=lambda rows, start: told.append((tuple(rows), start)))
+    def act(stack, goal):
+        assert goal.shape[1] == 5  # the goal hook's answer, not the goal images' features
+        return np.tile([1.0, 0.0, 0.0], (goal.shape[0], 1))
+
+    def goal(rows, goal_feat):
+        asked.append(tuple(rows))
+        return torch.zeros(len(rows), 5)
+
+    policy = EvalPolicy("forward", act, features, rows=lambda rows, start: told.append((tuple(rows), start)), goal=goal)
     df = run_episodes(world, params, tasks, policy, proxy, goal_images, batch=4).episodes
     assert calls[0] == (None, len(goal_images))  # the goal images, once
     assert calls[1] == (((0, 1, 2, 3), True), 4)
@@ -154,3 +162,4 @@ def test_stateful_features_are_told_their_robots(room):
     assert all(not start and len(rows) == n for (rows, start), n in zip(steps, (c[1] for c in calls[2:])))
     assert steps[-1][0] == (2, 3)  # the robots facing away still drive at the end; the others arrived
     assert len(steps) == params.evaluate.max_steps and list(df["success"]) == [True, True, False, False]
+    assert asked[0] == (0, 1, 2, 3) and asked[-1] == (2, 3) and len(asked) == params.evaluate.max_steps

@@ -22,7 +22,7 @@ from minav_core.config import EncodeConfig
 from minav_core.deploy import Navigator, PolicyRuntime
 from minav_core.encoders import load_encoder
 from minav_core.goals import apply_center
-from minav_core.policy import Actor, ActorSpec
+from minav_core.policy import Actor, ActorSpec, pose_features
 from stages import fqe_select
 from tests._corridor import CENTRES, write_corridor
 
@@ -194,32 +194,39 @@ def test_an_artifact_without_a_usable_success_test_fails_naming_its_directory(tm
         PolicyRuntime(policy, load_image_encoder=False)
 
 
-def test_a_map_artifact_localizes_through_navigator(tmp_path):
-    """A map-mode artifact carries its map: Navigator localizes each frame (odometry predicts,
-    the most similar recorded frame corrects) and feeds the actor the map poses; without
-    odometry after the first frame it stops with one line."""
+def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict):
+    """A shipped map-mode artifact over six random frames at `poses` and its Navigator."""
     from minav_core.deploy import embed_frames
-    from minav_core.policy import pose_features
-    from minav_core.posegraph import relative_pose
 
     cfg = EncodeConfig(model="random-cnn", feature="grid", grid=2, input_height=32, input_width=32, seed=3)
     encoder = load_encoder(cfg)
     frames = np.random.default_rng(0).integers(0, 256, (6, 32, 32, 3), dtype=np.uint8)
     bank = embed_frames(encoder, frames, None)
-    poses = torch.tensor([[0.3 * i, 0.1 * i, 0.05 * i] for i in range(6)])
     norm = {"center": [0.75, 0.25], "scale": 1.0}
     actor = _actor(4, seed=5)
     meta = _meta(10, 4, encoder.info, mode="map", state_norm=norm, map={"bank": bank, "poses": poses},
-                 localizer={"top_k": 3, "gate": 1.0, "gain": 0.5, "max_misses": 4})
+                 localizer={"top_k": 3, "gate": 1.0, "gain": 0.5, "max_misses": 4, **localizer})
     shipped = fqe_select.ship(save_policy(tmp_path / "ckpt", actor, meta), tmp_path / "policy")
     nav = Navigator(shipped)
     stored = nav.runtime.map["bank"]  # float16 in the artifact
     assert torch.allclose(stored, bank, atol=2e-3) and torch.equal(nav.runtime.map["poses"], poses)
 
-    def expected(rows):
+    def expected(rows, goal):
         with torch.no_grad():
-            return actor(pose_features(poses[rows], norm).reshape(1, -1), pose_features(poses[5:6], norm))[0].numpy()
+            return actor(pose_features(poses[rows], norm).reshape(1, -1), pose_features(goal[None], norm))[0].numpy()
 
+    return nav, frames, expected, meta
+
+
+def test_a_map_artifact_localizes_through_navigator(tmp_path):
+    """A map-mode artifact carries its map: Navigator localizes each frame (odometry predicts,
+    the most similar recorded frame corrects) and feeds the actor the map poses; without
+    odometry after the first frame it stops with one line."""
+    from minav_core.posegraph import relative_pose
+
+    poses = torch.tensor([[0.3 * i, 0.1 * i, 0.05 * i] for i in range(6)])
+    nav, frames, pose_goal, meta = _map_navigator(tmp_path, poses, {"lookahead": 0.0})
+    expected = lambda rows: pose_goal(rows, poses[5])  # noqa: E731
     command, _ = nav.act(frames[0], frames[5])  # starts where its most similar recorded frame lies
     np.testing.assert_allclose(command, expected([0, 0]), atol=1e-5)
     command, _ = nav.act(frames[1], frames[5], odometry=relative_pose(poses[0].double(), poses[1].double()).numpy())
@@ -227,10 +234,19 @@ def test_a_map_artifact_localizes_through_navigator(tmp_path):
     with pytest.raises(ValueError, match=r"Navigator.act: a map-mode policy needs odometry = \(dx, dy, dyaw\)"):
         nav.act(frames[2], frames[5])
     del meta["map"]
-    bare = save_policy(tmp_path / "bare", actor, meta)
+    bare = save_policy(tmp_path / "bare", _actor(4, seed=5), meta)
     with pytest.raises(CheckpointError, match=rf"{bare}: a map-mode policy needs its map"):
         PolicyRuntime(bare, load_image_encoder=False)
     config = json.loads((bare / "config.json").read_text())
     (bare / "config.json").write_text(json.dumps({**config, "has_map": True}))
     with pytest.raises(CheckpointError, match=rf"{bare}: config.json says has_map but model.safetensors lacks map.bank"):
         PolicyRuntime(bare, load_image_encoder=False)
+
+
+def test_a_map_artifact_gives_its_actor_the_waypoint_on_the_path_to_the_goal(tmp_path):
+    """Recorded frames 0.2 m apart on a line: from frame 0 the actor's goal is the first frame
+    at least `lookahead` (0.5 m) along the path to the goal (frame 5): frame 3, facing along it."""
+    poses = torch.tensor([[0.2 * i, 0.0, 0.1] for i in range(6)])
+    nav, frames, expected, _ = _map_navigator(tmp_path, poses, {"lookahead": 0.5, "link": 0.3})
+    command, _ = nav.act(frames[0], frames[5])
+    np.testing.assert_allclose(command, expected([0, 0], torch.tensor([0.6, 0.0, 0.0])), atol=1e-5)
