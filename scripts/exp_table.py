@@ -153,7 +153,9 @@ def rung_of(params: dict[str, Any]) -> str | None:
         return f"1: pose state + true reward (the learner alone{trainer})" if reward == "ground_truth" else None
     encoder = encoder_name(params)
     if mode == "map":
-        return f"4: map poses (odometry + loop closures on {encoder}) + map reward, localized at run time{trainer}"
+        lookahead = float(params.get("map.lookahead") or 0)  # commits before waypoints have none
+        waypoints = f", waypoints {lookahead:g} m along the map's paths" if lookahead > 0 else ""
+        return f"4: map poses (odometry + loop closures on {encoder}) + map reward, localized at run time{trainer}{waypoints}"
     if reward == "ground_truth":
         return f"2: image ({encoder}) + true reward{trainer}"
     return f"3: image ({encoder}) + similarity reward (the method{trainer})"

@@ -213,3 +213,5 @@ def test_map_mode_runs_make_rung_4_with_their_own_baselines():
                  "4-step TD"].startswith("50.0%")
     assert cells["| BC (behaviour cloning on the map poses)"].startswith("2.0%")
     assert cells["| random policy"].startswith("4.0%")
+    params["map"] = {"lookahead": 1.5}
+    assert exp_table.rung_of(exp_table.flatten(params)).endswith("4-step TD, waypoints 1.5 m along the map's paths")
