@@ -29,9 +29,11 @@ robot:
   guard_rays: 7         # rays in the guard fan
 
 collect:
-  shards:               # one immutable Zarr store each; adding one collects only it
+  shards:               # one immutable Zarr store each; adding one collects only it (two robot-hours: map mode SR 81.5% vs 67.0% with one, seed 0)
     - {name: s0, seed: 0, minutes: 30}
     - {name: s1, seed: 1, minutes: 30}
+    - {name: s2, seed: 2, minutes: 30}
+    - {name: s3, seed: 3, minutes: 30}
   episode_steps: 300    # policy steps per episode, then a reset to a random free pose
   noise: pink_uniform   # pink_uniform | pink_gaussian | white_uniform | white_gaussian | ou
   beta: 1.0             # power-law exponent (1 = pink)
