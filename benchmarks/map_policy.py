@@ -86,7 +86,7 @@ def main() -> None:
 
     params = load_params(args.params)
     steps, cfg = args.steps or params.train.steps, params.train
-    image = load_offline_data(params.model_copy(update={"train": cfg.model_copy(update={"reward": "ground_truth"})}))
+    image = load_offline_data(params.model_copy(update={"train": cfg.model_copy(update={"mode": "image", "reward": "ground_truth"})}))
     t0 = time.perf_counter()
     odometry = posegraph.simulated_odometry(image.pose, image.ep_end, args.odometry_noise, seed=cfg.seed)
     graph = posegraph.build_map(image.feat, image.ep_start, image.ep_end, odometry, params.map)
