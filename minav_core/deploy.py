@@ -40,7 +40,7 @@ from minav_core.encoders import FrameEncoder, load_encoder
 from minav_core.goals import apply_center
 from minav_core.localize import MapLocalizer
 from minav_core.policy import pose_features
-from minav_core.waypoints import Waypoints
+from minav_core.waypoints import Route, Waypoints
 
 
 def encoder_config(info: dict, *, model: str | None = None, device: str = "auto",
@@ -113,11 +113,10 @@ class PolicyRuntime:
         """A localizer of n robots on a map-mode artifact's map (its own settings)."""
         return MapLocalizer(self.map["bank"], self.map["poses"], n, MapConfig(**self.meta["localizer"]))
 
-    def waypoints(self) -> Waypoints | None:
-        """A map-mode artifact's path graph (built once), or None when its lookahead is 0."""
-        cfg = MapConfig(**self.meta["localizer"])
-        if self._waypoints is None and cfg.lookahead > 0:
-            self._waypoints = Waypoints(self.map["poses"], cfg)
+    def waypoints(self) -> Waypoints:
+        """A map-mode artifact's path graph (built once; at lookahead 0 it gives the goal itself)."""
+        if self._waypoints is None:
+            self._waypoints = Waypoints(self.map["poses"], MapConfig(**self.meta["localizer"]))
         return self._waypoints
 
     def pose_features(self, poses: torch.Tensor) -> torch.Tensor:
@@ -148,8 +147,7 @@ class Navigator:
         self.last_similarity = float("nan")
         self._goal_image: np.ndarray | None = None
         self._goal: torch.Tensor | None = None  # the goal image's features
-        self._goal_pose: torch.Tensor | None = None  # map mode: the goal image's map pose ...
-        self._route = None  # ... and its waypoints.Route when the artifact plans waypoints
+        self._route: Route | None = None  # map mode: the goal image's paths on the map
         self.reset()
 
     def reset(self) -> None:
@@ -184,11 +182,9 @@ class Navigator:
         if self._localizer is None:
             return self._goal
         waypoints = self.runtime.waypoints()
-        if self._goal_pose is None:
-            self._goal_pose = self._localizer.retrieve(self._goal)[0]
-            self._route = None if waypoints is None else waypoints.route(self._goal_pose)
-        pose = self._goal_pose if self._route is None else waypoints.waypoint(self._route, self._localizer.estimate[0])
-        return self.runtime.pose_features(pose[None])
+        if self._route is None:
+            self._route = waypoints.route(self._localizer.retrieve(self._goal)[0])
+        return self.runtime.pose_features(waypoints.waypoint(self._route, self._localizer.estimate[0])[None])
 
     def act(self, frame: np.ndarray, goal_image: np.ndarray, odometry=None) -> tuple[np.ndarray, bool]:
         frame, goal_image = self._check("frame", frame), self._check("goal_image", goal_image)
@@ -201,7 +197,7 @@ class Navigator:
                 self._goal = self.runtime.features(goal_image[None])
             f = self.runtime.features(frame[None])
         if new_goal:
-            self._goal_image, self._goal_pose = goal_image.copy(), None
+            self._goal_image, self._route = goal_image.copy(), None
         x = self._state(f, odometry)
         goal = self._goal_state()
         self._stack = push_frame(self._stack, x, self.runtime.history)
