@@ -89,7 +89,7 @@ map:                    # the pose-graph map of the recorded frames and the run-
   gate: 1.0             # localizer: metres from the odometry prediction a correction may lie
   gain: 0.5             # localizer: share of the difference corrected per step
   max_misses: 4         # localizer: steps without a correction before restarting from retrieval
-  lookahead: 1.5        # waypoints: the policy's goal is the point this far along the map's path to the goal (0: the goal itself; 200 episodes: SR 67.0% / 71.5% on two task sets vs 58.0% / 59.5%)
+  lookahead: 1.0        # waypoints: the policy's goal is the point this far along the map's path to the goal (0: the goal itself; two robot-hours, 200 episodes: SR 84.0% / 86.5% on two task sets vs 81.5% / 78.5% at 1.5 m, 73.0% at 2 m)
   link: 0.3             # waypoints: map frames this close (metres) join the path graph (0.25: 65.0%, 0.4: 58.5% vs 69.5% at lookahead 1)
   seed: 0               # seeds the simulated odometer
 

@@ -222,7 +222,7 @@ class MapConfig(Section):
     gate: float = Field(1.0, gt=0)  # localizer: metres from the odometry prediction a correction may lie
     gain: float = Field(0.5, gt=0, le=1)  # localizer: share of the difference corrected per step
     max_misses: int = Field(4, ge=1)  # localizer: steps without a correction before restarting from retrieval
-    lookahead: float = Field(1.5, ge=0)  # waypoints: metres along the map's path to the goal at which the policy is given its next goal (0: the goal itself)
+    lookahead: float = Field(1.0, ge=0)  # waypoints: metres along the map's path to the goal at which the policy is given its next goal (0: the goal itself)
     link: float = Field(0.3, gt=0)  # waypoints: map frames this close (metres) are joined in the path graph
     seed: int = Field(0, ge=0)  # seeds the simulated odometer's noise
 
