@@ -8,6 +8,7 @@ world:
   cell_size: 1.0        # metres per map cell
   wall_height: 2.0      # metres (tall walls keep distant places visible to the low camera)
   texture_seed: 0       # seeds wall/floor colours and textures
+  wall_faces: shared    # shared (one material per wall cell: its two sides look alike) | distinct (one per face)
 
 camera:
   width: 128            # egocentric RGB, pixels

@@ -28,6 +28,7 @@ class WorldConfig(Section):
     cell_size: float = Field(1.0, gt=0.1, le=10)  # metres per map cell
     wall_height: float = Field(2.0, gt=0.05, le=10)  # metres
     texture_seed: int = Field(0, ge=0)  # seeds the wall/floor colours and textures
+    wall_faces: Literal["shared", "distinct"] = "shared"  # one material per wall cell, or one per visible face
 
     @model_validator(mode="after")
     def _custom_needs_map(self) -> "WorldConfig":

@@ -141,6 +141,46 @@ def test_mjcf_is_seeded(simple):
     assert 'name="ego"' in xml and 'name="robot"' in xml
 
 
+PILLAR = ["#######", "#.....#", "#.....#", "#..#..#", "#.....#", "#.....#", "#######"]  # wall cell (3, 3): x, y in [3, 4]
+
+
+def test_distinct_wall_faces_are_drawn_panels_one_per_open_face():
+    shared = World.from_config(WorldConfig(name="custom", custom_map=PILLAR)).mjcf(ROBOT, CAM)
+    distinct = World.from_config(WorldConfig(name="custom", custom_map=PILLAR, wall_faces="distinct")).mjcf(ROBOT, CAM)
+    assert "face_" not in shared
+    panels = [line for line in distinct.splitlines() if '<geom name="face_' in line]
+    # the pillar's 4 faces and the outer wall's 5 x 4 inner faces
+    assert len(panels) == 4 + 20 and len({line.split('"')[1] for line in panels}) == len(panels)
+    assert all('contype="0" conaffinity="0" group="1"' in line for line in panels)  # drawn, never hit
+    assert sum('<material name="face_' in line for line in distinct.splitlines()) == len(panels)
+
+
+def test_distinct_wall_faces_tell_the_two_sides_of_a_wall_apart():
+    # facing the pillar from the north and from the south: with shared faces one picture is the
+    # other's mirror image (up to the light), with distinct faces the two sides differ
+    poses = np.array([[3.5, 4.6, -np.pi / 2], [3.5, 2.4, np.pi / 2]])
+    mirror_gap = {}
+    for faces in ("shared", "distinct"):
+        world = World.from_config(WorldConfig(name="custom", custom_map=PILLAR, wall_faces=faces))
+        with SimBatch(world, ROBOT, CameraConfig(width=64, height=64), n=2) as batch:
+            f = batch.render_at(poses).astype(int)[:, 16:48, 16:48]
+        mirror_gap[faces] = np.abs(f[0] - f[1][:, ::-1]).mean()
+    assert mirror_gap["distinct"] > 1.5 * mirror_gap["shared"]
+
+
+def test_distinct_wall_faces_leave_the_guard_and_contacts_alone():
+    ends = []
+    for faces in ("shared", "distinct"):
+        world = World.from_config(WorldConfig(name="custom", custom_map=PILLAR, wall_faces=faces))
+        with SimRobot(world, ROBOT, CAM) as robot:
+            robot.reset([1.5, 3.5, 0.0])  # facing east, the pillar's west face at x = 3
+            for _ in range(12):
+                robot.send([1.0, 0.0, 0.0])
+                robot.step()
+            ends.append(robot.pose.copy())
+    np.testing.assert_array_equal(ends[0], ends[1])
+
+
 # ---------------------------------------------------------------- rendering
 def test_frames_are_deterministic_and_places_differ(simple, simple_batch):
     poses = np.array([[2.0, 2.0, 0.3], [7.0, 6.0, 2.5]])

@@ -6,7 +6,11 @@ spans x in [c, c+1] * cell_size and y in [R-1-r, R-r] * cell_size, so the map's 
 
 Scene: every wall cell that borders the floor gets its own seeded material (MuJoCo builtin
 checker / gradient / flat texture, random colours, optional edge / cross / random marks,
-random repeat), obstacles are lower boxes with their own seeded materials, the floor is a
+random repeat), on all its faces (`wall_faces` shared) or, with `wall_faces` distinct, one per
+face that borders the floor: a wall one cell thick then looks different from its two sides,
+as the two rooms of a real wall do (with shared faces a wall cell seen from opposite sides is
+the same picture, the false loop closures of `medium` and `complex`); the face panels are
+drawn only (the collision guard's rays and the walls' contacts stay the boxes'). Obstacles are lower boxes with their own seeded materials, the floor is a
 tiled checker and the sky a gradient box. Lights cast no shadows (shadows cost ~10x in
 software rendering) and the offscreen buffer has no multisampling (textures are mipmapped
 anyway; 4x MSAA measured 2.3x slower per 128x128 frame under llvmpipe, with no visible
@@ -25,13 +29,15 @@ from .maps import FREE, OBSTACLE, WALL, load_grid
 
 # Geom groups: walls and obstacles are what the collision guard's rays see; the robot's
 # own body is in a group the default renderer option hides (the ego camera sits inside it).
-SOLID_GROUP, FLOOR_GROUP, ROBOT_GROUP = 0, 2, 3
+SOLID_GROUP, FACE_GROUP, FLOOR_GROUP, ROBOT_GROUP = 0, 1, 2, 3
 ROBOT_MASS = 10.0  # kg; only the actuator gains depend on it
 OBSTACLE_HEIGHT_FRACTION = 0.5  # furniture height as a fraction of the wall height
 OBSTACLE_FOOTPRINT = 0.9  # furniture side as a fraction of the cell side
 ACTUATOR_TAU = 0.03  # s, time constant of the velocity servos that drive the joints
 ACCEL_LIMIT = 40.0  # m/s2 and rad/s2: servo force limits, so walls win and stops are quick
 TEXTURE_PIXELS = 64  # side of each builtin wall texture
+FACE_OFFSET = 0.001  # m: a distinct face panel's half thickness and its gap from the wall box
+FACE_NORMALS = {(-1, 0): (0, 1), (1, 0): (0, -1), (0, -1): (-1, 0), (0, 1): (1, 0)}  # (d row, d col) -> (x, y)
 
 
 def robot_body_height(wall_height: float) -> float:
@@ -46,11 +52,13 @@ class World:
     cell_size: float
     wall_height: float
     texture_seed: int
+    wall_faces: str = "shared"
     _dist_cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def from_config(cls, cfg) -> "World":
-        return cls(cfg.name, load_grid(cfg), float(cfg.cell_size), float(cfg.wall_height), int(cfg.texture_seed))
+        return cls(cfg.name, load_grid(cfg), float(cfg.cell_size), float(cfg.wall_height), int(cfg.texture_seed),
+                   str(cfg.wall_faces))
 
     # ------------------------------------------------------------ geometry
     @property
@@ -69,7 +77,8 @@ class World:
     def describe(self) -> dict:
         """JSON-ready description for shard attrs and checkpoints."""
         return {"name": self.name, "cell_size": self.cell_size, "wall_height": self.wall_height,
-                "texture_seed": self.texture_seed, "map": ["".join(r) for r in self.grid]}
+                "texture_seed": self.texture_seed, "wall_faces": self.wall_faces,
+                "map": ["".join(r) for r in self.grid]}
 
     def cell_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Integer (row, col) of points [..., 2]; may fall outside the grid."""
@@ -159,6 +168,13 @@ class World:
         keep = ((g == WALL) & open_nb) | (g == OBSTACLE)
         return [(int(r), int(c), str(g[r, c])) for r, c in np.argwhere(keep)]
 
+    def _open_faces(self, r: int, c: int) -> list[tuple[str, tuple[int, int]]]:
+        """The faces of wall cell (r, c) that border a non-wall cell: (geom name, outward normal (x, y))."""
+        rows, cols = self.grid.shape
+        return [(f"face_{r}_{c}_{'nsew'[k]}", FACE_NORMALS[(dr, dc)])
+                for k, (dr, dc) in enumerate([(-1, 0), (1, 0), (0, 1), (0, -1)])
+                if 0 <= r + dr < rows and 0 <= c + dc < cols and self.grid[r + dr, c + dc] != WALL]
+
     def mjcf(self, robot, camera) -> str:
         """MJCF of the building and the robot (body `robot`: slide x, slide y, hinge yaw; camera `ego`)."""
         rng = np.random.default_rng(self.texture_seed)
@@ -178,6 +194,14 @@ class World:
             geoms.append(f'<geom name="{name}" type="box" pos="{_f(cx)} {_f(cy)} {_f(half[2])}" '
                          f'size="{_f(half[0])} {_f(half[1])} {_f(half[2])}" material="{name}" '
                          f'group="{SOLID_GROUP}"/>')
+            if kind == WALL and self.wall_faces == "distinct":
+                for face, (nx, ny) in self._open_faces(r, c):
+                    assets.append(_random_material(rng, face, furniture=False))
+                    reach = cs / 2 + FACE_OFFSET
+                    size = (FACE_OFFSET if nx else cs / 2, FACE_OFFSET if ny else cs / 2, h / 2)
+                    geoms.append(f'<geom name="{face}" type="box" pos="{_f(cx + nx * reach)} {_f(cy + ny * reach)} '
+                                 f'{_f(h / 2)}" size="{_f(size[0])} {_f(size[1])} {_f(size[2])}" material="{face}" '
+                                 f'contype="0" conaffinity="0" group="{FACE_GROUP}"/>')
         floor_rgb = [_hsv(rng.uniform(0, 1), rng.uniform(0.05, 0.25), v) for v in (0.55, 0.42)]
         z = robot_body_height(h)
         radius = robot.radius
