@@ -125,6 +125,7 @@ train:
   alpha: 2.5
   actor_last_init: 0.001
   candidates: 256       # run-time choice: the critic picks among the actor's action and 256 random ones (0 = the actor alone, the paper's policy; 200 episodes: SR 20.5% vs 9.0%)
+  choice_tie_steps: 0.5 # ... the fastest forward of those it expects to arrive within half a step of the best (0: the argmax; training seeds 0-2, 200 episodes: STL 54.9% vs 53.2%, SR 82.8% vs 82.0%)
   geom_p: 0.99
   critic_future: 0.5
   critic_uniform: 0.5

@@ -3,6 +3,14 @@
     pi(s, g) = argmax over a in A(s, g) of min_j Q_j(s, a, g),
     A(s, g) = {actor(s, g)} + `candidates` actions drawn uniformly from [-1, 1]^3 afresh per call
 
+or, with a tie tolerance `tie` > 0, the fastest forward (largest a_x) of the candidates whose
+value is at least Q_max - tie * |Q_max|. The values are about gamma^(steps to the goal), so
+`tie` = 1 - gamma^k takes as equal the actions the critic expects to arrive within k steps of the
+best: a step's discount (1%) is about the critic's own spread over the candidates (the best
+beats the actor's action by a median 0.018), so the plain argmax picks among near-equals by
+noise, at a median a_x of 0.48 (0.37 m/s). Two robot-hours, three training seeds, 200 episodes
+each (README "The choice's tie-break"): k = 0.5 gains STL at the same success rate.
+
 Why: on image features the TD3+BC actor extracts little of what its critic knows (an actor
 trained against a privileged pose critic stays at the random level; README "Where it
 stands"). Maximising the critic over sampled actions at run time, with the actor's action
@@ -34,11 +42,14 @@ CANDIDATE_ROWS = 2048
 class CriticChoice(nn.Module):
     """A deployable policy with the Actor's call signature: (state [B, H*D], goal [B, D]) -> [B, 3]."""
 
-    def __init__(self, actor: Actor, critic: TwinCritic, candidates: int, seed: int = 0):
+    def __init__(self, actor: Actor, critic: TwinCritic, candidates: int, seed: int = 0, tie: float = 0.0):
         super().__init__()
         if candidates < 1:
             raise ValueError(f"CriticChoice needs at least one candidate action, got {candidates}")
+        if not 0 <= tie < 1:
+            raise ValueError(f"CriticChoice's tie tolerance must lie in [0, 1), got {tie}")
         self.actor, self.critic, self.candidates, self.seed = actor, critic, int(candidates), int(seed)
+        self.tie = float(tie)
         self.spec = actor.spec
         self.gen: torch.Generator | None = None
         self.reset_generator()
@@ -64,7 +75,12 @@ class CriticChoice(nn.Module):
         step = max(1, CANDIDATE_ROWS // n)  # observations per critic pass
         q = torch.cat([self.critic.q_candidates(z[i:i + step], u[i:i + step]).min(dim=0).values
                        for i in range(0, b, step)])  # [b, n]
-        return u[torch.arange(b, device=z.device), q.argmax(dim=1)]
+        if self.tie == 0:
+            return u[torch.arange(b, device=z.device), q.argmax(dim=1)]
+        best = q.max(dim=1, keepdim=True).values
+        near = q >= best - self.tie * best.abs()  # holds the argmax whatever the sign of Q
+        speed = u[..., 0].masked_fill(~near, -torch.inf)
+        return u[torch.arange(b, device=z.device), speed.argmax(dim=1)]
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         return self.act(torch.cat([state, goal], dim=-1))

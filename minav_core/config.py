@@ -168,6 +168,7 @@ class TrainConfig(Section):
     alpha: float = Field(2.5, ge=0)  # TD3+BC alpha in the normalized form
     actor_last_init: float = Field(1e-3, gt=0)  # uniform init scale of the actor's last layer
     candidates: int = Field(256, ge=0)  # run-time choice: the critic picks among the actor's action and this many random ones (0 = the actor alone, the paper's policy)
+    choice_tie_steps: float = Field(0.5, ge=0, le=10)  # run-time choice: of the candidates the critic expects to arrive within this many steps of the best (value >= gamma^k x the best), the fastest forward (0: the plain argmax)
     geom_p: float = Field(0.99, gt=0, lt=1)  # geometric future offset: P(K=k) = p^(k-1)(1-p)
     critic_future: float = Field(0.5, ge=0, le=1)  # critic goals: share from the future of the same episode
     critic_uniform: float = Field(0.5, ge=0, le=1)  # critic goals: share uniform from the valid goal set

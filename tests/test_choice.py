@@ -21,11 +21,23 @@ from tests._corridor import corridor_x, features, write_corridor
 D, K, H = 10, 4, 2  # raw feature size, embedded size, stacked frames
 
 
-def _policy(candidates: int = 32, seed: int = 0, critics: int = 2) -> CriticChoice:
+def _policy(candidates: int = 32, seed: int = 0, critics: int = 2, tie: float = 0.0) -> CriticChoice:
     torch.manual_seed(0)
     inner = Actor(ActorSpec(feature_dim=K, history=H, hidden=16, layers=2, projector=0, layer_norm=True, last_init=0.5))
     actor = with_embedding(inner, FrameEmbedding(D, 8, K))
-    return CriticChoice(actor, TwinCritic(K, H, 16, 2, 0, True, members=critics), candidates, seed)
+    return CriticChoice(actor, TwinCritic(K, H, 16, 2, 0, True, members=critics), candidates, seed, tie)
+
+
+@torch.no_grad()
+def _replayed_values(policy: CriticChoice, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The candidates [B, n, 3] and their min-Q values [B, n] of the policy's next call, by hand."""
+    policy.reset_generator()
+    z, b, n = policy.embed(obs), obs.shape[0], policy.candidates + 1
+    u = torch.rand(b, n, 3, generator=policy.gen) * 2 - 1
+    u[:, 0] = policy.actor.act(obs)
+    q = policy.critic.q_obs(z[:, None].expand(b, n, -1).reshape(-1, z.shape[1]), u.reshape(-1, 3)).min(0).values.view(b, n)
+    policy.reset_generator()
+    return u, q
 
 
 def _obs(n: int = 9) -> torch.Tensor:
@@ -45,6 +57,27 @@ def test_choice_is_the_argmax_of_min_q_over_the_actor_and_the_drawn_candidates()
     best_of_actor = q[:, 0]
     assert torch.all(q.max(1).values >= best_of_actor)  # never worse than the actor's own action, by the critic
     assert chosen.abs().max() <= 1 and not torch.equal(chosen, u[:, 0])  # some rows take a candidate
+
+
+def test_tie_break_takes_the_fastest_forward_of_the_near_best_candidates():
+    obs = _obs()
+    plain = _policy()
+    u, q = _replayed_values(plain, obs)
+    assert torch.equal(plain.act(obs), u[torch.arange(9), q.argmax(1)])  # tie 0: the argmax
+    spread = float((q.max(1).values - q.min(1).values).min() / q.max(1).values.abs().max())
+    tie = 0.3 * spread  # a tolerance that admits some candidates but not all
+    policy = _policy(tie=tie)
+    chosen = policy.act(obs)
+    best = q.max(1, keepdim=True).values
+    near = q >= best - tie * best.abs()
+    assert torch.all(near.sum(1) >= 1) and torch.any(near.sum(1) > 1) and not torch.all(near)
+    fastest = torch.where(near, u[..., 0], torch.full_like(q, -2)).max(1).values
+    assert torch.equal(chosen[:, 0], fastest)
+    picked = (u == chosen[:, None]).all(-1)  # the chosen row among the candidates
+    assert torch.all(picked.sum(1) == 1) and torch.all(near[picked])  # a near-best candidate each time
+    assert torch.all(chosen[:, 0] >= u[torch.arange(9), q.argmax(1), 0])  # never slower than the argmax
+    with pytest.raises(ValueError, match=r"tie tolerance must lie in \[0, 1\), got 1.5"):
+        _policy(tie=1.5)
 
 
 @pytest.mark.parametrize("projector", [0, 3])
@@ -87,14 +120,24 @@ def test_choice_repeats_after_a_generator_reset_and_differs_by_seed():
 
 
 def test_choice_checkpoint_round_trip_and_errors(tmp_path):
-    policy = _policy(candidates=16, seed=5, critics=4)
+    policy = _policy(candidates=16, seed=5, critics=4, tie=0.01)
     ck = save_policy(tmp_path / "ck", policy, {"step": 3})
     config = json.loads((ck / "config.json").read_text())
     assert config["candidates"] == 16 and config["candidate_seed"] == 5 and config["critic"]["feature_dim"] == K
+    assert config["candidate_tie"] == 0.01
     loaded, meta = load_policy(ck)
     assert isinstance(loaded, CriticChoice) and meta["step"] == 3 and loaded.critic.spec.members == 4
+    assert loaded.tie == 0.01
     policy.reset_generator()
     assert torch.equal(loaded.act(_obs()), policy.act(_obs()))
+    del config["candidate_tie"]  # an artifact from before the tie-break chooses by the plain argmax
+    (ck / "config.json").write_text(json.dumps(config))
+    assert load_policy(ck)[0].tie == 0
+    config["candidate_tie"] = 1.0
+    (ck / "config.json").write_text(json.dumps(config))
+    with pytest.raises(CheckpointError, match=r"ck: config\.json candidate_tie is 1.0, expected a value in \[0, 1\)"):
+        load_policy(ck)
+    config["candidate_tie"] = 0.01
     actor_only = save_policy(tmp_path / "actor", policy.actor, {"step": 3})  # no critic: the Actor loads
     assert isinstance(load_policy(actor_only)[0], Actor)
 
@@ -137,6 +180,8 @@ def test_choice_of_a_trained_corridor_critic_points_toward_goals(tmp_path):
 
 
 def test_train_config_candidates_default_and_range():
-    assert TrainConfig().candidates == 256
+    assert TrainConfig().candidates == 256 and TrainConfig().choice_tie_steps == 0.5
     with pytest.raises(ValueError):
         TrainConfig(candidates=-1)
+    with pytest.raises(ValueError):
+        TrainConfig(choice_tie_steps=-0.5)
