@@ -125,7 +125,8 @@ train:
   alpha: 2.5
   actor_last_init: 0.001
   candidates: 256       # run-time choice: the critic picks among the actor's action and 256 random ones (0 = the actor alone, the paper's policy; 200 episodes: SR 20.5% vs 9.0%)
-  choice_tie_steps: 0.5 # ... the fastest forward of those it expects to arrive within half a step of the best (0: the argmax; training seeds 0-2, 200 episodes: STL 54.9% vs 53.2%, SR 82.8% vs 82.0%)
+  choice_tie_steps: 1.0 # ... the fastest of those it expects to arrive within one step of the best (0: the argmax) ...
+  choice_tie_break: auto  # ... forward | toward_goal (pose states) | auto: toward the goal in map and state modes (harness, training seeds 0-2, 200 episodes: 84.3% / 59.0% against 82.0% / 53.2% for the argmax)
   geom_p: 0.99
   critic_future: 0.5
   critic_uniform: 0.5

@@ -3,7 +3,7 @@
     config.json        {"format": "minav-policy/1", "actor": ActorSpec fields, "step", "history",
                         "feature_dim", "mode", "encoder", "thresholds", "robot", "world", ...,
                         and for a critic-chosen policy "critic": CriticSpec fields,
-                        "candidates", "candidate_seed", "candidate_tie"}
+                        "candidates", "candidate_seed", "candidate_tie", "candidate_goal_speeds"}
     model.safetensors  actor weights under "actor.*", critic weights under "critic.*" (when
                         carried), plus "center" [D] when centring is used, and for a map-mode
                         policy its localization map: "map.bank" [N, D] (the recorded frames'
@@ -64,7 +64,7 @@ def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict)
     if isinstance(policy, CriticChoice):
         tensors |= _tensors("critic", policy.critic)
         meta |= {"critic": policy.critic.spec.to_dict(), "candidates": policy.candidates, "candidate_seed": policy.seed,
-                 "candidate_tie": policy.tie}
+                 "candidate_tie": policy.tie, "candidate_goal_speeds": policy.goal_speeds}
     if center is not None:
         tensors["center"] = torch.as_tensor(np.asarray(center), dtype=torch.float32).contiguous()
     if local_map is not None:
@@ -111,14 +111,15 @@ def _critic_choice(directory: Path, actor: Actor, config: dict, tensors: dict) -
         critic = TwinCritic(**config["critic"])
         candidates, seed = int(config["candidates"]), int(config.get("candidate_seed", 0))
         tie = float(config.get("candidate_tie", 0.0))  # artifacts from before the tie-break: the argmax
+        speeds = config.get("candidate_goal_speeds")
+        speeds = None if speeds is None else (float(speeds[0]), float(speeds[1]))
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{directory}: {CONFIG} 'critic' / 'candidates' do not describe a critic choice ({exc})") from None
     _load_module(directory, critic, tensors, "critic")
-    if candidates < 1:
-        raise CheckpointError(f"{directory}: {CONFIG} candidates is {candidates}, expected at least 1")
-    if not 0 <= tie < 1:
-        raise CheckpointError(f"{directory}: {CONFIG} candidate_tie is {tie}, expected a value in [0, 1)")
-    return CriticChoice(actor, critic.requires_grad_(False).eval(), candidates, seed, tie)
+    try:  # candidates, tie tolerance and goal speeds are checked where the choice is built
+        return CriticChoice(actor, critic.requires_grad_(False).eval(), candidates, seed, tie, speeds)
+    except ValueError as exc:
+        raise CheckpointError(f"{directory}: {CONFIG} does not describe a critic choice: {exc}") from None
 
 
 def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tuple[Actor | CriticChoice, dict]:

@@ -3,13 +3,17 @@
     pi(s, g) = argmax over a in A(s, g) of min_j Q_j(s, a, g),
     A(s, g) = {actor(s, g)} + `candidates` actions drawn uniformly from [-1, 1]^3 afresh per call
 
-or, with a tie tolerance `tie` > 0, the fastest forward (largest a_x) of the candidates whose
-value is at least Q_max - tie * |Q_max|. The values are about gamma^(steps to the goal), so
-`tie` = 1 - gamma^k takes as equal the actions the critic expects to arrive within k steps of the
-best: a step's discount (1%) is about the critic's own spread over the candidates (the best
-beats the actor's action by a median 0.018), so the plain argmax picks among near-equals by
-noise, at a median a_x of 0.48 (0.37 m/s). Two robot-hours, three training seeds, 200 episodes
-each (README "The choice's tie-break"): k = 0.5 gains STL at the same success rate.
+or, with a tie tolerance `tie` > 0, of the candidates whose value is at least
+Q_max - tie * |Q_max| the one that moves fastest: forward (largest a_x) or, for a policy on pose
+features (`goal_speeds` = (vx_max, vy_max): map and state modes), toward the goal, the largest
+vx cos(b) + vy sin(b) with b the goal's bearing from the newest pose (the action's velocities
+as control.action_to_velocity maps them). The values are about gamma^(steps to the goal), so
+`tie` = 1 - gamma^k takes as equal the actions the critic expects to arrive within k steps of
+the best: a step's discount (1%) is about the critic's own spread over the candidates (the
+best beats the actor's action by a median 0.018), so the plain argmax picks among near-equals
+by noise, at a median a_x of 0.48 (0.37 m/s). The critic still decides which actions count:
+a fast one it values lower than the tolerance allows is never taken (README "The choice's
+tie-break": two robot-hours, three training seeds, 200 episodes each).
 
 Why: on image features the TD3+BC actor extracts little of what its critic knows (an actor
 trained against a privileged pose critic stays at the random level; README "Where it
@@ -33,6 +37,8 @@ from torch import nn
 from minav_core.critic import TwinCritic
 from minav_core.policy import ACTION_DIM, Actor
 
+POSE_DIM = 4  # policy.pose_features per frame
+
 # Candidate rows per critic pass: its activations stay in cache (the elementwise LayerNorm / ReLU
 # passes are memory-bound over all 25 x 257 rows at once: `python benchmarks/bench_eval.py --part
 # choice` on a 2-core Xeon, 108 ms in passes of 7 observations against 188 ms in one pass).
@@ -42,14 +48,19 @@ CANDIDATE_ROWS = 2048
 class CriticChoice(nn.Module):
     """A deployable policy with the Actor's call signature: (state [B, H*D], goal [B, D]) -> [B, 3]."""
 
-    def __init__(self, actor: Actor, critic: TwinCritic, candidates: int, seed: int = 0, tie: float = 0.0):
+    def __init__(self, actor: Actor, critic: TwinCritic, candidates: int, seed: int = 0, tie: float = 0.0,
+                 goal_speeds: tuple[float, float] | None = None):
         super().__init__()
         if candidates < 1:
             raise ValueError(f"CriticChoice needs at least one candidate action, got {candidates}")
         if not 0 <= tie < 1:
             raise ValueError(f"CriticChoice's tie tolerance must lie in [0, 1), got {tie}")
+        if goal_speeds is not None and (actor.spec.feature_dim != POSE_DIM or actor.spec.embedding):
+            raise ValueError(f"CriticChoice toward the goal needs pose features ({POSE_DIM} per frame, no "
+                             f"embedding), the actor reads {actor.spec.feature_dim}")
         self.actor, self.critic, self.candidates, self.seed = actor, critic, int(candidates), int(seed)
         self.tie = float(tie)
+        self.goal_speeds = None if goal_speeds is None else (float(goal_speeds[0]), float(goal_speeds[1]))
         self.spec = actor.spec
         self.gen: torch.Generator | None = None
         self.reset_generator()
@@ -79,8 +90,17 @@ class CriticChoice(nn.Module):
             return u[torch.arange(b, device=z.device), q.argmax(dim=1)]
         best = q.max(dim=1, keepdim=True).values
         near = q >= best - self.tie * best.abs()  # holds the argmax whatever the sign of Q
-        speed = u[..., 0].masked_fill(~near, -torch.inf)
-        return u[torch.arange(b, device=z.device), speed.argmax(dim=1)]
+        speed = u[..., 0] if self.goal_speeds is None else self.speed_toward_goal(obs.float(), u)
+        return u[torch.arange(b, device=z.device), speed.masked_fill(~near, -torch.inf).argmax(dim=1)]
+
+    def speed_toward_goal(self, obs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """obs [B, (H+1)*4] of pose features (policy.pose_features: x, y, cos yaw, sin yaw; the
+        newest frame last before the goal), actions u [B, n, 3] -> m/s toward the goal [B, n]."""
+        here, goal = obs[:, -2 * POSE_DIM:-POSE_DIM], obs[:, -POSE_DIM:]
+        bearing = torch.atan2(goal[:, 1] - here[:, 1], goal[:, 0] - here[:, 0]) - torch.atan2(here[:, 3], here[:, 2])
+        vx = (u[..., 0] + 1) * 0.5 * self.goal_speeds[0]  # control.action_to_velocity's mapping
+        vy = u[..., 1] * self.goal_speeds[1]
+        return vx * torch.cos(bearing)[:, None] + vy * torch.sin(bearing)[:, None]
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         return self.act(torch.cat([state, goal], dim=-1))

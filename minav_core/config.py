@@ -168,7 +168,8 @@ class TrainConfig(Section):
     alpha: float = Field(2.5, ge=0)  # TD3+BC alpha in the normalized form
     actor_last_init: float = Field(1e-3, gt=0)  # uniform init scale of the actor's last layer
     candidates: int = Field(256, ge=0)  # run-time choice: the critic picks among the actor's action and this many random ones (0 = the actor alone, the paper's policy)
-    choice_tie_steps: float = Field(0.5, ge=0, le=10)  # run-time choice: of the candidates the critic expects to arrive within this many steps of the best (value >= gamma^k x the best), the fastest forward (0: the plain argmax)
+    choice_tie_steps: float = Field(1.0, ge=0, le=10)  # run-time choice: of the candidates the critic expects to arrive within this many steps of the best (value >= gamma^k x the best), the fastest (0: the plain argmax) ...
+    choice_tie_break: Literal["auto", "forward", "toward_goal"] = "auto"  # ... forward, or toward the goal (pose states: map and state modes); auto: toward the goal where the state is a pose
     geom_p: float = Field(0.99, gt=0, lt=1)  # geometric future offset: P(K=k) = p^(k-1)(1-p)
     critic_future: float = Field(0.5, ge=0, le=1)  # critic goals: share from the future of the same episode
     critic_uniform: float = Field(0.5, ge=0, le=1)  # critic goals: share uniform from the valid goal set
@@ -188,7 +189,15 @@ class TrainConfig(Section):
             raise ValueError("train.mode=state needs train.reward=ground_truth (pose features have no image similarity)")
         if (self.mode == "map") != (self.reward == "map"):
             raise ValueError("train.mode=map and train.reward=map go together (the reward reads the map's poses)")
+        if self.choice_tie_break == "toward_goal" and self.mode == "image":
+            raise ValueError("train.choice_tie_break=toward_goal needs a pose state (train.mode map or state): "
+                             "image features carry no bearing to the goal")
         return self
+
+    @property
+    def choice_toward_goal(self) -> bool:
+        """Whether the choice's ties go to the candidate fastest toward the goal (else forward)."""
+        return self.choice_tie_break == "toward_goal" or (self.choice_tie_break == "auto" and self.mode != "image")
 
     @property
     def similarity_frames(self) -> int:

@@ -114,7 +114,9 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
     def save(step: int) -> None:
         policy = trainer.actor if embedding is None else with_embedding(trainer.actor, embedding)
         if cfg.candidates and not trainer.bc_only:  # the critic chooses among candidates at run time
-            policy = CriticChoice(policy, trainer.critic, cfg.candidates, cfg.seed, tie=1 - cfg.gamma ** cfg.choice_tie_steps)
+            speeds = (p.robot.vx_max, p.robot.vy_max) if cfg.choice_toward_goal else None
+            policy = CriticChoice(policy, trainer.critic, cfg.candidates, cfg.seed,
+                                  tie=1 - cfg.gamma ** cfg.choice_tie_steps, goal_speeds=speeds)
         saved.append(save_policy(checkpoint_dir(step, checkpoints), policy, {**meta, "step": step}))
 
     live = Live(str(curves), save_dvc_exp=False, dvcyaml=None)

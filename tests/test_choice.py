@@ -80,6 +80,30 @@ def test_tie_break_takes_the_fastest_forward_of_the_near_best_candidates():
         _policy(tie=1.5)
 
 
+def test_tie_break_toward_the_goal_reads_the_pose_features(tmp_path):
+    torch.manual_seed(0)
+    actor = Actor(ActorSpec(feature_dim=4, history=H, hidden=16, layers=2, projector=0, layer_norm=True, last_init=0.5))
+    critic = TwinCritic(4, H, 16, 2, 0, True)
+    # newest pose at the origin facing +x (cos 1, sin 0), the goal 1 m to its left: toward it is sway
+    here, goal = torch.tensor([0.0, 0.0, 1.0, 0.0]), torch.tensor([0.0, 1.0, 0.0, 1.0])
+    obs = torch.cat([torch.zeros(5, (H - 1) * 4), here.expand(5, 4), goal.expand(5, 4)], 1)
+    policy = CriticChoice(actor, critic, 64, tie=0.999, goal_speeds=(0.5, 0.25))
+    u, q = _replayed_values(policy, obs)
+    toward = policy.speed_toward_goal(obs, u)
+    torch.testing.assert_close(toward, u[..., 1] * 0.25, atol=1e-6, rtol=0)
+    best = q.max(1, keepdim=True).values
+    near = q >= best - 0.999 * best.abs()
+    chosen = policy.act(obs)
+    assert torch.equal(chosen[:, 1], torch.where(near, u[..., 1], torch.full_like(q, -2)).max(1).values)
+    ahead = torch.cat([torch.zeros(5, (H - 1) * 4), here.expand(5, 4), torch.tensor([2.0, 0.0, 1.0, 0.0]).expand(5, 4)], 1)
+    torch.testing.assert_close(policy.speed_toward_goal(ahead, u), (u[..., 0] + 1) * 0.25, atol=1e-6, rtol=0)
+    loaded = load_policy(save_policy(tmp_path / "ck", policy, {"step": 1}))[0]
+    assert loaded.goal_speeds == (0.5, 0.25) and torch.equal(loaded.act(obs), chosen)
+    image = _policy()  # an actor on embedded image features has no pose to take a bearing from
+    with pytest.raises(ValueError, match="toward the goal needs pose features"):
+        CriticChoice(image.actor, image.critic, 8, tie=0.01, goal_speeds=(0.5, 0.25))
+
+
 @pytest.mark.parametrize("projector", [0, 3])
 def test_candidate_scores_equal_the_critic_on_repeated_observations(projector):
     """q_candidates computes the first layer's observation part once per observation: the same
@@ -135,7 +159,7 @@ def test_choice_checkpoint_round_trip_and_errors(tmp_path):
     assert load_policy(ck)[0].tie == 0
     config["candidate_tie"] = 1.0
     (ck / "config.json").write_text(json.dumps(config))
-    with pytest.raises(CheckpointError, match=r"ck: config\.json candidate_tie is 1.0, expected a value in \[0, 1\)"):
+    with pytest.raises(CheckpointError, match=r"ck: config\.json does not describe a critic choice: .*tie tolerance must lie in \[0, 1\), got 1.0"):
         load_policy(ck)
     config["candidate_tie"] = 0.01
     actor_only = save_policy(tmp_path / "actor", policy.actor, {"step": 3})  # no critic: the Actor loads
@@ -147,7 +171,7 @@ def test_choice_checkpoint_round_trip_and_errors(tmp_path):
         load_policy(ck)
     config["critic"]["hidden"], config["candidates"] = 16, 0
     (ck / "config.json").write_text(json.dumps(config))
-    with pytest.raises(CheckpointError, match=r"ck: config\.json candidates is 0, expected at least 1"):
+    with pytest.raises(CheckpointError, match=r"ck: config\.json does not describe a critic choice: .*at least one candidate action, got 0"):
         load_policy(ck)
     del config["candidates"]
     (ck / "config.json").write_text(json.dumps(config))
@@ -180,8 +204,12 @@ def test_choice_of_a_trained_corridor_critic_points_toward_goals(tmp_path):
 
 
 def test_train_config_candidates_default_and_range():
-    assert TrainConfig().candidates == 256 and TrainConfig().choice_tie_steps == 0.5
+    assert TrainConfig().candidates == 256 and TrainConfig().choice_tie_steps == 1.0
     with pytest.raises(ValueError):
         TrainConfig(candidates=-1)
     with pytest.raises(ValueError):
         TrainConfig(choice_tie_steps=-0.5)
+    assert TrainConfig(mode="map", reward="map").choice_toward_goal and not TrainConfig().choice_toward_goal
+    assert not TrainConfig(mode="map", reward="map", choice_tie_break="forward").choice_toward_goal
+    with pytest.raises(ValueError, match="choice_tie_break=toward_goal needs a pose state"):
+        TrainConfig(choice_tie_break="toward_goal")
