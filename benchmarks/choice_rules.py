@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe_machine, publish  # noqa: E402
+from rerun import measured_row, task_sets  # noqa: E402
 
 
 def main() -> None:
@@ -36,25 +36,16 @@ def main() -> None:
     torch.set_num_threads(1)
 
     from minav_core.config import load_params
-    from minav_core.evaluate import Evaluator, checkpoint_policy, summarize
 
     params = load_params(args.params)
     rules = [(0.0, "argmax")] + [(k, b) for k in args.ties if k > 0 for b in args.breaks]
     rows = []
-    for seed in args.eval_seeds or [params.evaluate.seed]:
-        run = params.model_copy(update={"evaluate": params.evaluate.model_copy(update={"seed": seed})})
-        evaluator = Evaluator(run)
+    for seed, run, evaluator in task_sets(params, args.eval_seeds):
         for steps, rule in rules:
             runtime = evaluator.runtime(args.policy)
-            choice = runtime.policy
-            choice.tie = 1 - run.train.gamma ** steps
-            choice.goal_speeds = (run.robot.vx_max, run.robot.vy_max) if rule == "toward_goal" else None
-            policy = checkpoint_policy(runtime, odometer=(run.map.odometry_noise, run.map.seed))
-            t0 = time.perf_counter()
-            s = summarize(evaluator.run(policy, evaluator.goals_proxy()).episodes)
-            rows.append(f"| {seed} | {rule} | {steps:g} | {s['success_rate']:.1%} / {s['stl']:.1%} | {s['spl']:.1%} | "
-                        f"{s['episodes']} | {time.perf_counter() - t0:.0f} |")
-            print(rows[-1], flush=True)
+            runtime.policy.tie = 1 - run.train.gamma ** steps
+            runtime.policy.goal_speeds = (run.robot.vx_max, run.robot.vy_max) if rule == "toward_goal" else None
+            rows.append(measured_row(evaluator, run, runtime, [str(seed), rule, f"{steps:g}"]))
     lines = ["# The critic's choice: tie-breaks (benchmarks/choice_rules.py)", "",
              f"Machine: {describe_machine()}. World `{params.world.name}`, artifact `{args.policy}`.", "",
              "| evaluate.seed | tie-break | tie (steps) | SR / STL | SPL | episodes | seconds |",

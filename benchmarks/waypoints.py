@@ -15,13 +15,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from machine import describe_machine, publish  # noqa: E402
+from rerun import measured_row, task_sets  # noqa: E402
 
 
 def main() -> None:
@@ -37,24 +37,15 @@ def main() -> None:
     torch.set_num_threads(1)
 
     from minav_core.config import load_params
-    from minav_core.evaluate import Evaluator, checkpoint_policy, summarize
 
     params = load_params(args.params)
-    seeds = args.eval_seeds or [params.evaluate.seed]
     rows = []
-    for seed in seeds:
-        run = params.model_copy(update={"evaluate": params.evaluate.model_copy(update={"seed": seed})})
-        evaluator = Evaluator(run)
+    for seed, run, evaluator in task_sets(params, args.eval_seeds):
         for link in args.link:
             for lookahead in args.lookahead:
                 runtime = evaluator.runtime(args.policy)
                 runtime.meta["localizer"] = {**runtime.meta["localizer"], "lookahead": lookahead, "link": link}
-                policy = checkpoint_policy(runtime, odometer=(run.map.odometry_noise, run.map.seed))
-                t0 = time.perf_counter()
-                s = summarize(evaluator.run(policy, evaluator.goals_proxy()).episodes)
-                rows.append(f"| {seed} | {lookahead:g} | {link:g} | {s['success_rate']:.1%} / {s['stl']:.1%} | "
-                            f"{s['spl']:.1%} | {s['episodes']} | {time.perf_counter() - t0:.0f} |")
-                print(rows[-1], flush=True)
+                rows.append(measured_row(evaluator, run, runtime, [str(seed), f"{lookahead:g}", f"{link:g}"]))
     lines = ["# Waypoints on the map (benchmarks/waypoints.py)", "",
              f"Machine: {describe_machine()}. World `{params.world.name}`, artifact `{args.policy}`.", "",
              "| evaluate.seed | lookahead m | link m | SR / STL | SPL | episodes | seconds |",
