@@ -98,8 +98,12 @@ class TwinCritic(nn.Module):
         return self.q_obs(torch.cat([state, goal], dim=-1), action, m)
 
     def q_obs(self, obs: torch.Tensor, action: torch.Tensor, m: int | None = None) -> torch.Tensor:
-        """The same on joint obs = [state, goal] [B, (H+1)*D] (what the sampler produces)."""
+        """The same on joint obs = [state, goal] [B, (H+1)*D] (what the sampler produces), or on
+        per-member batches: obs [m, B, (H+1)*D] and action [m, B, 3], member j on its own rows."""
         m = m or self.members
+        if obs.dim() == 3:
+            x = self._projected(obs.flatten(0, 1), m, per_member=True) if self.proj is not None else obs
+            return self._trunk(self.linears[0](x, m, add=self.action_in(action, m)), m)
         if self.proj is None:
             x = self.linears[0](obs, m, add=self.action_in.wide(action, m))
         else:
@@ -121,12 +125,15 @@ class TwinCritic(nn.Module):
             x = x.reshape(m, b * n, -1)
         return self._trunk(x, m).view(m, b, n)
 
-    def _projected(self, obs: torch.Tensor, m: int) -> torch.Tensor:
-        """The per-frame projector on each of the H+1 frames: [B, (H+1)*D] -> [m, B, (H+1)*P]."""
-        b = obs.shape[0]
+    def _projected(self, obs: torch.Tensor, m: int, per_member: bool = False) -> torch.Tensor:
+        """The per-frame projector on each of the H+1 frames: [B, (H+1)*D] -> [m, B, (H+1)*P];
+        per_member: obs [m*B, (H+1)*D] holds member j's rows at j*B ... (j+1)*B - 1 -> [m, B, (H+1)*P]."""
         lin1, ln1, lin2, ln2 = self.proj
-        z = ln2(lin2(F.relu(ln1(lin1(obs.reshape(b * (self.history + 1), self.feature_dim), m), m)), m), m)
-        return z.reshape(m, b, -1)
+        frames = obs.reshape(-1, self.feature_dim)
+        if per_member:
+            frames = frames.view(m, -1, self.feature_dim)
+        z = ln2(lin2(F.relu(ln1(lin1(frames, m), m)), m), m)
+        return z.reshape(m, obs.shape[0] // m if per_member else obs.shape[0], -1)
 
     def _trunk(self, x: torch.Tensor, m: int) -> torch.Tensor:
         """The first layer's pre-activations [m, B, hidden] -> Q [m, B] (norm, ReLU, the other layers, head)."""

@@ -10,9 +10,12 @@ trainer with its goal mixture set to uniform-from-G) and the training discount
 `train.gamma`. The action at s' is the evaluated policy's, never the dataset's: Q_w^pi
 estimates the return of following pi, not of the behaviour policy. w' is a Polyak copy of
 w (rate `fqe.tau`). The critic is the trainer's fused `TwinCritic` with `fqe.members`
-members fitted side by side in one GEMM per layer; each member regresses onto the members'
-mean target (no min: there is no max to correct in policy evaluation), and a value is the
-members' mean. It starts from Q = 0 (zeroed head).
+members: independent fits side by side in one GEMM per layer, each from its own random init on
+its own batches (member j reads rows j*B ... (j+1)*B - 1 of every sampled batch) with its own
+target network, and a value is the members' mean (no min: there is no max to correct in policy
+evaluation). One fit's ranking of close checkpoints is mostly the noise of its batch stream
+and init: averaging independent ones is what makes the ranking hold. It starts from Q = 0
+(zeroed head).
 
 The checkpoint's FQE score is
 
@@ -97,16 +100,26 @@ class FQE:
     def _autocast(self):
         return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.bf16)
 
+    @property
+    def members(self) -> int:
+        return self.critic.members
+
+    def per_member(self, x: torch.Tensor) -> torch.Tensor:
+        """Rows [members*B, ...] -> [members, B, ...]: member j's own batch is rows j*B ... (j+1)*B - 1."""
+        return x.view(self.members, -1, *x.shape[1:])
+
     @torch.no_grad()
     def td_target(self, policy: Policy, batch: Transitions) -> torch.Tensor:
+        """[members, B]: each member's target from its own target network on its own rows."""
         next_action = policy(batch.next_obs).float()  # the evaluated policy's action at s'
-        next_q = self.target.q_obs(batch.next_obs, next_action).float().mean(dim=0)
-        return batch.reward + self.gamma * (1.0 - batch.done) * next_q
+        next_q = self.target.q_obs(self.per_member(batch.next_obs), self.per_member(next_action)).float()
+        return self.per_member(batch.reward) + self.gamma * (1.0 - self.per_member(batch.done)) * next_q
 
     def update(self, policy: Policy, batch: Transitions) -> torch.Tensor:
+        """One step of every member on its own share of the batch (members * B rows)."""
         with self._autocast():
             y = self.td_target(policy, batch)
-            q = self.critic.q_obs(batch.obs, batch.action).float()  # [members, B]
+            q = self.critic.q_obs(self.per_member(batch.obs), self.per_member(batch.action)).float()  # [members, B]
         loss = (q - y).pow(2).mean(dim=1).sum()
         self.opt.zero_grad(set_to_none=True)
         loss.backward()
@@ -116,8 +129,9 @@ class FQE:
         return loss.detach()
 
     def fit(self, policy: Policy, sample: Sampler, steps: int, batch_size: int) -> float:
-        """Run `steps` updates; return the mean TD loss (per member) of the last tenth."""
-        losses = torch.stack([self.update(policy, sample(batch_size)) for _ in range(steps)])
+        """Run `steps` updates, each member on its own `batch_size` transitions; return the mean TD
+        loss (summed over members) of the last tenth."""
+        losses = torch.stack([self.update(policy, sample(batch_size * self.members)) for _ in range(steps)])
         return float(losses[-max(1, steps // 10):].mean())
 
     @torch.no_grad()

@@ -9,7 +9,9 @@ embedding shards, data/goals/) and params.fqe; the score is defined in minav_cor
 - plots/fqe_scores.png      FQE score per step, the selected one marked
 - metrics/fqe.json          selected_step, selected_fqe, checkpoints, fqe_seconds; with
                             fqe.measure_sr also spearman_fqe_sr (null when undefined: one
-                            checkpoint or a constant SR), selected_sr, best_sr, best_sr_step
+                            checkpoint or a constant SR), sr_episodes (per checkpoint:
+                            fqe.sr_task_sets task sets of evaluate's size), selected_sr,
+                            best_sr, best_sr_step
 - plots/fqe_vs_sr.png       FQE score vs ground-truth SR per checkpoint (with fqe.measure_sr;
                             otherwise a note that it was not measured)
 """
@@ -32,6 +34,7 @@ TABLE = Path("plots/fqe_scores.csv")
 SCORE_PLOT = Path("plots/fqe_scores.png")
 SR_PLOT = Path("plots/fqe_vs_sr.png")
 STEP_DIR = re.compile(r"^step_(\d+)$")
+TASK_SET_STRIDE = 1000  # measure_sr's task set k draws its tasks with evaluate.seed + this * k
 
 
 class SelectError(ValueError):
@@ -107,6 +110,36 @@ def score_all(params: Path, dirs: list[Path], processes: int, advance: Callable[
     return FQEResult(scores, losses, time.perf_counter() - t0, part.n_start_states, part.n_eval_goals)
 
 
+def task_set_params(params: Path, k: int, folder: Path) -> Path:
+    """The params of measure_sr's k-th task set: params itself for k = 0, else a copy in `folder`
+    with evaluate.seed + TASK_SET_STRIDE * k (the evaluation's workers read params from a file)."""
+    import yaml
+
+    if k == 0:
+        return params
+    raw = yaml.safe_load(params.read_text())
+    raw.setdefault("evaluate", {})["seed"] = params_of(params).evaluate.seed + TASK_SET_STRIDE * k
+    out = folder / f"params_task_set_{k}.yaml"
+    out.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return out
+
+
+def sr_episodes(params: Path, dirs: list[Path], task_sets: int):
+    """{checkpoint name: its episodes (one DataFrame)} on `task_sets` task sets (evaluate's first).
+    One 200-episode set measures a success rate to about 2.5 points: close checkpoints' order
+    (and so the Spearman of FQE against it) needs more."""
+    import tempfile
+
+    import pandas as pd
+
+    from stages.evaluate import run_policies
+
+    runs = [(d.name, d) for d in dirs]
+    with tempfile.TemporaryDirectory(prefix="minav-sr-") as tmp:
+        sets = [run_policies(task_set_params(params, k, Path(tmp)), runs, usable_cores()) for k in range(task_sets)]
+    return {d.name: pd.concat([s[d.name].episodes for s in sets], ignore_index=True) for d in dirs}
+
+
 @stage
 def main(params: Path = Path("params.yaml")) -> None:
     import numpy as np
@@ -130,17 +163,16 @@ def main(params: Path = Path("params.yaml")) -> None:
         from scipy.stats import spearmanr
 
         from minav_core.evaluate import summarize
-        from stages.evaluate import run_policies
 
-        results = run_policies(params, [(d.name, d) for d in dirs], usable_cores())
-        rows = [summarize(results[d.name].episodes) for d in dirs]
+        episodes = sr_episodes(params, dirs, p.fqe.sr_task_sets)
+        rows = [summarize(episodes[d.name]) for d in dirs]
         for key in ("success_rate", "stl", "spl", "similarity_success_rate"):
             table[key] = [r[key] for r in rows]
         sr = table["success_rate"].to_numpy()
         # Undefined (null) with one checkpoint or when every checkpoint has the same SR.
         defined = len(dirs) > 1 and np.ptp(sr) > 0 and np.ptp(table["fqe_score"]) > 0
         rho = float(spearmanr(table["fqe_score"], sr).statistic) if defined else None
-        metrics |= {"spearman_fqe_sr": rho, "selected_sr": float(sr[best]),
+        metrics |= {"spearman_fqe_sr": rho, "sr_episodes": len(episodes[dirs[0].name]), "selected_sr": float(sr[best]),
                     "best_sr": float(sr.max()), "best_sr_step": int(steps[int(np.argmax(sr))])}
         _plot_fqe_vs_sr(table, best, rho)
     else:

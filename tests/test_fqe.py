@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from minav_core.critic import EnsembleLinear
 from minav_core.fqe import FQE, score_policies
 from minav_core.relabel import Batch
 from minav_core.td3bc import TwinCritic
@@ -127,3 +128,53 @@ def test_scores_do_not_depend_on_the_order_of_the_checkpoints():
     forward = score_policies(policies, make_fqe, make_sampler, states, states, anchor_steps=300, **kw)
     backward = score_policies(policies[::-1], make_fqe, make_sampler, states, states, anchor_steps=300, **kw)[::-1]
     assert forward == pytest.approx(backward, abs=0.03)  # the anchor is the mixture, whatever the order
+
+
+def make_ensemble_fqe(members: int, seed: int = 0) -> FQE:
+    torch.manual_seed(seed)
+    critic = TwinCritic(feature_dim=N, history=1, hidden=64, layers=2, projector=0, layer_norm=True, members=members)
+    return FQE(critic, gamma=GAMMA, lr=1e-3, tau=0.05)
+
+
+@pytest.mark.parametrize("projector", [0, 8])
+def test_per_member_rows_give_each_member_its_own_values(projector):
+    """q_obs on [m, B, .] rows: member j's values are those of the shared path on member j's rows."""
+    torch.manual_seed(0)
+    critic = TwinCritic(feature_dim=N, history=1, hidden=32, layers=2, projector=projector, layer_norm=True, members=3)
+    obs, act = torch.randn(3, 5, 2 * N), torch.rand(3, 5, 3) * 2 - 1
+    with torch.no_grad():
+        per_member = critic.q_obs(obs, act)
+        shared = torch.stack([critic.q_obs(obs[j], act[j])[j] for j in range(3)])
+    assert per_member.shape == (3, 5)
+    torch.testing.assert_close(per_member, shared)
+
+
+def test_ensemble_members_fit_independently_on_their_own_rows():
+    """A member's update reads only its own share of the batch: replacing the other members'
+    rows leaves its weights exactly as they were."""
+    policy = as_policy(RULES["toward_goal"])
+    batch = make_sampler(3)(2 * 64)
+    other = make_sampler(4)(2 * 64)
+    mixed = Batch(**{k: torch.cat([getattr(batch, k)[:64], getattr(other, k)[64:]]) if k != "feature_dim" else N
+                     for k in ("obs", "action", "next_obs", "actor_obs", "reward", "done", "feature_dim")})
+    a, b = make_ensemble_fqe(2), make_ensemble_fqe(2)
+    for _ in range(3):
+        a.update(policy, batch)
+        b.update(policy, mixed)
+    def member(f, j):  # EnsembleLinear weights are [in, members, out], the rest [members, ...]
+        return [p[:, j] if isinstance(m, EnsembleLinear) and n == "weight" else p[j]
+                for m in f.critic.modules() for n, p in m.named_parameters(recurse=False)]
+
+    for pa, pb in zip(member(a, 0), member(b, 0)):
+        torch.testing.assert_close(pa, pb)
+    assert any(not torch.equal(pa, pb) for pa, pb in zip(member(a, 1), member(b, 1)))
+
+
+def test_an_ensemble_recovers_the_policy_values():
+    fqe = make_ensemble_fqe(4)
+    rule = RULES["toward_goal"]
+    fqe.fit(as_policy(rule), make_sampler(1), steps=800, batch_size=32)
+    s, a, g = np.meshgrid(np.arange(N), np.array([RIGHT, LEFT]), np.arange(N), indexing="ij")
+    with torch.no_grad():
+        est = fqe.critic.q_obs(joint(s.ravel(), g.ravel()), as_action(a.ravel())).mean(dim=0)
+    np.testing.assert_allclose(est.numpy().reshape(N, 2, N), true_q(rule), atol=0.05)

@@ -250,3 +250,14 @@ def test_a_map_artifact_gives_its_actor_the_waypoint_on_the_path_to_the_goal(tmp
     nav, frames, expected, _ = _map_navigator(tmp_path, poses, {"lookahead": 0.5, "link": 0.3})
     command, _ = nav.act(frames[0], frames[5])
     np.testing.assert_allclose(command, expected([0, 0], torch.tensor([0.6, 0.0, 0.0])), atol=1e-5)
+
+
+def test_measure_sr_task_sets_shift_only_the_evaluation_seed(corridor, tmp_path):
+    """Task set 0 is evaluate's own; set k differs from the params only in evaluate.seed (+1000 k)."""
+    from minav_core.config import load_params
+
+    params = corridor / "params.yaml"
+    assert fqe_select.task_set_params(params, 0, tmp_path) == params
+    base, second = load_params(params), load_params(fqe_select.task_set_params(params, 2, tmp_path))
+    assert second.evaluate.seed == base.evaluate.seed + 2 * fqe_select.TASK_SET_STRIDE
+    assert second.model_copy(update={"evaluate": base.evaluate}) == base
