@@ -38,7 +38,7 @@ WORLDS = ["simple", "standard", "complex", "medium", "large", "custom"]  # colum
 # a run is a ladder cell when it changed nothing from the baseline but these (world, rung, encoder,
 # and what only changes the measurement: the cell then shows its episode count)
 LADDER_KEYS = {"world.name", "train.mode", "train.reward", "encode.model", "encode.feature",
-               "encode.grid", "fqe.measure_sr", "evaluate.goals", "evaluate.baselines"}
+               "encode.grid", "fqe.measure_sr", "fqe.sr_task_sets", "evaluate.goals", "evaluate.baselines"}
 COLUMNS = [  # (header, metrics file, key, format)
     ("SR", "metrics/eval.json", "success_rate", "{:.1%}"),
     ("STL", "metrics/eval.json", "stl", "{:.1%}"),
