@@ -167,6 +167,7 @@ stages:
       - map.closure_verify
       - map.closure_min_gap
       - map.closure_sigma
+      - map.closure_spread
       - map.iterations
       - map.seed
     outs:
