@@ -167,7 +167,6 @@ stages:
       - map.closure_verify
       - map.closure_min_gap
       - map.closure_sigma
-      - map.closure_spread
       - map.iterations
       - map.seed
     outs:

@@ -85,7 +85,6 @@ map:                    # the pose-graph map of the recorded frames and the run-
   closure_verify: 0.85  # ... whose step neighbours stay this similar (standard: 5,341 closures, median 0.13 m apart)
   closure_min_gap: 20   # frames of one episode closer in time never close
   closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad
-  closure_spread: 0.3   # two episodes' closures join them only when they span this many metres of either's track (complex: 8 of 9 false links sit at one spot)
   iterations: 100       # L-BFGS steps (standard: frames a median 0.16 m from the truth, p90 0.51 m)
   top_k: 10             # localizer: similar recorded frames considered per step
   gate: 1.0             # localizer: metres from the odometry prediction a correction may lie

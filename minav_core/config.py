@@ -228,7 +228,6 @@ class MapConfig(Section):
     closure_verify: float = Field(0.85, gt=0, le=1)  # cosine both step neighbours of the pair must keep
     closure_min_gap: int = Field(20, ge=1)  # frames of one episode closer than this in time never close
     closure_sigma: float = Field(0.3, gt=0)  # metres (and rad): a closure's scale in the robust loss
-    closure_spread: float = Field(0.3, ge=0)  # metres: two episodes' closures join them only when they span this much of either's track (0: any)
     iterations: int = Field(100, ge=0)  # L-BFGS steps of the joint optimization
     top_k: int = Field(10, ge=1)  # localizer: similar recorded frames considered per step
     gate: float = Field(1.0, gt=0)  # localizer: metres from the odometry prediction a correction may lie

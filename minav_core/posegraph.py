@@ -4,12 +4,10 @@ Nodes are the frames' poses (x, y, yaw) in one map frame. Edges are each recorde
 odometry (the next pose in the axes of the current one) and visual loop closures: frame pairs
 whose centred embeddings are near-identical, and stay so one step before and one step after,
 taken as the same pose. Episodes start anywhere and odometry stops at their ends, so closures
-alone tie them together: two episodes are linked only by closures that span more than one spot
-of a track (`map.closure_spread`: look-alike views match at one spot), each episode's odometry
-chain is placed rigidly, one episode at a time (the one with most closures to those already
-placed, by a least-squares fit of the closures' positions and headings), then all poses are
-optimized jointly (L-BFGS): squared odometry residuals plus a Cauchy loss on the closures,
-which keeps the few false ones from pulling the map apart.
+alone tie them together: each episode's odometry chain is placed rigidly, one episode at a
+time (the one with most closures to those already placed, by a least-squares fit of the
+closures' positions), then all poses are optimized jointly (L-BFGS): squared odometry residuals
+plus a Cauchy loss on the closures, which keeps the few false ones from pulling the map apart.
 The map is unique up to a rigid motion; ground truth, where there is one, only measures it.
 """
 
@@ -116,49 +114,18 @@ def odometry_chains(z: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tenso
     return torch.from_numpy(chains)
 
 
-def supported_closures(closures: torch.Tensor, chains: torch.Tensor, episode: torch.Tensor, spread: float) -> torch.Tensor:
-    """The closures [C, 2] less those between two episodes whose closure frames span under `spread`
-    metres of both episodes' own odometry tracks (chains [N, 3]). Look-alike views mostly match at
-    one spot (in `complex` 8 of its 9 false episode links lie within 0.3 m, against 31 of 138
-    true ones): such a link joins two episodes on one view's word, and nothing in the graph can
-    later tell it false when no other link closes the loop. Closures within an episode stay."""
-    ea, eb = episode[closures[:, 0]], episode[closures[:, 1]]
-    keep = ea == eb
-    pairs = torch.stack([torch.minimum(ea, eb), torch.maximum(ea, eb)], 1)
-    links, which = torch.unique(pairs[~keep], dim=0, return_inverse=True)
-    cross = (~keep).nonzero().squeeze(1)
-    for k in range(links.shape[0]):
-        rows = cross[which == k]
-        extent = max(float(torch.pdist(chains[closures[rows, side], :2]).max()) if len(rows) > 1 else 0.0 for side in (0, 1))
-        if extent >= spread:
-            keep[rows] = True
-    return closures[keep]
-
-
 def fit_rigid(src: torch.Tensor, dst: torch.Tensor, rounds: int = 3) -> torch.Tensor:
     """The rotation + translation (tx, ty, theta) taking points src [K, 2] onto dst [K, 2] in least
-    squares, refitted `rounds` times without the pairs beyond 3 median residuals (at least 0.3 m).
-    Poses [K, 3] add their headings: the cost is then the closures' own, sum ||R a + t - b||^2 +
-    2 (1 - cos(theta + yaw_a - yaw_b)) (metres and radians weighed alike), minimized in closed form
-    by theta = atan2(H01 - H10 + sum sin d, H00 + H11 + sum cos d), d = yaw_b - yaw_a, H the
-    centred positions' cross-covariance. Without headings, closures that all lie at one spot (a
-    robot stopped at a wall: most of them) leave the rotation undetermined."""
+    squares, refitted `rounds` times without the pairs beyond 3 median residuals (at least 0.3 m)."""
     keep = torch.ones(src.shape[0], dtype=torch.bool)
     for _ in range(rounds):
-        a, b = src[keep, :2], dst[keep, :2]
+        a, b = src[keep], dst[keep]
         ma, mb = a.mean(0), b.mean(0)
         h = (a - ma).T @ (b - mb)
-        sin_sum = cos_sum = 0.0
-        if src.shape[1] == 3:
-            d = dst[keep, 2] - src[keep, 2]
-            sin_sum, cos_sum = float(torch.sin(d).sum()), float(torch.cos(d).sum())
-        theta = math.atan2(float(h[0, 1] - h[1, 0]) + sin_sum, float(h[0, 0] + h[1, 1]) + cos_sum)
+        theta = math.atan2(float(h[0, 1] - h[1, 0]), float(h[0, 0] + h[1, 1]))
         rot = torch.tensor([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]], dtype=src.dtype)
         shift = mb - rot @ ma
-        residual = (src[:, :2] @ rot.T + shift - dst[:, :2]).pow(2).sum(1)
-        if src.shape[1] == 3:
-            residual = residual + wrap(src[:, 2] + theta - dst[:, 2]).pow(2)
-        residual = residual.sqrt()
+        residual = (src @ rot.T + shift - dst).norm(dim=1)
         keep = residual <= max(3 * float(residual[keep].median()), 0.3)
     return torch.tensor([float(shift[0]), float(shift[1]), theta], dtype=torch.float64)
 
@@ -189,7 +156,7 @@ def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.
         there = (eb == e) & placed[ea] & (ea != e)
         mine = torch.cat([closures[here, 0], closures[there, 1]])
         theirs = torch.cat([closures[here, 1], closures[there, 0]])
-        move = fit_rigid(chains[mine], poses[theirs])
+        move = fit_rigid(chains[mine, :2], poses[theirs, :2])
         rows = episode == e
         poses[rows] = compose(move.expand(int(rows.sum()), 3), chains[rows])
 
@@ -236,10 +203,9 @@ def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, 
     t = odometry_steps(ep_end)
     if odometry.shape != (t.numel(), 3):
         raise ValueError(f"odometry has shape {list(odometry.shape)}, expected [{t.numel()}, 3] (one row per step)")
+    closures = visual_closures(feat, ep_start, ep_end, cfg)
     episode = torch.unique(ep_start, return_inverse=True)[1]
-    chains = odometry_chains(odometry.double(), ep_start, ep_end)
-    closures = supported_closures(visual_closures(feat, ep_start, ep_end, cfg), chains, episode, cfg.closure_spread)
-    init, placed = place_episodes(chains, episode, closures)
+    init, placed = place_episodes(odometry_chains(odometry.double(), ep_start, ep_end), episode, closures)
     return PoseGraphMap(optimize_graph(init, t, odometry.double(), closures, cfg), closures, placed[episode], placed)
 
 

@@ -77,37 +77,3 @@ def test_the_largest_group_counts_frames_not_episodes():
     linked = torch.tensor([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]], dtype=torch.bool)
     assert pg.largest_group(linked, torch.tensor([10, 10, 30, 5])).tolist() == [False, False, True, False]
     assert pg.largest_group(linked, torch.tensor([10, 10, 15, 5])).tolist() == [True, True, False, False]
-
-
-def test_headings_give_the_rotation_that_closures_at_one_spot_leave_open():
-    """A robot stopped at a wall closes many frames at one spot: positions alone cannot fix the
-    rotation between the two tracks, the closures' headings can."""
-    g = torch.Generator().manual_seed(0)
-    src = torch.cat([2.0 + 0.01 * torch.rand(20, 2, generator=g, dtype=torch.float64),
-                     torch.rand(20, 1, generator=g, dtype=torch.float64) * 6 - 3], 1)
-    move = torch.tensor([1.5, -0.7, 2.1], dtype=torch.float64)
-    dst = pg.compose(move.expand(20, 3), src)
-    exact = pg.fit_rigid(src, dst)
-    assert torch.allclose(pg.compose(exact.expand(20, 3), src), dst, atol=1e-9)
-    dst[:, :2] += 0.05 * torch.randn(20, 2, generator=g, dtype=torch.float64)  # closures match to a few cm
-    dst[:, 2] += 0.05 * torch.randn(20, generator=g, dtype=torch.float64)
-    assert abs(float(pg.wrap(pg.fit_rigid(src, dst)[2] - move[2]))) < 0.05
-    assert abs(float(pg.wrap(pg.fit_rigid(src[:, :2], dst[:, :2])[2] - move[2]))) > 0.2
-
-
-def test_a_link_of_two_episodes_must_span_more_than_one_spot():
-    """Closures between episodes 0 and 1 all at one spot of both tracks are dropped; those to
-    episode 2 spread over a metre, and episode 0's own loop closure, stay."""
-    chains = torch.zeros(30, 3, dtype=torch.float64)
-    chains[:, 0] = torch.arange(30) % 10 * 0.2  # each episode of 10 frames drives 0.2 m per step
-    episode = torch.arange(30) // 10
-    one_spot = torch.tensor([[3, 13], [3, 14], [3, 15]])  # frames 13-15 lie 0.4 m apart, frame 3 is one spot
-    one_spot_chains = chains.clone()
-    one_spot_chains[13:16, 0] = 0.6
-    spread = torch.tensor([[1, 21], [4, 24], [8, 28]])
-    own_loop = torch.tensor([[0, 9]])
-    closures = torch.cat([one_spot, spread, own_loop])
-    kept = pg.supported_closures(closures, one_spot_chains, episode, 0.3)
-    assert kept.tolist() == torch.cat([spread, own_loop]).tolist()
-    assert pg.supported_closures(closures, one_spot_chains, episode, 0.0).tolist() == closures.tolist()
-    assert pg.supported_closures(closures, chains, episode, 0.3).tolist() == closures.tolist()  # frames 13-15 spread
