@@ -15,6 +15,7 @@ stages:
         - camera
         - robot
         - collect.episode_steps
+        - collect.episode_start
         - collect.noise
         - collect.beta
         - collect.ou_theta

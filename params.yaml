@@ -35,7 +35,8 @@ collect:
     - {name: s1, seed: 1, minutes: 30}
     - {name: s2, seed: 2, minutes: 30}
     - {name: s3, seed: 3, minutes: 30}
-  episode_steps: 300    # policy steps per episode, then a reset to a random free pose
+  episode_steps: 300    # policy steps per episode, then a reset to a random free pose ...
+  episode_start: random # ... (random) or driving on from where the last ended (continue: a real robot; the map chains the episodes' odometry)
   noise: pink_uniform   # pink_uniform | pink_gaussian | white_uniform | white_gaussian | ou
   beta: 1.0             # power-law exponent (1 = pink)
   ou_theta: 0.15        # OU mean reversion per step

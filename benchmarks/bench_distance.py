@@ -33,7 +33,7 @@ def synthetic(frames: int, dim: int, episode: int) -> OfflineData:
     feat = torch.nn.functional.normalize(torch.randn(frames, dim, generator=gen), dim=1)
     start, end = episode_bounds(torch.arange(episode, frames + 1, episode).numpy())
     return OfflineData(feat=feat, actions=torch.zeros(frames, 3), ep_start=torch.from_numpy(start),
-                       ep_end=torch.from_numpy(end), goal_index=torch.arange(frames), pose=None,
+                       ep_end=torch.from_numpy(end), track_end=torch.from_numpy(end), goal_index=torch.arange(frames), pose=None,
                        reward_threshold=0.9, success_threshold=0.9)
 
 

@@ -88,8 +88,8 @@ def main() -> None:
     steps, cfg = args.steps or params.train.steps, params.train
     image = load_offline_data(params.model_copy(update={"train": cfg.model_copy(update={"mode": "image", "reward": "ground_truth"})}))
     t0 = time.perf_counter()
-    odometry = posegraph.simulated_odometry(image.pose, image.ep_end, args.odometry_noise, seed=cfg.seed)
-    graph = posegraph.build_map(image.feat, image.ep_start, image.ep_end, odometry, params.map)
+    odometry = posegraph.simulated_odometry(image.pose, image.track_end, args.odometry_noise, seed=cfg.seed)
+    graph = posegraph.build_map(image.feat, image.ep_start, image.ep_end, odometry, params.map, image.track_end)
     map_s = time.perf_counter() - t0
     err = posegraph.aligned_errors(graph.poses, image.pose)
     pair = graph.closures

@@ -2,9 +2,12 @@
 
 A shard of budget `minutes` has N = round(minutes * 60 * control_hz) policy steps, cut into
 episodes of `collect.episode_steps` (the last one shorter). Each episode starts at a random
-free pose (clearance: the robot radius) and follows its own noise sequence, one
-independent sequence per action dimension. All randomness derives from the shard seed:
-SeedSequence(seed) spawns one stream for the reset poses and one per episode for the noise.
+free pose (clearance: the robot radius), or with `collect.episode_start: continue` only the
+shard's first does and every later one drives on from where the last ended, as a real robot
+does (its odometry then runs on across the episodes: the map chains them). Each follows its
+own noise sequence, one independent sequence per action dimension. All randomness derives
+from the shard seed: SeedSequence(seed) spawns one stream for the reset poses and one per
+episode for the noise.
 
 Per step t: frame t and pose t are recorded, then noise action t is sent, and the command
 actually executed after the collision guard (normalized to [-1, 1]^3) is recorded as
@@ -82,8 +85,9 @@ def explore(world, robot_cfg, camera_cfg, collect_cfg, seed: int, n_steps: int, 
     actions = np.empty((n_steps, 3), dtype=np.float32)
     pose = np.empty((n_steps, 3), dtype=np.float32)
     with SimRobot(world, robot_cfg, camera_cfg) as robot:
-        for noise, begin, end, start_pose in zip(noises, ends - lengths, ends, start_poses):
-            robot.reset(start_pose)
+        for k, (noise, begin, end, start_pose) in enumerate(zip(noises, ends - lengths, ends, start_poses)):
+            if k == 0 or collect_cfg.episode_start == "random":
+                robot.reset(start_pose)
             episode_frames = None if frames is None else (
                 frames[:len(noise)] if frame_sink is not None else frames[begin:end])
             drive(robot, noise, episode_frames, actions[begin:end], pose[begin:end])
@@ -121,6 +125,7 @@ def shard_attrs(world, params, shard) -> dict:
         "noise": {"kind": col.noise, "seed": shard.seed, "beta": col.beta, "ou_theta": col.ou_theta,
                   "ou_sigma": col.ou_sigma},
         "episode_steps": col.episode_steps,
+        "episode_start": col.episode_start,
         "minutes": shard.minutes,
         "image_size": [cam.height, cam.width],
         "package_version": package_version(),

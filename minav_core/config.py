@@ -85,6 +85,7 @@ NoiseKind = Literal["pink_uniform", "pink_gaussian", "white_uniform", "white_gau
 class CollectConfig(Section):
     shards: list[ShardConfig] = Field(default_factory=list)  # one immutable trajectory store each (simulator)
     episode_steps: int = Field(300, ge=8)  # policy steps per episode before a reset
+    episode_start: Literal["random", "continue"] = "random"  # simulator: each later episode of a shard starts at a random free pose, or where the last one ended (a real robot)
     noise: NoiseKind = "pink_uniform"  # exploration noise process
     beta: float = Field(1.0, ge=0, le=3)  # power-law exponent of coloured noise (1 = pink)
     ou_theta: float = Field(0.15, gt=0, le=1)  # Ornstein-Uhlenbeck mean reversion per step

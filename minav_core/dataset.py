@@ -38,6 +38,8 @@ class OfflineData:
     actions: torch.Tensor  # [N, 3] float32 in [-1, 1]
     ep_start: torch.Tensor  # int64 [N]: first global index of each frame's episode
     ep_end: torch.Tensor  # int64 [N]: last global index of each frame's episode
+    track_end: torch.Tensor  # int64 [N]: last global index of each frame's odometry track (its episode's, or
+    #                          its shard's where the robot drove on across episodes: attrs episode_start continue)
     goal_index: torch.Tensor  # int64 [G]: valid goal set
     pose: torch.Tensor | None  # [N, 3] (x, y, yaw) or None
     reward_threshold: float  # delta_done on the similarity S
@@ -64,7 +66,7 @@ class OfflineData:
     def to(self, device: torch.device | str) -> "OfflineData":
         move = lambda t: None if t is None else t.to(device)  # noqa: E731
         return replace(self, feat=move(self.feat), actions=move(self.actions), ep_start=move(self.ep_start),
-                       ep_end=move(self.ep_end), goal_index=move(self.goal_index), pose=move(self.pose),
+                       ep_end=move(self.ep_end), track_end=move(self.track_end), goal_index=move(self.goal_index), pose=move(self.pose),
                        center=move(self.center), bank=move(self.bank))
 
 
@@ -138,7 +140,7 @@ def keep_frames(data: OfflineData, keep: torch.Tensor) -> OfflineData:
     sub = lambda t: None if t is None else t[keep]  # noqa: E731
     goals = data.goal_index[keep[data.goal_index]]
     return replace(data, feat=data.feat[keep], actions=data.actions[keep], ep_start=new[data.ep_start[keep]],
-                   ep_end=new[data.ep_end[keep]], goal_index=new[goals], pose=sub(data.pose), bank=sub(data.bank))
+                   ep_end=new[data.ep_end[keep]], track_end=new[data.track_end[keep]], goal_index=new[goals], pose=sub(data.pose), bank=sub(data.bank))
 
 
 def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
@@ -147,7 +149,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
     root = Path(root)
     names = params.shard_names()
     need_pose = cfg.mode == "state" or cfg.reward == "ground_truth"
-    actions, starts, ends, poses, embs = [], [], [], [], []
+    actions, starts, ends, tracks, poses, embs = [], [], [], [], [], []
     encoder_attrs: dict = {}
     offset = 0
     for name in names:
@@ -167,6 +169,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         actions.append(traj.actions)
         starts.append(s)
         ends.append(e)
+        tracks.append(np.full(n, offset + n - 1) if traj.attrs.get("episode_start") == "continue" else e)
         poses.append(traj.pose)
         offset += n
 
@@ -191,6 +194,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         actions=torch.from_numpy(np.concatenate(actions)),
         ep_start=torch.from_numpy(np.concatenate(starts)),
         ep_end=torch.from_numpy(np.concatenate(ends)),
+        track_end=torch.from_numpy(np.concatenate(tracks)),
         goal_index=torch.from_numpy(goal_index),
         pose=None if pose is None else torch.from_numpy(pose),
         reward_threshold=float(stats["reward_threshold"]),

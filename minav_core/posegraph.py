@@ -3,9 +3,12 @@
 Nodes are the frames' poses (x, y, yaw) in one map frame. Edges are each recorded step's
 odometry (the next pose in the axes of the current one) and visual loop closures: frame pairs
 whose centred embeddings are near-identical, and stay so one step before and one step after,
-taken as the same pose. Episodes start anywhere and odometry stops at their ends, so closures
-alone tie them together: each episode's odometry chain is placed rigidly, one episode at a
-time (the one with most closures to those already placed, by a least-squares fit of the
+taken as the same pose. Odometry runs along a track: one episode where the simulator
+teleports the robot to each episode's start, a shard's consecutive episodes where the robot
+drove on across them (`collect.episode_start: continue`, a real robot). Closures alone tie
+tracks together: each episode's odometry chain is placed rigidly, one episode at a time (one
+that a bridge, the odometry step from its track's previous or next episode, joins to those
+placed, by that step; else the one with most closures to them, by a least-squares fit of the
 closures' positions), then all poses are optimized jointly (L-BFGS): squared odometry residuals
 plus a Cauchy loss on the closures, which keeps the few false ones from pulling the map apart.
 The map is unique up to a rigid motion; ground truth, where there is one, only measures it.
@@ -102,6 +105,11 @@ def visual_closures(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Te
     return torch.cat(pairs)
 
 
+def inverse(a: torch.Tensor) -> torch.Tensor:
+    """The relative motion undoing a ([..., 3]): compose(a, inverse(a)) is the identity."""
+    return relative_pose(a, torch.zeros_like(a))
+
+
 def odometry_chains(z: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor) -> torch.Tensor:
     """Each episode's poses integrated from its own origin [N, 3] (z rows follow odometry_steps)."""
     chains = np.zeros((ep_start.numel(), 3))
@@ -130,35 +138,62 @@ def fit_rigid(src: torch.Tensor, dst: torch.Tensor, rounds: int = 3) -> torch.Te
     return torch.tensor([float(shift[0]), float(shift[1]), theta], dtype=torch.float64)
 
 
-def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.Tensor,
+                   bridges: torch.Tensor | None = None, bridge_z: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Chains moved into one frame, greedily: start from the best-linked episode of the
-    largest group that closures join (most frames), then always place the episode with most
-    closures to those placed. Returns the poses and which episodes were placed [E] (bool);
-    the others share no closure with that group, so no map can hold them with it, and keep
-    their own chains' poses."""
+    largest group that closures and bridges join (most frames), then always place an episode
+    bridged to one placed (by the bridge's odometry step: exact up to one step's noise), else
+    the one with most closures to those placed. Bridges [B, 2] are frame pairs (an episode's
+    last frame, the next episode's first) one odometry step bridge_z [B, 3] apart. Returns the
+    poses and which episodes were placed [E] (bool); the others share no link with that group,
+    so no map can hold them with it, and keep their own chains' poses."""
     n_ep = int(episode.max()) + 1
+    if bridges is None:
+        bridges, bridge_z = torch.zeros(0, 2, dtype=torch.long), torch.zeros(0, 3, dtype=torch.float64)
     ea, eb = episode[closures[:, 0]], episode[closures[:, 1]]
     cross = ea != eb
     counts = torch.zeros(n_ep, n_ep, dtype=torch.long)
     counts.index_put_((ea[cross], eb[cross]), torch.ones(int(cross.sum()), dtype=torch.long), accumulate=True)
     counts = counts + counts.T
-    group = largest_group(counts > 0, torch.bincount(episode, minlength=n_ep))
+    ba, bb = episode[bridges[:, 0]], episode[bridges[:, 1]]
+    bridged = torch.zeros(n_ep, n_ep, dtype=torch.bool)
+    bridged[ba, bb] = True
+    bridged |= bridged.T.clone()
+    group = largest_group((counts > 0) | bridged, torch.bincount(episode, minlength=n_ep))
     placed = torch.zeros(n_ep, dtype=torch.bool)
     placed[int(counts.sum(1).masked_fill(~group, -1).argmax())] = True
     poses = chains.clone()
     while True:
-        links = counts[:, placed].sum(1).masked_fill(placed, 0)
-        e = int(links.argmax())
-        if int(links[e]) == 0:
-            return poses, placed
+        by_bridge = bridged[:, placed].any(1) & ~placed
+        if bool(by_bridge.any()):
+            e = int(by_bridge.nonzero()[0])
+            move = bridge_move(e, chains, poses, placed, ba, bb, bridges, bridge_z)
+        else:
+            links = counts[:, placed].sum(1).masked_fill(placed, 0)
+            e = int(links.argmax())
+            if int(links[e]) == 0:
+                return poses, placed
+            here = (ea == e) & placed[eb] & (eb != e)
+            there = (eb == e) & placed[ea] & (ea != e)
+            mine = torch.cat([closures[here, 0], closures[there, 1]])
+            theirs = torch.cat([closures[here, 1], closures[there, 0]])
+            move = fit_rigid(chains[mine, :2], poses[theirs, :2])
         placed[e] = True
-        here = (ea == e) & placed[eb] & (eb != e)
-        there = (eb == e) & placed[ea] & (ea != e)
-        mine = torch.cat([closures[here, 0], closures[there, 1]])
-        theirs = torch.cat([closures[here, 1], closures[there, 0]])
-        move = fit_rigid(chains[mine, :2], poses[theirs, :2])
         rows = episode == e
         poses[rows] = compose(move.expand(int(rows.sum()), 3), chains[rows])
+
+
+def bridge_move(e: int, chains, poses, placed, ba, bb, bridges, bridge_z) -> torch.Tensor:
+    """The rigid motion placing episode e's chain by one bridge to a placed episode: its first
+    frame one step after the previous episode's last, or its last one step before the next's first."""
+    after = (bb == e) & placed[ba]
+    if bool(after.any()):  # the previous episode is placed: e's first frame follows its last
+        k = int(after.nonzero()[0])
+        target, frame = compose(poses[bridges[k, 0]], bridge_z[k]), bridges[k, 1]
+    else:  # the next episode is placed: e's last frame precedes its first
+        k = int(((ba == e) & placed[bb]).nonzero()[0])
+        target, frame = compose(poses[bridges[k, 1]], inverse(bridge_z[k])), bridges[k, 0]
+    return compose(target, inverse(chains[frame]))
 
 
 def largest_group(linked: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
@@ -197,16 +232,22 @@ def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closure
 
 
 def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, odometry: torch.Tensor,
-              cfg: MapConfig = MapConfig()) -> PoseGraphMap:
+              cfg: MapConfig = MapConfig(), track_end: torch.Tensor | None = None) -> PoseGraphMap:
     """The pose-graph map of N frames: features [N, D] (centred, unit norm), episode bounds [N],
-    odometry [M, 3] on the rows of odometry_steps(ep_end)."""
-    t = odometry_steps(ep_end)
+    odometry [M, 3] on the rows of odometry_steps(track_end); track_end [N] is each frame's
+    last frame of odometry (default: its episode's end; later ones where the robot drove on)."""
+    track_end = ep_end if track_end is None else track_end
+    t = odometry_steps(track_end)
     if odometry.shape != (t.numel(), 3):
         raise ValueError(f"odometry has shape {list(odometry.shape)}, expected [{t.numel()}, 3] (one row per step)")
+    odometry = odometry.double()
     closures = visual_closures(feat, ep_start, ep_end, cfg)
     episode = torch.unique(ep_start, return_inverse=True)[1]
-    init, placed = place_episodes(odometry_chains(odometry.double(), ep_start, ep_end), episode, closures)
-    return PoseGraphMap(optimize_graph(init, t, odometry.double(), closures, cfg), closures, placed[episode], placed)
+    bridge = t == ep_end[t]  # steps from an episode's last frame into the next episode of its track
+    chains = odometry_chains(odometry[~bridge], ep_start, ep_end)
+    bridges = torch.stack([t[bridge], t[bridge] + 1], 1)
+    init, placed = place_episodes(chains, episode, closures, bridges, odometry[bridge])
+    return PoseGraphMap(optimize_graph(init, t, odometry, closures, cfg), closures, placed[episode], placed)
 
 
 def aligned_errors(map_pose: torch.Tensor, true_pose: torch.Tensor) -> torch.Tensor:

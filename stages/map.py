@@ -2,7 +2,7 @@
 
 Reads data/traj, data/emb and data/goals: the loop closures compare the frames' centred
 embeddings, and the odometry is the simulated robot's odometer (each recorded step's motion
-read with map.odometry_noise). Writes data/map/map.npz (poses [N, 3], the frames' map poses;
+read with map.odometry_noise, across episodes too where the robot drove on). Writes data/map/map.npz (poses [N, 3], the frames' map poses;
 closures [C, 2]) and metrics/map.json: the closures and, as the simulator knows the true
 poses, the map's error after a rigid alignment (measured only: nothing downstream reads the
 true poses in map mode). Episodes that no chain of closures joins to the largest group are
@@ -45,8 +45,8 @@ def main(params: Path = Path("params.yaml")) -> None:
         print(f"map: off ({reason})", file=sys.stderr)
         return
     t0 = time.perf_counter()
-    odometry = posegraph.simulated_odometry(data.pose, data.ep_end, cfg.odometry_noise, cfg.seed)
-    graph = posegraph.build_map(data.feat, data.ep_start, data.ep_end, odometry, cfg)
+    odometry = posegraph.simulated_odometry(data.pose, data.track_end, cfg.odometry_noise, cfg.seed)
+    graph = posegraph.build_map(data.feat, data.ep_start, data.ep_end, odometry, cfg, data.track_end)
     seconds = time.perf_counter() - t0
     with atomic_dir(MAP_DIR) as tmp:
         tmp.mkdir(parents=True, exist_ok=True)

@@ -85,6 +85,7 @@ def test_collect_shard_layout_round_trip_and_determinism(params, tmp_path):
     for key in ("world", "robot", "camera", "control_hz", "action_ranges", "noise", "image_size",
                 "package_version", "episode_steps"):
         assert key in a
+    assert a["episode_start"] == "random"
     assert a["noise"] == {"kind": "pink_uniform", "seed": 3, "beta": 1.0, "ou_theta": 0.15, "ou_sigma": 0.3}
     assert a["image_size"] == [32, 32] and a["action_ranges"]["vx"] == [0.0, params.robot.vx_max]
     assert a["world"]["name"] == "standard" and len(a["world"]["map"]) == 10
@@ -94,6 +95,19 @@ def test_collect_shard_layout_round_trip_and_determinism(params, tmp_path):
     np.testing.assert_array_equal(again.actions, data.actions)
     other = explore(world, params.robot, params.camera, params.collect, 99, 60, with_frames=False)
     assert other.frames is None and not np.array_equal(other.actions, data.actions)
+
+
+def test_continuing_episodes_drive_on_from_where_the_last_ended(params):
+    world = World.from_config(params.world)
+    steps = params.robot.vx_max / params.robot.control_hz * 1.2 + 1e-6
+    on = params.collect.model_copy(update={"episode_start": "continue"})
+    reset = explore(world, params.robot, params.camera, params.collect, 3, 75, with_frames=False)
+    drove = explore(world, params.robot, params.camera, on, 3, 75, with_frames=False)
+    np.testing.assert_array_equal(drove.episode_ends, reset.episode_ends)
+    np.testing.assert_array_equal(drove.pose[:25], reset.pose[:25])  # the same first episode
+    jumps = lambda d: np.linalg.norm(d.pose[d.episode_ends[:-1], :2] - d.pose[d.episode_ends[:-1] - 1, :2], axis=1)  # noqa: E731
+    assert jumps(drove).max() <= steps  # one step's motion across each episode boundary
+    assert jumps(reset).max() > 1.0  # a teleport to a random pose
 
 
 def test_noise_kind_changes_the_data(params):

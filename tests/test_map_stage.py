@@ -38,3 +38,13 @@ def test_shards_without_poses_get_no_map_and_map_mode_names_why(tmp_path, monkey
     params.write_text(yaml.safe_dump(raw))
     with pytest.raises(DatasetError, match=r"data/map/map\.npz: the map stage built no map \(the shards carry no poses"):
         load_offline_data(load_params(params), tmp_path)
+
+
+def test_odometry_tracks_run_across_the_episodes_of_shards_that_drove_on(tmp_path):
+    params = write_corridor(tmp_path, {"s0": 2, "s1": 3}, length=30)
+    shard = store.open_trajectory_shard(tmp_path / "data/traj/s1.zarr")
+    store.write_trajectory_shard(tmp_path / "data/traj/s1.zarr", np.asarray(shard.frames[:]), shard.actions,
+                                 shard.episode_ends, shard.pose, {"episode_start": "continue"})
+    data = load_offline_data(load_params(params), tmp_path)
+    assert data.track_end[:60].tolist() == data.ep_end[:60].tolist()  # s0 teleported between its episodes
+    assert data.track_end[60:].tolist() == [149] * 90 and data.ep_end[60:].unique().tolist() == [89, 119, 149]

@@ -73,6 +73,38 @@ def test_episodes_no_closure_joins_stay_off_the_map():
     assert pg.aligned_errors(graph.poses[graph.mapped], truth[graph.mapped]).median() < 0.1
 
 
+def test_bridges_place_the_episodes_of_one_track_both_ways():
+    """A track of three episodes (A, B, C) driving on across their bounds, and an episode D of
+    another track: only B and D share closures, so A is placed from B backwards, C forwards."""
+    track = loop_episode(180, 2.0, 0.3)
+    truth, start, end = episodes(track[:60], track[60:120], track[120:], loop_episode(60, 2.0, 0.3 + 2 * math.pi))
+    t = pg.odometry_steps(end)
+    chains = pg.odometry_chains(pg.relative_pose(truth[t], truth[t + 1]), start, end)
+    episode = torch.unique(start, return_inverse=True)[1]
+    closures = torch.stack([torch.arange(60, 120), torch.arange(180, 240)], 1)  # B's frames are D's places
+    bridges = torch.tensor([[59, 60], [119, 120]])
+    bridge_z = pg.relative_pose(truth[bridges[:, 0]], truth[bridges[:, 1]])
+    placed, mapped = pg.place_episodes(chains, episode, closures, bridges, bridge_z)
+    assert bool(mapped.all()) and pg.aligned_errors(placed, truth).max() < 1e-6
+    _, alone = pg.place_episodes(chains, episode, closures)
+    assert alone.tolist() == [False, True, False, True]  # without the bridges nothing joins A and C
+
+
+def test_a_track_without_closures_is_mapped_by_its_odometry():
+    truth, start, end = episodes(*loop_episode(150, 1.5, 0.0).split(50))
+    feat = torch.nn.functional.normalize(torch.randn(150, 64, generator=torch.Generator().manual_seed(0)), dim=1)
+    track_end = torch.full((150,), 149)
+    t = pg.odometry_steps(track_end)
+    exact = pg.relative_pose(truth[t], truth[t + 1])
+    graph = pg.build_map(feat, start, end, exact, MapConfig(iterations=5), track_end)
+    assert graph.closures.shape[0] == 0 and graph.unplaced_episodes == 0
+    assert pg.aligned_errors(graph.poses, truth).max() < 1e-6
+    per_episode = pg.simulated_odometry(truth, end, relative_noise=0.0)
+    assert pg.build_map(feat, start, end, per_episode, MapConfig(iterations=5)).unplaced_episodes == 2
+    with pytest.raises(ValueError, match=r"expected \[149, 3\]"):
+        pg.build_map(feat, start, end, per_episode, MapConfig(iterations=5), track_end)
+
+
 def test_the_largest_group_counts_frames_not_episodes():
     linked = torch.tensor([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]], dtype=torch.bool)
     assert pg.largest_group(linked, torch.tensor([10, 10, 30, 5])).tolist() == [False, False, True, False]

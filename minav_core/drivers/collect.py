@@ -67,6 +67,7 @@ def driver_shard_attrs(params: Params, name: str, seed: int, minutes: float, rob
         "noise": {"kind": col.noise, "seed": seed, "beta": col.beta, "ou_theta": col.ou_theta,
                   "ou_sigma": col.ou_sigma},
         "episode_steps": col.episode_steps,
+        "episode_start": "continue",  # a live robot drives on across its episodes
         "minutes": minutes,
         "image_size": [cam.height, cam.width],
         "package_version": package_version(),
