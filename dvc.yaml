@@ -166,8 +166,10 @@ stages:
       - map.odometry_noise
       - map.closure_similarity
       - map.closure_verify
+      - map.closure_window
       - map.closure_min_gap
       - map.closure_sigma
+      - map.closure_sigma_start
       - map.iterations
       - map.seed
     outs:

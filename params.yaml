@@ -84,9 +84,11 @@ map:                    # the pose-graph map of the recorded frames and the run-
   odometry_noise: 0.05  # simulated shards: the odometer reads each step's motion with this relative noise per component
   closure_similarity: 0.93  # loop closure: frame pairs this similar (centred cosine) ...
   closure_verify: 0.85  # ... whose step neighbours stay this similar (standard: 5,341 closures, median 0.13 m apart)
+  closure_window: 1     # ... over this many steps on both sides
   closure_min_gap: 20   # frames of one episode closer in time never close
-  closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad
-  iterations: 100       # L-BFGS steps (standard: frames a median 0.16 m from the truth, p90 0.51 m)
+  closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad ...
+  closure_sigma_start: 30.0 # ... reached from this scale over factors of about 3 (graduated non-convexity: complex, episodes driving on, closure_window 2: map 0.62 m vs 2.58 m from 0.3)
+  iterations: 30        # Gauss-Newton steps at each closure scale (standard: frames a median 0.13 m from the truth, p90 0.28 m)
   top_k: 10             # localizer: similar recorded frames considered per step
   gate: 1.0             # localizer: metres from the odometry prediction a correction may lie
   gain: 0.5             # localizer: share of the difference corrected per step

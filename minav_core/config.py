@@ -228,8 +228,10 @@ class MapConfig(Section):
     closure_similarity: float = Field(0.93, gt=0, le=1)  # cosine of a loop closure's frame pair
     closure_verify: float = Field(0.85, gt=0, le=1)  # cosine both step neighbours of the pair must keep
     closure_min_gap: int = Field(20, ge=1)  # frames of one episode closer than this in time never close
-    closure_sigma: float = Field(0.3, gt=0)  # metres (and rad): a closure's scale in the robust loss
-    iterations: int = Field(100, ge=0)  # L-BFGS steps of the joint optimization
+    closure_window: int = Field(1, ge=1)  # steps on both sides over which the pair's neighbours must keep closure_verify
+    closure_sigma: float = Field(0.3, gt=0)  # metres (and rad): a closure's scale in the robust loss ...
+    closure_sigma_start: float = Field(30.0, gt=0)  # ... reached from this one over factors of about 3 (graduated non-convexity)
+    iterations: int = Field(30, ge=0)  # Gauss-Newton steps of the joint optimization at each closure scale
     top_k: int = Field(10, ge=1)  # localizer: similar recorded frames considered per step
     gate: float = Field(1.0, gt=0)  # localizer: metres from the odometry prediction a correction may lie
     gain: float = Field(0.5, gt=0, le=1)  # localizer: share of the difference corrected per step

@@ -9,8 +9,9 @@ drove on across them (`collect.episode_start: continue`, a real robot). Closures
 tracks together: each episode's odometry chain is placed rigidly, one episode at a time (one
 that a bridge, the odometry step from its track's previous or next episode, joins to those
 placed, by that step; else the one with most closures to them, by a least-squares fit of the
-closures' positions), then all poses are optimized jointly (L-BFGS): squared odometry residuals
-plus a Cauchy loss on the closures, which keeps the few false ones from pulling the map apart.
+closures' positions), then all poses are optimized jointly (Gauss-Newton): squared odometry
+residuals plus a Cauchy loss on the closures, which keeps the few false ones from pulling the
+map apart.
 The map is unique up to a rigid motion; ground truth, where there is one, only measures it.
 """
 
@@ -20,7 +21,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 import torch
+from scipy.sparse.linalg import spsolve
 
 from minav_core.config import MapConfig
 
@@ -85,13 +88,14 @@ def simulated_odometry(pose: torch.Tensor, ep_end: torch.Tensor, relative_noise:
 
 def visual_closures(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, cfg: MapConfig,
                     chunk: int = 2048) -> torch.Tensor:
-    """Pairs (i < j) [C, 2] with cos(f_i, f_j) >= closure_similarity and cos(f_{i-1}, f_{j-1}),
-    cos(f_{i+1}, f_{j+1}) >= closure_verify, all four neighbours inside their episodes; rows of
-    one episode closer than closure_min_gap steps are never a closure (they are odometry's)."""
+    """Pairs (i < j) [C, 2] with cos(f_i, f_j) >= closure_similarity and cos(f_{i-k}, f_{j-k}),
+    cos(f_{i+k}, f_{j+k}) >= closure_verify for k = 1 .. closure_window, all these neighbours
+    inside their episodes; rows of one episode closer than closure_min_gap steps are never a
+    closure (they are odometry's)."""
     f = feat.float()
-    n = f.shape[0]
+    n, w = f.shape[0], cfg.closure_window
     idx = torch.arange(n)
-    inner = (idx > ep_start) & (idx < ep_end)  # both step neighbours exist
+    inner = (idx - w >= ep_start) & (idx + w <= ep_end)  # the window's neighbours exist
     prev, nxt = f[(idx - 1).clamp(min=0)], f[(idx + 1).clamp(max=n - 1)]
     pairs = []
     for a in range(0, n, chunk):
@@ -102,7 +106,12 @@ def visual_closures(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Te
         ok &= ~((ep_start[rows, None] == ep_start[None, :]) & (idx[None, :] - rows[:, None] < cfg.closure_min_gap))
         i, j = ok.nonzero(as_tuple=True)
         pairs.append(torch.stack([rows[i], j], 1))
-    return torch.cat(pairs)
+    pairs = torch.cat(pairs)
+    for k in range(2, w + 1):  # the wider window, on the pairs found (few)
+        i, j = pairs[:, 0], pairs[:, 1]
+        keep = ((f[i - k] * f[j - k]).sum(1) >= cfg.closure_verify) & ((f[i + k] * f[j + k]).sum(1) >= cfg.closure_verify)
+        pairs = pairs[keep]
+    return pairs
 
 
 def inverse(a: torch.Tensor) -> torch.Tensor:
@@ -211,24 +220,82 @@ def largest_group(linked: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
 def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.Tensor,
                    cfg: MapConfig) -> torch.Tensor:
     """Poses minimizing sum ||(relative_pose(x_t, x_{t+1}) - z_t) / sigma_odo||^2
-    + sum log(1 + (||p_i - p_j||^2 + wrap(yaw_i - yaw_j)^2) / sigma_c^2) over the closures."""
-    x = init.clone().requires_grad_(True)
-    sigma = torch.tensor(ODOMETRY_SIGMA, dtype=torch.float64)
-    ci, cj = closures[:, 0], closures[:, 1]
-    opt = torch.optim.LBFGS([x], lr=1, max_iter=50, history_size=20, line_search_fn="strong_wolfe")
+    + sum log(1 + (||p_i - p_j||^2 + wrap(yaw_i - yaw_j)^2) / sigma_c^2) over the closures.
 
-    def loss() -> torch.Tensor:
-        opt.zero_grad()
-        r = relative_pose(x[t], x[t + 1]) - z
-        r = torch.cat([r[:, :2], wrap(r[:, 2:])], 1) / sigma
-        c = ((x[ci, :2] - x[cj, :2]).pow(2).sum(1) + wrap(x[ci, 2] - x[cj, 2]).pow(2)) / cfg.closure_sigma ** 2
-        total = r.pow(2).sum() + torch.log1p(c).sum()
-        total.backward()
-        return total
+    Gauss-Newton on the sparse normal equations, the Cauchy loss as iteratively reweighted least
+    squares (weight 1 / (1 + r^2)), with Levenberg-Marquardt damping: a long odometry chain is too
+    stiff for first-order steps. sigma_c shrinks from closure_sigma_start to closure_sigma over
+    factors of about 3 (graduated non-convexity: far-off closures pull first, then only near
+    ones count), `iterations` steps at each scale; a tiny ridge keeps the normal equations
+    solvable along the map's free rigid motion and for any group that no link joins."""
+    x = init.double().numpy().copy()
+    t, z = t.numpy(), z.double().numpy()
+    ci, cj = closures[:, 0].numpy(), closures[:, 1].numpy()
+    ratio = max(cfg.closure_sigma_start / cfg.closure_sigma, 1.0)
+    for sigma_c in np.geomspace(max(cfg.closure_sigma_start, cfg.closure_sigma), cfg.closure_sigma,
+                                1 + math.ceil(math.log(ratio, 3) - 1e-9)):
+        x = gauss_newton(x, t, z, ci, cj, float(sigma_c), cfg.iterations)
+    return torch.from_numpy(x)
 
-    for _ in range(cfg.iterations):
-        opt.step(loss)
-    return x.detach()
+
+def graph_residuals(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float):
+    """Whitened odometry residuals [M, 3], closure residuals [C, 3] and the odometry terms' partials."""
+    a, b = x[t], x[t + 1]
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    fwd, side = c * dx + s * dy, -s * dx + c * dy  # relative_pose(a, b)'s translation
+    turn = b[:, 2] - a[:, 2] - z[:, 2]
+    odo = np.stack([fwd - z[:, 0], side - z[:, 1], np.arctan2(np.sin(turn), np.cos(turn))], 1)
+    d_yaw = x[ci, 2] - x[cj, 2]
+    closure = np.concatenate([x[ci, :2] - x[cj, :2], np.arctan2(np.sin(d_yaw), np.cos(d_yaw))[:, None]], 1)
+    return odo / np.asarray(ODOMETRY_SIGMA), closure / sigma_c, (c, s, fwd, side)
+
+
+def graph_jacobian(n: int, t: np.ndarray, ci: np.ndarray, cj: np.ndarray, partials, closure_scale: np.ndarray):
+    """The sparse Jacobian [3M + 3C, 3N] of the whitened residuals (closure rows scaled by closure_scale [C])."""
+    c, s, fwd, side = partials
+    sx, sy, syaw = ODOMETRY_SIGMA
+    one = np.ones(len(t))
+    ia, ib, rows = 3 * t, 3 * (t + 1), 3 * np.arange(len(t))
+    # d relative_pose(a, b) / d(a, b), rows fwd, side, yaw
+    parts = [(rows, ia, -c / sx), (rows, ia + 1, -s / sx), (rows, ia + 2, side / sx), (rows, ib, c / sx),
+             (rows, ib + 1, s / sx), (rows + 1, ia, s / sy), (rows + 1, ia + 1, -c / sy), (rows + 1, ia + 2, -fwd / sy),
+             (rows + 1, ib, -s / sy), (rows + 1, ib + 1, c / sy), (rows + 2, ia + 2, -one / syaw), (rows + 2, ib + 2, one / syaw)]
+    closure_rows = 3 * len(t) + 3 * np.arange(len(ci))
+    for d in range(3):
+        parts += [(closure_rows + d, 3 * ci + d, closure_scale), (closure_rows + d, 3 * cj + d, -closure_scale)]
+    r, col, val = (np.concatenate(v) for v in zip(*parts))
+    return sp.csr_matrix((val, (r, col)), shape=(3 * len(t) + 3 * len(ci), 3 * n))
+
+
+def gauss_newton(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float,
+                 iterations: int, prior: float = 1e-6) -> np.ndarray:
+    """Up to `iterations` damped Gauss-Newton steps on optimize_graph's loss at closure scale sigma_c."""
+    def loss(odo, closure):
+        return float((odo ** 2).sum() + np.log1p((closure ** 2).sum(1)).sum())
+
+    odo, closure, partials = graph_residuals(x, t, z, ci, cj, sigma_c)
+    current, damping = loss(odo, closure), 1e-4
+    for _ in range(iterations):
+        root_w = 1.0 / np.sqrt(1.0 + (closure ** 2).sum(1))  # IRLS: the square root of the Cauchy loss's weight
+        jac = graph_jacobian(len(x), t, ci, cj, partials, root_w / sigma_c)
+        hessian = (jac.T @ jac).tocsc()
+        grad = jac.T @ np.concatenate([odo.reshape(-1), (closure * root_w[:, None]).reshape(-1)])
+        while True:
+            trial = x + spsolve(hessian + sp.diags(damping * hessian.diagonal() + prior), -grad).reshape(-1, 3)
+            trial[:, 2] = np.arctan2(np.sin(trial[:, 2]), np.cos(trial[:, 2]))
+            t_odo, t_closure, t_partials = graph_residuals(trial, t, z, ci, cj, sigma_c)
+            if (value := loss(t_odo, t_closure)) < current:
+                break
+            damping *= 10
+            if damping > 1e4:  # no step lowers the loss: converged
+                return x
+        converged = current - value < 1e-9 * current
+        x, odo, closure, partials, current = trial, t_odo, t_closure, t_partials, value
+        damping = max(damping / 10, 1e-7)
+        if converged:
+            break
+    return x
 
 
 def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, odometry: torch.Tensor,

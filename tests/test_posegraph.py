@@ -43,6 +43,28 @@ def test_closures_need_similar_neighbours_and_skip_near_frames_of_one_episode():
     assert pg.visual_closures(scrambled, start, end, cfg).shape[0] == 0
 
 
+def test_a_wider_closure_window_drops_pairs_whose_farther_neighbours_differ():
+    truth, start, end = episodes(loop_episode(120, 2.0, 0.0))
+    feat = place_codes(truth)
+    feat[60::4] = place_codes(truth[60::4] + torch.tensor([2.0, 0.0, 0.0], dtype=torch.float64))  # every 4th frame of lap 2 elsewhere
+    near, wide = (pg.visual_closures(feat, start, end, MapConfig(closure_window=w)) for w in (1, 2))
+    assert near.shape[0] > 0 and bool((near[:, 1] % 4 == 2).all())  # only pairs whose +-1 neighbours are intact
+    assert wide.shape[0] == 0  # their +-2 neighbours are the moved frames
+    exact = pg.visual_closures(place_codes(truth), start, end, MapConfig(closure_window=2))
+    assert exact.shape[0] > 0 and set(map(tuple, exact.tolist())) <= set(map(tuple, pg.visual_closures(place_codes(truth), start, end, MapConfig()).tolist()))
+
+
+def test_gauss_newton_recovers_exact_poses_from_a_perturbed_start():
+    truth, start, end = episodes(loop_episode(240, 2.0, 0.0))  # four laps on one chain
+    t = pg.odometry_steps(end)
+    closures = pg.visual_closures(place_codes(truth), start, end, MapConfig())
+    start_poses = truth + 0.3 * torch.randn(truth.shape, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    for sigma_start in (0.3, 30.0):
+        poses = pg.optimize_graph(start_poses, t, pg.relative_pose(truth[t], truth[t + 1]), closures,
+                                  MapConfig(closure_sigma_start=sigma_start))
+        assert pg.aligned_errors(poses, truth).max() < 1e-4
+
+
 def test_noisy_odometry_map_lands_near_the_truth():
     truth, start, end = episodes(loop_episode(150, 2.0, 0.0), loop_episode(150, 2.0, 2.0), loop_episode(150, 2.0, 3.5))
     odometry = pg.simulated_odometry(truth, end, relative_noise=0.2, seed=3)
