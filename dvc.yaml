@@ -170,6 +170,7 @@ stages:
       - map.closure_min_gap
       - map.closure_sigma
       - map.closure_sigma_start
+      - map.solver
       - map.iterations
       - map.seed
     outs:

@@ -87,8 +87,9 @@ map:                    # the pose-graph map of the recorded frames and the run-
   closure_window: 1     # ... over this many steps on both sides
   closure_min_gap: 20   # frames of one episode closer in time never close
   closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad ...
-  closure_sigma_start: 30.0 # ... reached from this scale over factors of about 3 (graduated non-convexity: complex, episodes driving on, closure_window 2: map 0.62 m vs 2.58 m from 0.3)
-  iterations: 30        # Gauss-Newton steps at each closure scale (standard: frames a median 0.13 m from the truth, p90 0.28 m)
+  closure_sigma_start: 0.3  # ... reached from this scale over factors of about 3 (graduated non-convexity; complex driving on: 30)
+  solver: lbfgs         # lbfgs | gauss_newton (sparse normal equations: the same standard map in 18 s instead of 44 s; where long tracks stall L-BFGS it converges)
+  iterations: 100       # solver steps at each closure scale (standard: frames a median 0.13 m from the truth, p90 0.28 m)
   top_k: 10             # localizer: similar recorded frames considered per step
   gate: 1.0             # localizer: metres from the odometry prediction a correction may lie
   gain: 0.5             # localizer: share of the difference corrected per step

@@ -230,8 +230,9 @@ class MapConfig(Section):
     closure_min_gap: int = Field(20, ge=1)  # frames of one episode closer than this in time never close
     closure_window: int = Field(1, ge=1)  # steps on both sides over which the pair's neighbours must keep closure_verify
     closure_sigma: float = Field(0.3, gt=0)  # metres (and rad): a closure's scale in the robust loss ...
-    closure_sigma_start: float = Field(30.0, gt=0)  # ... reached from this one over factors of about 3 (graduated non-convexity)
-    iterations: int = Field(30, ge=0)  # Gauss-Newton steps of the joint optimization at each closure scale
+    closure_sigma_start: float = Field(0.3, gt=0)  # ... reached from this one over factors of about 3 (graduated non-convexity)
+    solver: Literal["lbfgs", "gauss_newton"] = "lbfgs"  # the joint optimization (gauss_newton: for long odometry tracks)
+    iterations: int = Field(100, ge=0)  # solver steps at each closure scale
     top_k: int = Field(10, ge=1)  # localizer: similar recorded frames considered per step
     gate: float = Field(1.0, gt=0)  # localizer: metres from the odometry prediction a correction may lie
     gain: float = Field(0.5, gt=0, le=1)  # localizer: share of the difference corrected per step

@@ -9,7 +9,7 @@ drove on across them (`collect.episode_start: continue`, a real robot). Closures
 tracks together: each episode's odometry chain is placed rigidly, one episode at a time (one
 that a bridge, the odometry step from its track's previous or next episode, joins to those
 placed, by that step; else the one with most closures to them, by a least-squares fit of the
-closures' positions), then all poses are optimized jointly (Gauss-Newton): squared odometry
+closures' positions), then all poses are optimized jointly (L-BFGS or Gauss-Newton): squared odometry
 residuals plus a Cauchy loss on the closures, which keeps the few false ones from pulling the
 map apart.
 The map is unique up to a rigid motion; ground truth, where there is one, only measures it.
@@ -222,20 +222,42 @@ def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closure
     """Poses minimizing sum ||(relative_pose(x_t, x_{t+1}) - z_t) / sigma_odo||^2
     + sum log(1 + (||p_i - p_j||^2 + wrap(yaw_i - yaw_j)^2) / sigma_c^2) over the closures.
 
-    Gauss-Newton on the sparse normal equations, the Cauchy loss as iteratively reweighted least
-    squares (weight 1 / (1 + r^2)), with Levenberg-Marquardt damping: a long odometry chain is too
-    stiff for first-order steps. sigma_c shrinks from closure_sigma_start to closure_sigma over
-    factors of about 3 (graduated non-convexity: far-off closures pull first, then only near
-    ones count), `iterations` steps at each scale; a tiny ridge keeps the normal equations
-    solvable along the map's free rigid motion and for any group that no link joins."""
-    x = init.double().numpy().copy()
-    t, z = t.numpy(), z.double().numpy()
-    ci, cj = closures[:, 0].numpy(), closures[:, 1].numpy()
+    sigma_c shrinks from closure_sigma_start to closure_sigma over factors of about 3 (graduated
+    non-convexity: far-off closures pull first, then only near ones count), `iterations` steps
+    of `cfg.solver` at each scale."""
     ratio = max(cfg.closure_sigma_start / cfg.closure_sigma, 1.0)
+    x = init.double()
     for sigma_c in np.geomspace(max(cfg.closure_sigma_start, cfg.closure_sigma), cfg.closure_sigma,
                                 1 + math.ceil(math.log(ratio, 3) - 1e-9)):
-        x = gauss_newton(x, t, z, ci, cj, float(sigma_c), cfg.iterations)
-    return torch.from_numpy(x)
+        if cfg.solver == "lbfgs":
+            x = lbfgs(x, t, z.double(), closures, float(sigma_c), cfg.iterations)
+        else:
+            x = torch.from_numpy(gauss_newton(x.numpy().copy(), t.numpy(), z.double().numpy(), closures[:, 0].numpy(),
+                                              closures[:, 1].numpy(), float(sigma_c), cfg.iterations))
+    return x
+
+
+def lbfgs(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.Tensor, sigma_c: float,
+          iterations: int) -> torch.Tensor:
+    """`iterations` L-BFGS steps on optimize_graph's loss at closure scale sigma_c (converges slowly
+    on long odometry chains, which are stiff: the gauss_newton solver is for those)."""
+    x = init.clone().requires_grad_(True)
+    sigma = torch.tensor(ODOMETRY_SIGMA, dtype=torch.float64)
+    ci, cj = closures[:, 0], closures[:, 1]
+    opt = torch.optim.LBFGS([x], lr=1, max_iter=50, history_size=20, line_search_fn="strong_wolfe")
+
+    def loss() -> torch.Tensor:
+        opt.zero_grad()
+        r = relative_pose(x[t], x[t + 1]) - z
+        r = torch.cat([r[:, :2], wrap(r[:, 2:])], 1) / sigma
+        c = ((x[ci, :2] - x[cj, :2]).pow(2).sum(1) + wrap(x[ci, 2] - x[cj, 2]).pow(2)) / sigma_c ** 2
+        total = r.pow(2).sum() + torch.log1p(c).sum()
+        total.backward()
+        return total
+
+    for _ in range(iterations):
+        opt.step(loss)
+    return x.detach()
 
 
 def graph_residuals(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float):
@@ -270,7 +292,10 @@ def graph_jacobian(n: int, t: np.ndarray, ci: np.ndarray, cj: np.ndarray, partia
 
 def gauss_newton(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float,
                  iterations: int, prior: float = 1e-6) -> np.ndarray:
-    """Up to `iterations` damped Gauss-Newton steps on optimize_graph's loss at closure scale sigma_c."""
+    """Up to `iterations` damped Gauss-Newton steps on optimize_graph's loss at closure scale sigma_c:
+    the sparse normal equations, the Cauchy loss as iteratively reweighted least squares (weight
+    1 / (1 + r^2)) and Levenberg-Marquardt damping; a tiny ridge keeps them solvable along the
+    map's free rigid motion and for any group that no link joins."""
     def loss(odo, closure):
         return float((odo ** 2).sum() + np.log1p((closure ** 2).sum(1)).sum())
 

@@ -61,7 +61,7 @@ def test_gauss_newton_recovers_exact_poses_from_a_perturbed_start():
     start_poses = truth + 0.3 * torch.randn(truth.shape, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
     for sigma_start in (0.3, 30.0):
         poses = pg.optimize_graph(start_poses, t, pg.relative_pose(truth[t], truth[t + 1]), closures,
-                                  MapConfig(closure_sigma_start=sigma_start))
+                                  MapConfig(closure_sigma_start=sigma_start, solver="gauss_newton", iterations=30))
         assert pg.aligned_errors(poses, truth).max() < 1e-4
 
 
