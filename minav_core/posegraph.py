@@ -262,15 +262,13 @@ def lbfgs(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.
 
 def graph_residuals(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float):
     """Whitened odometry residuals [M, 3], closure residuals [C, 3] and the odometry terms' partials."""
-    a, b = x[t], x[t + 1]
-    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
-    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-    fwd, side = c * dx + s * dy, -s * dx + c * dy  # relative_pose(a, b)'s translation
-    turn = b[:, 2] - a[:, 2] - z[:, 2]
-    odo = np.stack([fwd - z[:, 0], side - z[:, 1], np.arctan2(np.sin(turn), np.cos(turn))], 1)
-    d_yaw = x[ci, 2] - x[cj, 2]
-    closure = np.concatenate([x[ci, :2] - x[cj, :2], np.arctan2(np.sin(d_yaw), np.cos(d_yaw))[:, None]], 1)
-    return odo / np.asarray(ODOMETRY_SIGMA), closure / sigma_c, (c, s, fwd, side)
+    xt = torch.from_numpy(x)
+    rel = relative_pose(xt[t], xt[t + 1]) - torch.from_numpy(z)
+    odo = torch.cat([rel[:, :2], wrap(rel[:, 2:])], 1).numpy()
+    closure = torch.cat([xt[ci, :2] - xt[cj, :2], wrap(xt[ci, 2:] - xt[cj, 2:])], 1).numpy()
+    fwd, side = odo[:, 0] + z[:, 0], odo[:, 1] + z[:, 1]  # relative_pose(a, b)'s translation
+    yaw = x[t, 2]
+    return odo / np.asarray(ODOMETRY_SIGMA), closure / sigma_c, (np.cos(yaw), np.sin(yaw), fwd, side)
 
 
 def graph_jacobian(n: int, t: np.ndarray, ci: np.ndarray, cj: np.ndarray, partials, closure_scale: np.ndarray):
