@@ -253,6 +253,7 @@ class FQEConfig(Section):
     members: int = Field(8, ge=1, le=32)  # independent FQE fits side by side (own init, batches, target); the score averages them
     start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
     eval_goals: int = Field(64, ge=1)  # scored goals: drawn uniformly from the valid goal set
+    future_goals: float = Field(0.5, ge=0, le=1)  # share of fitting goals from the transition's geometric future (train.geom_p), the rest uniform over G; the score's goals stay uniform
     measure_sr: bool = False  # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
     sr_task_sets: int = Field(1, ge=1, le=10)  # measure_sr: task sets per checkpoint, set k drawn with evaluate.seed + 1000 k
     seed: int = Field(0, ge=0)

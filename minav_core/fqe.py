@@ -4,10 +4,17 @@ Given a frozen policy pi, FQE fits an independent critic Q_w^pi(s, a, g) to the 
 
     y = r + gamma * (1 - done) * Q_w'(s', pi(s', g), g)
 
-on dataset transitions (s, a, s') with goals g drawn uniformly from the valid goal set G,
-the training reward r and terminal flag done (the `relabel.HindsightSampler` of the
-trainer with its goal mixture set to uniform-from-G) and the training discount
-`train.gamma`. The action at s' is the evaluated policy's, never the dataset's: Q_w^pi
+on dataset transitions (s, a, s') with goals g drawn from a mixture: a share
+`fqe.future_goals` from the transition's geometric future in its episode (P(K=k) =
+p^(k-1) (1-p), p = train.geom_p, as the trainer's hindsight goals), the rest uniformly from
+the valid goal set G; the training reward r and terminal flag done (the
+`relabel.HindsightSampler` of the trainer with that goal mixture) and the training discount
+`train.gamma`. The fixed point Q^pi does not depend on which goals the fit sees (any mixture
+that covers the scored pairs), but the fit does: with uniform goals in a large building a
+transition almost never reaches its goal, so the TD targets carry almost no reward and the
+values stay what the anchor and the network's extrapolation make them (the `complex`
+building: the fits' TD losses rose with training and the scores ranked the checkpoints
+against their success rates). Future goals put reward into every batch. The action at s' is the evaluated policy's, never the dataset's: Q_w^pi
 estimates the return of following pi, not of the behaviour policy. w' is a Polyak copy of
 w (rate `fqe.tau`). The critic is the trainer's fused `TwinCritic` with `fqe.members`
 members: independent fits side by side in one GEMM per layer, each from its own random init on
@@ -190,12 +197,14 @@ def score_policies(policies: Sequence[Policy], make_fqe: Callable[[], FQE], make
 
 
 # ---------------------------------------------------------------- checkpoints on the offline data
-def uniform_goal_sampler(data: OfflineData, params: Params, seed: int | None = None,
-                         obs_feat: torch.Tensor | None = None) -> HindsightSampler:
-    """The trainer's sampler and reward with every critic goal uniform from G (seed: fqe.seed),
-    one step per transition whatever train.n_step: FQE values the policy as it runs, step by step."""
-    cfg = params.train.model_copy(update={"critic_future": 0.0, "critic_uniform": 1.0, "critic_current": 0.0,
-                                          "n_step": 1})
+def fqe_sampler(data: OfflineData, params: Params, seed: int | None = None,
+                obs_feat: torch.Tensor | None = None) -> HindsightSampler:
+    """The trainer's sampler and reward with critic goals fqe.future_goals from the geometric
+    future, the rest uniform from G (seed: fqe.seed), one step per transition whatever
+    train.n_step: FQE values the policy as it runs, step by step."""
+    future = params.fqe.future_goals
+    cfg = params.train.model_copy(update={"critic_future": future, "critic_uniform": 1.0 - future,
+                                          "critic_current": 0.0, "n_step": 1})
     return HindsightSampler(data, cfg, seed=params.fqe.seed if seed is None else seed, obs_feat=obs_feat)
 
 
@@ -291,6 +300,6 @@ def score_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
 
     t0 = time.perf_counter()
     scores = score_policies([a.act for a in actors], lambda: make_fqe(params, feat.shape[1], device),
-                            lambda seed: uniform_goal_sampler(data, params, seed, obs_feat).sample, s0, goals,
+                            lambda seed: fqe_sampler(data, params, seed, obs_feat).sample, s0, goals,
                             cfg.steps, cfg.batch_size, cfg.anchor_steps, seed=cfg.seed, on_scored=record, only=only)
     return FQEResult(scores, losses, time.perf_counter() - t0, int(s0.shape[0]), int(goals.shape[0]))

@@ -176,13 +176,30 @@ def test_n_step_longer_than_every_episode_fails_naming_the_key(tmp_path):
 
 
 def test_one_step_is_the_default_and_fqe_keeps_it(tmp_path):
-    from minav_core.fqe import uniform_goal_sampler
+    from minav_core.fqe import fqe_sampler
 
     params, data, _ = corridor(tmp_path, n_step=4)
     assert HindsightSampler(data, params.train).n_step == 4
-    assert uniform_goal_sampler(data, params).n_step == 1  # FQE values the policy step by step
+    assert fqe_sampler(data, params).n_step == 1  # FQE values the policy step by step
     params1, _, _ = corridor(tmp_path / "one")
     assert params1.train.n_step == 1
+
+
+def test_fqe_fits_on_future_goals_in_the_share_asked(tmp_path):
+    from minav_core.fqe import fqe_sampler
+
+    params, data, _ = corridor(tmp_path)
+
+    def ahead_and_in_g(share: float) -> tuple[float, float]:
+        p = params.model_copy(update={"fqe": params.fqe.model_copy(update={"future_goals": share})})
+        t, g, _ = fqe_sampler(data, p, seed=0).sample_indices(4000)
+        ahead = (g > t) & (g <= data.ep_end[t])  # a later frame of t's own episode
+        return float(ahead.float().mean()), float(torch.isin(g, data.goal_index).float().mean())
+
+    ahead, in_g = ahead_and_in_g(0.0)
+    assert in_g == 1.0 and ahead < 0.3  # all uniform over G: t's own future only by chance (1 episode in 5)
+    ahead, in_g = ahead_and_in_g(0.5)
+    assert 0.5 < ahead < 0.7 and in_g < 1.0  # half from the geometric future, the rest uniform over G
 
 
 def test_state_mode_builds_pose_features(tmp_path):
