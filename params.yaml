@@ -152,7 +152,7 @@ fqe:
   members: 8            # independent FQE fits side by side (own init, batches, target), scores averaged (s29 checkpoints, Spearman vs 600-episode SRs: 0.92 / 0.85 at fqe.seed 0 / 1 against 0.61 / 0.87 for one)
   start_states: 512     # scored start states: episode-start frames
   eval_goals: 64        # scored goals: uniform from the valid goal set
-  future_goals: 0.5     # fitting goals: this share from the transition's geometric future (as the trainer's critic), the rest uniform (complex rung 1, 25 episodes per checkpoint: Spearman 0.72 vs -0.33 all uniform; standard, 100: 0.75 vs 0.33)
+  future_goals: 0.5     # fitting goals: this share from the transition's geometric future (as the trainer's critic), the rest uniform (complex rung 1, 25 episodes per checkpoint: Spearman 0.72 vs -0.33 all uniform; standard, 200: 0.84 vs 0.20)
   measure_sr: false     # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
   sr_task_sets: 1       # measure_sr: task sets per checkpoint (set k: evaluate.seed + 1000 k); one 200-episode set ranks close checkpoints poorly (two sets agree at Spearman 0.54-0.86)
   seed: 0
