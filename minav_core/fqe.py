@@ -17,8 +17,8 @@ building: the fits' TD losses rose with training and the scores ranked the check
 against their success rates). Future goals put reward into every batch. The action at s' is
 the evaluated policy's, never the dataset's: Q_w^pi estimates the return of following pi,
 not of the behaviour policy. w' is a Polyak copy of w (rate `fqe.tau`). The critic is the
-trainer's fused `TwinCritic` with `fqe.members` members: independent fits side by side in one GEMM per layer, each from its own random init on
-its own batches (member j reads rows j*B ... (j+1)*B - 1 of every sampled batch) with its own
+trainer's fused `TwinCritic` with `fqe.members` members: independent fits side by side in
+one GEMM per layer, each from its own random init on its own batches (member j reads rows j*B ... (j+1)*B - 1 of every sampled batch) with its own
 target network, and a value is the members' mean (no min: there is no max to correct in policy
 evaluation). One fit's ranking of close checkpoints is mostly the noise of its batch stream
 and init: averaging independent ones is what makes the ranking hold. It starts from Q = 0
