@@ -5,9 +5,9 @@ Given a frozen policy pi, FQE fits an independent critic Q_w^pi(s, a, g) to the 
     y = r + gamma * (1 - done) * Q_w'(s', pi(s', g), g)
 
 on dataset transitions (s, a, s') with goals g drawn from a mixture: a share
-`fqe.future_goals` from the transition's geometric future in its episode (P(K=k) =
-p^(k-1) (1-p), p = train.geom_p, as the trainer's hindsight goals), the rest uniformly from
-the valid goal set G; the training reward r and terminal flag done (the
+`fqe.future_goals` from the transition's geometric future in its episode (P(K=k) = p^(k-1)
+(1-p), p = train.geom_p, as the trainer's hindsight goals), the rest uniformly from the
+valid goal set G; the training reward r and terminal flag done (the
 `relabel.HindsightSampler` of the trainer with that goal mixture) and the training discount
 `train.gamma`. The fixed point Q^pi does not depend on which goals the fit sees (any mixture
 that covers the scored pairs), but the fit does: with uniform goals in a large building a
@@ -18,11 +18,11 @@ against their success rates). Future goals put reward into every batch. The acti
 the evaluated policy's, never the dataset's: Q_w^pi estimates the return of following pi,
 not of the behaviour policy. w' is a Polyak copy of w (rate `fqe.tau`). The critic is the
 trainer's fused `TwinCritic` with `fqe.members` members: independent fits side by side in
-one GEMM per layer, each from its own random init on its own batches (member j reads rows j*B ... (j+1)*B - 1 of every sampled batch) with its own
-target network, and a value is the members' mean (no min: there is no max to correct in policy
-evaluation). One fit's ranking of close checkpoints is mostly the noise of its batch stream
-and init: averaging independent ones is what makes the ranking hold. It starts from Q = 0
-(zeroed head).
+one GEMM per layer, each from its own random init on its own batches (member j reads rows
+j*B ... (j+1)*B - 1 of every sampled batch) with its own target network, and a value is the
+members' mean (no min: there is no max to correct in policy evaluation). One fit's ranking
+of close checkpoints is mostly the noise of its batch stream and init: averaging independent
+ones is what makes the ranking hold. It starts from Q = 0 (zeroed head).
 
 The checkpoint's FQE score is
 
