@@ -32,6 +32,9 @@ path length from the poses; T* = the shortest path a robot of radius robot.radiu
 (World.shortest_path_length) / vx_max.
 Metrics (`summarize`): success_rate, mean_time_s (successes), stl, spl,
 similarity_success_rate, agreement (see `navmetrics`).
+A map-mode policy's episodes also say where its errors lie (`map_errors`, true poses measuring
+only): goal_map_error_m (how far from the true goal its goal image was placed on the map) and
+localization_error_{median,max}_m, with their medians among the metrics.
 """
 
 from __future__ import annotations
@@ -53,7 +56,7 @@ from minav_core.deploy import PolicyRuntime, embed_frames, encoder_config, simil
 from minav_core.encoders import FrameEncoder, load_encoder
 from minav_core.localize import MapLocalizer
 from minav_core.policy import pose_features
-from minav_core.posegraph import noisy_motion, relative_pose
+from minav_core.posegraph import compose, fit_rigid, noisy_motion, relative_pose
 from minav_core.relabel import pose_reached
 from minav_core.sim.robot import SimBatch
 from minav_core.sim.world import World
@@ -62,6 +65,7 @@ from minav_core.waypoints import Waypoints
 FeatureFn = Callable[[np.ndarray, np.ndarray], torch.Tensor]  # (frames uint8 [B,H,W,3], poses [B,3]) -> [B, D]
 ActFn = Callable[[torch.Tensor | None, torch.Tensor | None], np.ndarray]  # (stack [B,H,D], goal [B,D]) -> [B, 3]
 STOP = np.array([-1.0, 0.0, 0.0], dtype=np.float32)  # a_x = -1 is standstill
+PER_STEP = ("traj", "est")  # chunk arrays [steps + 1, n, 3]; the others are [n, ...]
 
 
 @dataclass
@@ -98,6 +102,9 @@ class EvalPolicy:
     # stateful goals (waypoints): (rows, their goal images' features) -> the goal features the
     # actor reads now, asked before each act
     goal: Callable[[np.ndarray, torch.Tensor], torch.Tensor] | None = None
+    # map-mode policies: () -> (the localizer's estimates [n, 3], the goals' map poses [n, 3], NaN
+    # until placed), in map axes; read after each step to measure where the errors lie
+    map_poses: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
 
 
 @dataclass
@@ -203,6 +210,13 @@ class TrackedMapPose:
         self.last[rows] = true
         return self.state(self.localizer.update(rows, feat, odometry))
 
+    def map_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """(estimates [n, 3], goals' map poses [n, 3], NaN where not yet placed) of the chunk's robots."""
+        goals = np.full((len(self.localizer.estimate), 3), np.nan)
+        for row, pose in self.goals.items():
+            goals[row] = pose.numpy()
+        return self.localizer.estimate.numpy().copy(), goals
+
     def goal(self, rows: np.ndarray, goal_feat: torch.Tensor) -> torch.Tensor:
         """The actor's goal features [B, 4] of rows, given their goal images' embeddings."""
         for i, row in enumerate(rows.tolist()):
@@ -230,7 +244,8 @@ def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tu
             if reset is not None:
                 reset(stream=k)
 
-        return EvalPolicy(name, runtime.act, tracked, runtime.history, reseed=reseed, rows=tracked.rows, goal=tracked.goal)
+        return EvalPolicy(name, runtime.act, tracked, runtime.history, reseed=reseed, rows=tracked.rows, goal=tracked.goal,
+                          map_poses=tracked.map_poses)
     if runtime.mode == "state":
         norm = runtime.meta.get("state_norm")
         if not norm:
@@ -284,6 +299,9 @@ def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, 
         p_stack = _Stacks(px if share else policy.features(frames, poses), policy.history)
     traj = np.zeros((steps + 1, n, 3))
     traj[0] = poses
+    est = None if policy.map_poses is None else np.full((steps + 1, n, 3), np.nan)
+    if est is not None:
+        est[0] = policy.map_poses()[0]
     active = np.arange(n) < n_real  # padding rows never act
     end_step = np.full(n, steps)
     success = np.zeros(n, bool)
@@ -307,6 +325,8 @@ def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, 
             if policy.rows is not None:
                 policy.rows(rows, False)
             p_stack.push(rows, px if share else policy.features(frames, poses[rows]))
+        if est is not None:
+            est[t] = policy.map_poses()[0]
         s = similarity(x_stack.x[sub], goal_px[sub]).numpy()
         sim_now[rows] = s
         sim_max[rows] = np.maximum(sim_max[rows], s)
@@ -320,8 +340,11 @@ def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, 
         active[done] = False
         if not active.any():
             break
-    return {"traj": traj, "end_step": end_step, "success": success, "proxy_step": proxy_step,
-            "final_similarity": sim_now, "max_similarity": sim_max}
+    out = {"traj": traj, "end_step": end_step, "success": success, "proxy_step": proxy_step,
+           "final_similarity": sim_now, "max_similarity": sim_max}
+    if est is not None:
+        out |= {"est": est, "goal_map": policy.map_poses()[1]}
+    return out
 
 
 def chunk_size(params: Params, tasks: EvalTasks, batch: int | None = None) -> int:
@@ -357,7 +380,7 @@ def run_chunks(world: World, params: Params, tasks: EvalTasks, prepared: Prepare
                 policy.reseed(k)
             out = _run_chunk(sim, params, policy, prepared.proxy, tasks.goal_pose[pad], tasks.start_pose[pad],
                              None if prepared.goal_feat is None else prepared.goal_feat[gid], prepared.goal_px[gid], len(idx))
-            part = {key: v[:, :len(idx)] if key == "traj" else v[:len(idx)] for key, v in out.items()}
+            part = {key: v[:, :len(idx)] if key in PER_STEP else v[:len(idx)] for key, v in out.items()}
             results.append(ChunkResult(k, part, time.perf_counter() - t0))
             progress(len(idx))
     return results
@@ -381,7 +404,7 @@ def run_episodes(world: World, params: Params, tasks: EvalTasks, policy: EvalPol
 
 
 def _tabulate(params: Params, tasks: EvalTasks, name: str, parts: list[dict], seconds: float) -> EvalResult:
-    cat = {k: np.concatenate([p[k] for p in parts], axis=1 if k == "traj" else 0) for k in parts[0]}
+    cat = {k: np.concatenate([p[k] for p in parts], axis=1 if k in PER_STEP else 0) for k in parts[0]}
     hz = params.robot.control_hz
     end = cat["end_step"]
     trajs = [cat["traj"][:end[i] + 1, i] for i in range(len(end))]
@@ -410,7 +433,30 @@ def _tabulate(params: Params, tasks: EvalTasks, name: str, parts: list[dict], se
         "max_similarity": cat["max_similarity"],
     })
     df["agree"] = df["success"] == df["proxy_success"]
+    if "est" in cat:
+        for key, value in map_errors([cat["est"][:end[i] + 1, i] for i in range(len(end))], trajs,
+                                     cat["goal_map"], tasks.goal_pose).items():
+            df[key] = value
     return EvalResult(df, trajs, seconds)
+
+
+def map_errors(estimates: list[np.ndarray], trajs: list[np.ndarray], goal_map: np.ndarray,
+               goal_pose: np.ndarray) -> dict[str, np.ndarray]:
+    """Where a map-mode policy's errors lie, per episode (the simulator's true poses measure
+    only; nothing the policy reads): the map's axes are its own, so the rigid motion that best
+    fits all the localizer's estimates onto the true poses (posegraph.fit_rigid, refitted without
+    outliers) takes them and the goals' map poses [E, 3] to the world. goal_map_error_m: the goal
+    image's map pose from the true goal; localization_error_{median,max}_m: the estimates' from the
+    robot's true positions over the episode (estimates and trajs: [steps + 1, 3] per episode).
+    Where the map itself is bent (metrics/map.json's map error) one rigid motion leaves the bend
+    in both."""
+    est, true = np.concatenate(estimates), np.concatenate(trajs)
+    move = fit_rigid(torch.from_numpy(est[:, :2]), torch.from_numpy(true[:, :2]))
+    to_world = lambda a: compose(move.expand(len(a), 3), torch.from_numpy(a)).numpy()  # noqa: E731
+    loc = [np.linalg.norm(to_world(e)[:, :2] - t[:, :2], axis=1) for e, t in zip(estimates, trajs)]
+    return {"goal_map_error_m": np.linalg.norm(to_world(goal_map)[:, :2] - goal_pose[:, :2], axis=1),
+            "localization_error_median_m": np.array([np.median(e) for e in loc]),
+            "localization_error_max_m": np.array([e.max() for e in loc])}
 
 
 def summarize(df: pd.DataFrame) -> dict[str, float]:
@@ -425,7 +471,16 @@ def summarize(df: pd.DataFrame) -> dict[str, float]:
         "agreement": float(df["agree"].mean()),
         "episodes": int(len(df)),
         "mean_shortest_m": float(df["shortest_m"].mean()),  # the tasks' scale (T* = shortest / vx_max)
-    }
+    } | map_summary(df)
+
+
+def map_summary(df: pd.DataFrame) -> dict[str, float]:
+    """Medians of a map-mode policy's `map_errors` columns (none for other policies)."""
+    if "goal_map_error_m" not in df or df["goal_map_error_m"].isna().all():
+        return {}
+    goal = df["goal_map_error_m"]
+    return {"goal_map_error_median_m": float(goal.median()), "goal_map_error_p90_m": float(goal.quantile(0.9)),
+            "localization_error_median_m": float(df["localization_error_median_m"].median())}
 
 
 # ---------------------------------------------------------------- one task set, many policies

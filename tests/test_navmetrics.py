@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+import torch
 
 from minav_core import navmetrics
 
@@ -163,3 +164,26 @@ def test_stateful_features_are_told_their_robots(room):
     assert steps[-1][0] == (2, 3)  # the robots facing away still drive at the end; the others arrived
     assert len(steps) == params.evaluate.max_steps and list(df["success"]) == [True, True, False, False]
     assert asked[0] == (0, 1, 2, 3) and asked[-1] == (2, 3) and len(asked) == params.evaluate.max_steps
+
+
+def test_map_errors_measure_goals_and_estimates_in_the_worlds_axes():
+    """The map's axes are its own: a rigid motion of the truth reads as no error; an estimate or
+    a goal moved off that motion reads as its offset, whatever the map's rotation."""
+    from minav_core.evaluate import map_errors
+    from minav_core.posegraph import compose, inverse
+
+    rng = np.random.default_rng(0)
+    world_of_map = np.array([2.0, -1.0, 1.2])  # (tx, ty, theta): map axes -> world
+    to_map = lambda a: compose(inverse(torch.tensor(world_of_map))[None].expand(len(a), 3),  # noqa: E731
+                               torch.from_numpy(a)).numpy()
+    trajs = [np.c_[rng.uniform(0, 8, (20, 2)), rng.uniform(-3, 3, 20)] for _ in range(4)]
+    estimates = [to_map(t) for t in trajs]
+    estimates[1] = estimates[1].copy()
+    estimates[1][5:8, 0] += 1.0  # three steps a metre off (in map axes: a metre in the world too)
+    goals = np.array([t[-1] for t in trajs])
+    goal_map = to_map(goals)
+    goal_map[2, 1] += 0.5
+    errors = map_errors(estimates, trajs, goal_map, goals)
+    np.testing.assert_allclose(errors["goal_map_error_m"], [0, 0, 0.5, 0], atol=1e-6)
+    np.testing.assert_allclose(errors["localization_error_max_m"], [0, 1, 0, 0], atol=1e-6)
+    np.testing.assert_allclose(errors["localization_error_median_m"], 0, atol=1e-6)

@@ -17,6 +17,7 @@ import json
 import time
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
 
@@ -180,6 +181,10 @@ def test_image_mode_reruns_train_onward_and_ships_the_papers_policy(repo):
     assert config["mode"] == "map" and config["has_map"] and set(config["localizer"]) == settings
     tensors = load_file(str(repo / "data/select/policy/model.safetensors"))
     assert tensors["map.poses"].shape == (frames, 3) and tensors["map.bank"].shape[0] == frames
+    errors = ["goal_map_error_m", "localization_error_median_m", "localization_error_max_m"]  # where a map policy fails
+    episodes = pd.read_csv(repo / "plots/eval_episodes.csv")
+    assert episodes.loc[episodes["policy"] == "policy", errors].notna().all().all()
+    assert json.loads((repo / "metrics/eval.json").read_text())["goal_map_error_median_m"] >= 0
     params = yaml.safe_load((repo / "params.yaml").read_text())
     params["train"].update(mode="image", reward="similarity", steps=40)
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
