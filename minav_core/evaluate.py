@@ -210,6 +210,10 @@ class TrackedMapPose:
         self.last[rows] = true
         return self.state(self.localizer.update(rows, feat, odometry))
 
+    def place_goal(self, row: int, goal_feat: torch.Tensor) -> torch.Tensor:
+        """The map pose [3] of robot row's goal image (features [1, D]): its most similar frame's."""
+        return self.localizer.retrieve(goal_feat)[0]
+
     def map_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """(estimates [n, 3], goals' map poses [n, 3], NaN where not yet placed) of the chunk's robots."""
         goals = np.full((len(self.localizer.estimate), 3), np.nan)
@@ -221,7 +225,7 @@ class TrackedMapPose:
         """The actor's goal features [B, 4] of rows, given their goal images' embeddings."""
         for i, row in enumerate(rows.tolist()):
             if row not in self.goals:  # the episode's first step
-                self.goals[row] = self.localizer.retrieve(goal_feat[i:i + 1])[0]
+                self.goals[row] = self.place_goal(row, goal_feat[i:i + 1])
                 if self.waypoints is not None:
                     self.routes[row] = self.waypoints.route(self.goals[row])
         if self.waypoints is None:
@@ -230,13 +234,15 @@ class TrackedMapPose:
                                        for row in rows.tolist()]))
 
 
-def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tuple[float, int] = (0.05, 0)) -> EvalPolicy:
+def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tuple[float, int] = (0.05, 0),
+                      tracker: type[TrackedMapPose] = TrackedMapPose) -> EvalPolicy:
     """An artifact's actor fed what it was trained on (image features, true pose features, or
     for a map-mode artifact its localizer's map poses, with a simulated odometer of (relative
-    noise, seed)); with a critic's choice, its candidate stream restarts per chunk."""
+    noise, seed), tracked by `tracker`); with a critic's choice, its candidate stream restarts
+    per chunk."""
     reset = getattr(runtime.policy, "reset_generator", None)
     if runtime.mode == "map":
-        tracked = TrackedMapPose(runtime.features, runtime.localizer, runtime.pose_features, *odometer,
+        tracked = tracker(runtime.features, runtime.localizer, runtime.pose_features, *odometer,
                                  waypoints=runtime.waypoints())
 
         def reseed(k: int) -> None:
