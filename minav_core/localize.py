@@ -7,6 +7,10 @@ frames, the one whose map position lies nearest that prediction corrects it by `
 difference when within `gate` metres. A robot that finds no such frame `max_misses` steps in a
 row is lost and restarts from its most similar frame alone. Retrieval by itself (gain 1,
 top_k 1, no odometry) is the special case the estimate falls back to.
+
+A goal image is placed where its recorded frame lies: of its `goal_candidates` most similar
+frames, the one whose embedding cosine plus `goal_thumbnail_weight` times thumbnail cosine
+(thumbnails.py) is highest; without thumbnails, the most similar.
 """
 
 from __future__ import annotations
@@ -20,10 +24,14 @@ from minav_core.posegraph import compose, wrap
 class MapLocalizer:
     """Pose estimates [n, 3] (float64) of n robots on one map, updated per row."""
 
-    def __init__(self, bank: torch.Tensor, poses: torch.Tensor, n: int, cfg: MapConfig = MapConfig()):
+    def __init__(self, bank: torch.Tensor, poses: torch.Tensor, n: int, cfg: MapConfig = MapConfig(),
+                 thumbs: torch.Tensor | None = None):
         if bank.ndim != 2 or poses.shape != (bank.shape[0], 3):
             raise ValueError(f"map: {bank.shape[0]} embeddings need poses of shape [{bank.shape[0]}, 3], got {list(poses.shape)}")
+        if thumbs is not None and (thumbs.ndim != 2 or thumbs.shape[0] != bank.shape[0]):
+            raise ValueError(f"map: {bank.shape[0]} embeddings need thumbnails [{bank.shape[0]}, T], got {list(thumbs.shape)}")
         self.bank, self.poses, self.cfg = bank.float(), poses.double(), cfg
+        self.thumbs = None if thumbs is None else thumbs.float()
         self.estimate = torch.zeros(n, 3, dtype=torch.float64)
         self.misses = torch.zeros(n, dtype=torch.long)
 
@@ -35,6 +43,14 @@ class MapLocalizer:
     def retrieve(self, feat: torch.Tensor) -> torch.Tensor:
         """The map pose of the most similar recorded frame [B, 3] (goal images, restarts)."""
         return self.candidates(feat)[:, 0]
+
+    def place(self, feat: torch.Tensor, thumb: torch.Tensor | None = None) -> torch.Tensor:
+        """The map pose [B, 3] of goal images (embeddings [B, D], thumbnails [B, T] or None)."""
+        if thumb is None or self.thumbs is None or self.cfg.goal_candidates == 1:
+            return self.retrieve(feat)
+        top = (feat.float() @ self.bank.T).topk(min(self.cfg.goal_candidates, self.bank.shape[0]), dim=1)
+        score = top.values + self.cfg.goal_thumbnail_weight * torch.einsum("bt,bkt->bk", thumb.float(), self.thumbs[top.indices])
+        return self.poses[top.indices.gather(1, score.argmax(dim=1, keepdim=True))[:, 0]]
 
     def reset(self, rows: torch.Tensor, feat: torch.Tensor) -> torch.Tensor:
         self.estimate[rows] = self.retrieve(feat)

@@ -56,3 +56,22 @@ def test_a_lost_robot_restarts_from_retrieval():
 def test_poses_that_do_not_match_the_embeddings_are_named():
     with pytest.raises(ValueError, match=r"map: 5 embeddings need poses of shape \[5, 3\], got \[4, 3\]"):
         MapLocalizer(torch.zeros(5, 8), torch.zeros(4, 3), n=1)
+    with pytest.raises(ValueError, match=r"map: 5 embeddings need thumbnails \[5, T\], got \[4, 12\]"):
+        MapLocalizer(torch.zeros(5, 8), torch.zeros(5, 3), n=1, thumbs=torch.zeros(4, 12))
+
+
+def test_a_goal_image_goes_to_the_candidate_whose_thumbnail_matches_too():
+    """Frame 0's embedding is the goal image's nearest, frame 1's a close second, frame 2's far;
+    only frame 1's thumbnail matches. Among 2 candidates the thumbnail decides; among 1, or with
+    no thumbnails, the most similar frame wins; a frame outside the candidates never does."""
+    goal = torch.nn.functional.normalize(torch.tensor([[1.0, 0.0, 0.0]]), dim=1)
+    bank = torch.nn.functional.normalize(torch.tensor([[1.0, 0.1, 0.0], [1.0, 0.3, 0.0], [0.0, 1.0, 0.0]]), dim=1)
+    poses = torch.tensor([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    thumb = torch.tensor([[0.0, 1.0]])
+    thumbs = torch.tensor([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
+    placed = lambda cfg, t=thumbs: MapLocalizer(bank, poses, 1, cfg, thumbs=t).place(goal, thumb)[0, 0].item()  # noqa: E731
+    assert placed(MapConfig(goal_candidates=2)) == 1.0
+    assert placed(MapConfig(goal_candidates=1)) == 0.0
+    assert placed(MapConfig(goal_candidates=2, goal_thumbnail_weight=0.0)) == 0.0
+    assert placed(MapConfig(goal_candidates=2), None) == 0.0
+    assert placed(MapConfig(goal_candidates=3, goal_thumbnail_weight=10.0)) == 1.0  # frame 2: its embedding is far
