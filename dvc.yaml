@@ -159,6 +159,7 @@ stages:
       - data/goals
       - minav_core/dataset.py
       - minav_core/posegraph.py
+      - minav_core/thumbnails.py
       - stages/map.py
     params:
       - collect.shards
@@ -173,6 +174,7 @@ stages:
       - map.solver
       - map.iterations
       - map.seed
+      - map.thumbnail_size
     outs:
       - data/map
     metrics:
@@ -208,6 +210,8 @@ stages:
       - map.max_misses
       - map.lookahead
       - map.link
+      - map.goal_candidates
+      - map.goal_thumbnail_weight
     outs:
       - data/train/checkpoints
       - data/train_bc/checkpoints
@@ -241,6 +245,7 @@ stages:
       - minav_core/evaluate.py
       - minav_core/deploy.py
       - minav_core/localize.py
+      - minav_core/thumbnails.py
       - minav_core/waypoints.py
       - minav_core/posegraph.py
       - minav_core/navmetrics.py
@@ -283,6 +288,7 @@ stages:
       - minav_core/evaluate.py
       - minav_core/deploy.py
       - minav_core/localize.py
+      - minav_core/thumbnails.py
       - minav_core/waypoints.py
       - minav_core/posegraph.py
       - minav_core/navmetrics.py

@@ -5,8 +5,11 @@
 
 Run from a repository root after `dvc repro` (a map-mode artifact, data/map and the shards'
 poses); params.yaml gives the world and the evaluation's tasks. The artifact runs the tasks
-twice through the evaluator, as the evaluate stage runs it:
-- as shipped: each goal image takes the map pose of its most similar recorded frame;
+three times through the evaluator, as the evaluate stage runs it:
+- as shipped: each goal image takes the map pose the localizer places it at (of its most similar
+  recorded frames, the one whose thumbnail matches best too: minav_core/localize.py);
+- the most similar frame alone: its embedding's nearest recorded frame (the placement of before
+  the thumbnails, and of artifacts without them);
 - placed by the truth: each goal takes the map pose of the recorded frame truly nearest the goal
   among those facing within 45 deg of it, turned by their heading difference: the best a
   retrieval among the recorded frames could place it (privileged, never the method).
@@ -57,6 +60,17 @@ def true_placement(tasks, batch: int, frame_true: torch.Tensor, frame_map: torch
     return TruePlacement
 
 
+def most_similar_placement():
+    """A TrackedMapPose whose goals take the map pose of their most similar recorded frame."""
+    from minav_core.evaluate import TrackedMapPose
+
+    class MostSimilar(TrackedMapPose):
+        def place_goal(self, row: int, goal_feat: torch.Tensor) -> torch.Tensor:
+            return self.localizer.retrieve(goal_feat[:, :self.localizer.bank.shape[1]])[0]
+
+    return MostSimilar
+
+
 def frame_poses(params, runtime) -> tuple[torch.Tensor, torch.Tensor]:
     """(true poses, map poses) [N, 3] of the artifact's map frames, or a one-line exit."""
     from minav_core.dataset import load_offline_data
@@ -98,7 +112,8 @@ def main() -> None:
     batch = min(p.evaluate.batch, len(tasks))
     proxy = ev.goals_proxy()
     runs = {}
-    for name, tracker in (("as shipped", None), ("placed by the truth", true_placement(tasks, batch, frame_true, frame_map))):
+    for name, tracker in (("as shipped", None), ("the most similar frame alone", most_similar_placement()),
+                          ("placed by the truth", true_placement(tasks, batch, frame_true, frame_map))):
         policy = checkpoint_policy(runtime, name, odometer, **({"tracker": tracker} if tracker else {}))
         t0 = time.perf_counter()
         runs[name] = run_episodes(ev.world, p, tasks, policy, proxy, ev.goal_images).episodes

@@ -7,7 +7,8 @@
     model.safetensors  actor weights under "actor.*", critic weights under "critic.*" (when
                         carried), plus "center" [D] when centring is used, and for a map-mode
                         policy its localization map: "map.bank" [N, D] (the recorded frames'
-                        centred embeddings, float16) and "map.poses" [N, 3] (their map poses)
+                        centred embeddings, float16), "map.poses" [N, 3] (their map poses) and,
+                        where the map has them, "map.thumbs" [N, T] (their thumbnails, float16)
 
 Everything needed to rebuild and run the policy without the training code: deployment imports
 only this module, `minav_core.policy`, `critic` and `choice`. A directory with a critic loads
@@ -70,6 +71,8 @@ def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict)
     if local_map is not None:
         tensors["map.bank"] = torch.as_tensor(local_map["bank"]).half().contiguous()
         tensors["map.poses"] = torch.as_tensor(local_map["poses"], dtype=torch.float32).contiguous()
+        if local_map.get("thumbs") is not None:
+            tensors["map.thumbs"] = torch.as_tensor(local_map["thumbs"]).half().contiguous()
     spec = actor.spec.to_dict()
     config = {**meta, "format": FORMAT, "actor": spec, "history": spec["history"],
               "feature_dim": spec["feature_dim"], "has_center": center is not None, "has_map": local_map is not None}
@@ -126,7 +129,7 @@ def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tu
     """-> (policy in eval mode on `device`, meta): a CriticChoice when the directory carries a
     critic, else the Actor. meta is config.json plus "center": float32 tensor [D] or None
     (apply with policy.embedding_features before calling the policy) and "map": None or the
-    localization map {"bank": [N, D], "poses": [N, 3]} of a map-mode policy."""
+    localization map {"bank": [N, D], "poses": [N, 3], "thumbs": [N, T] or None} of a map-mode policy."""
     directory = Path(directory)
     config = read_config(directory)
     try:
@@ -151,7 +154,11 @@ def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tu
         bank, poses = tensors.get("map.bank"), tensors.get("map.poses")
         if bank is None or poses is None or poses.shape != (bank.shape[0], 3):
             raise CheckpointError(f"{directory}: {CONFIG} says has_map but {WEIGHTS} lacks map.bank [N, D] and map.poses [N, 3]")
-        local_map = {"bank": bank.float().to(device), "poses": poses.to(device)}
+        thumbs = tensors.get("map.thumbs")
+        if thumbs is not None and (thumbs.ndim != 2 or thumbs.shape[0] != bank.shape[0]):
+            raise CheckpointError(f"{directory}: {WEIGHTS} map.thumbs has shape {list(thumbs.shape)}, expected [{bank.shape[0]}, T]")
+        local_map = {"bank": bank.float().to(device), "poses": poses.to(device),
+                     "thumbs": None if thumbs is None else thumbs.float().to(device)}
     meta = {**config, "center": None if center is None else center.to(device), "map": local_map}
     policy = policy.to(device).eval()
     if isinstance(policy, CriticChoice):

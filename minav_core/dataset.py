@@ -7,7 +7,8 @@ index of docs/interfaces.md). Image mode: features are the encoder embeddings, c
 [(x - cx)/s, (y - cy)/s, cos yaw, sin yaw], with cx, cy, s fitted on the data's pose bounds.
 Map mode: the state is the same pose features of the frames' map poses (data/map/, the map
 stage's pose graph of odometry and loop closures), and the embeddings are kept beside them as
-the localizer's bank. Trajectory frames are never read.
+the localizer's bank, with the map's thumbnails of the frames where it has them. Trajectory
+frames are never read.
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ class OfflineData:
     center: torch.Tensor | None = None  # [D] embedding centre applied (image and map modes), else None
     state_norm: dict | None = None  # state and map modes: {"center": [cx, cy], "scale": s}
     bank: torch.Tensor | None = None  # map mode: [N, D] the frames' centred unit embeddings (localization)
+    thumbs: torch.Tensor | None = None  # map mode: [N, T] the frames' thumbnails (placing goal images), None if the map has none
     encoder: dict = field(default_factory=dict)  # encoder info dict
     shards: list[str] = field(default_factory=list)
 
@@ -67,7 +69,7 @@ class OfflineData:
         move = lambda t: None if t is None else t.to(device)  # noqa: E731
         return replace(self, feat=move(self.feat), actions=move(self.actions), ep_start=move(self.ep_start),
                        ep_end=move(self.ep_end), track_end=move(self.track_end), goal_index=move(self.goal_index), pose=move(self.pose),
-                       center=move(self.center), bank=move(self.bank))
+                       center=move(self.center), bank=move(self.bank), thumbs=move(self.thumbs))
 
 
 def episode_bounds(episode_ends: np.ndarray, offset: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -108,14 +110,15 @@ def _read_goals(root: Path, n_frames: int) -> tuple[np.ndarray, np.ndarray, dict
     return goal_index, center, stats
 
 
-def read_map(root: Path, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
-    """The map stage's poses [N, 3] of the N frames and which of them the map holds [N] bool
-    (data/map/map.npz)."""
+def read_map(root: Path, n_frames: int) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The map stage's poses [N, 3] of the N frames, which of them the map holds [N] bool and
+    their thumbnails [N, T] (None in maps written without them) (data/map/map.npz)."""
     path = root / "data/map/map.npz"
     try:
         with np.load(path) as z:
             poses = np.asarray(z["poses"], np.float32)
             mapped = np.asarray(z["mapped"], bool) if "mapped" in z else np.ones(len(poses), bool)
+            thumbs = np.asarray(z["thumbs"], np.float32) if "thumbs" in z else None
     except FileNotFoundError:
         off = path.with_name("off.json")
         if off.is_file():
@@ -126,9 +129,11 @@ def read_map(root: Path, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
     if poses.shape != (n_frames, 3) or mapped.shape != (n_frames,):
         raise DatasetError(f"{path}: poses has shape {list(poses.shape)} and mapped {list(mapped.shape)}, "
                            f"expected [{n_frames}, 3] and [{n_frames}] (re-run map)")
+    if thumbs is not None and (thumbs.ndim != 2 or len(thumbs) != n_frames):
+        raise DatasetError(f"{path}: thumbs has shape {list(thumbs.shape)}, expected [{n_frames}, T] (re-run map)")
     if not mapped.any():
         raise DatasetError(f"{path}: the map holds none of the frames")
-    return poses, mapped
+    return poses, mapped, thumbs
 
 
 def keep_frames(data: OfflineData, keep: torch.Tensor) -> OfflineData:
@@ -140,7 +145,8 @@ def keep_frames(data: OfflineData, keep: torch.Tensor) -> OfflineData:
     sub = lambda t: None if t is None else t[keep]  # noqa: E731
     goals = data.goal_index[keep[data.goal_index]]
     return replace(data, feat=data.feat[keep], actions=data.actions[keep], ep_start=new[data.ep_start[keep]],
-                   ep_end=new[data.ep_end[keep]], track_end=new[data.track_end[keep]], goal_index=new[goals], pose=sub(data.pose), bank=sub(data.bank))
+                   ep_end=new[data.ep_end[keep]], track_end=new[data.track_end[keep]], goal_index=new[goals], pose=sub(data.pose), bank=sub(data.bank),
+                   thumbs=sub(data.thumbs))
 
 
 def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
@@ -175,7 +181,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
 
     goal_index, center, stats = _read_goals(root, offset)
     pose = np.concatenate(poses) if all(p is not None for p in poses) else None
-    center_t, state_norm, bank, mapped = None, None, None, None
+    center_t, state_norm, bank, mapped, thumbs = None, None, None, None, None
     if cfg.mode in ("image", "map"):
         emb = np.concatenate(embs)
         if center.shape != (emb.shape[1],):
@@ -183,7 +189,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         center_t = torch.from_numpy(center) if np.any(center != 0) else None
         feat = _embedding_features_chunked(emb, center_t)
     if cfg.mode == "map":
-        (pose, mapped), bank = read_map(root, offset), feat
+        (pose, mapped, thumbs), bank = read_map(root, offset), feat
     if cfg.mode != "image":
         state_norm = fit_state_norm(pose if mapped is None else pose[mapped])  # the frames it keeps
         feat = pose_features(torch.from_numpy(pose), state_norm)
@@ -203,6 +209,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         center=center_t,
         state_norm=state_norm,
         bank=bank,
+        thumbs=None if thumbs is None else torch.from_numpy(thumbs),
         encoder=dict(stats.get("encoder") or encoder_attrs),
         shards=names,
     )

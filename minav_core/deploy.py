@@ -24,7 +24,8 @@ to the robot at the artifact's control rate (`Navigator.control_hz`) and stops w
 
 A map-mode artifact's policy reads map poses instead of image features: the localizer's
 estimate of the robot (localize.py), and for the goal its waypoint (waypoints.py), the point
-`lookahead` metres along the map's path to the goal image's most similar recorded frame.
+`lookahead` metres along the map's path to the goal image's recorded frame: of its most
+similar frames, the one whose thumbnail matches best too (localize.py, thumbnails.py).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from minav_core.encoders import FrameEncoder, load_encoder
 from minav_core.goals import apply_center
 from minav_core.localize import MapLocalizer
 from minav_core.policy import pose_features
+from minav_core.thumbnails import thumbnails
 from minav_core.waypoints import Route, Waypoints
 
 
@@ -111,7 +113,14 @@ class PolicyRuntime:
 
     def localizer(self, n: int) -> MapLocalizer:
         """A localizer of n robots on a map-mode artifact's map (its own settings)."""
-        return MapLocalizer(self.map["bank"], self.map["poses"], n, MapConfig(**self.meta["localizer"]))
+        return MapLocalizer(self.map["bank"], self.map["poses"], n, MapConfig(**self.meta["localizer"]),
+                            thumbs=self.map.get("thumbs"))
+
+    def thumbnails(self, images: np.ndarray) -> torch.Tensor | None:
+        """uint8 [B, H, W, 3] -> the goal images' thumbnails [B, T] as the map's (None: it has none)."""
+        if self.map is None or self.map.get("thumbs") is None:
+            return None
+        return thumbnails(images, MapConfig(**self.meta["localizer"]).thumbnail_size).to(self.device)
 
     def waypoints(self) -> Waypoints:
         """A map-mode artifact's path graph (built once; at lookahead 0 it gives the goal itself)."""
@@ -147,6 +156,7 @@ class Navigator:
         self.last_similarity = float("nan")
         self._goal_image: np.ndarray | None = None
         self._goal: torch.Tensor | None = None  # the goal image's features
+        self._goal_thumb: torch.Tensor | None = None  # map mode: its thumbnail (None: the map has none)
         self._route: Route | None = None  # map mode: the goal image's paths on the map
         self.reset()
 
@@ -178,12 +188,12 @@ class Navigator:
 
     def _goal_state(self) -> torch.Tensor:
         """The goal as the policy reads it: the goal image's features, or on the map the robot's
-        waypoint (waypoints.py) toward the goal image's map pose (of its most similar frame)."""
+        waypoint (waypoints.py) toward the goal image's map pose (`MapLocalizer.place`)."""
         if self._localizer is None:
             return self._goal
         waypoints = self.runtime.waypoints()
         if self._route is None:
-            self._route = waypoints.route(self._localizer.retrieve(self._goal)[0])
+            self._route = waypoints.route(self._localizer.place(self._goal, self._goal_thumb)[0])
         return self.runtime.pose_features(waypoints.waypoint(self._route, self._localizer.estimate[0])[None])
 
     def act(self, frame: np.ndarray, goal_image: np.ndarray, odometry=None) -> tuple[np.ndarray, bool]:
@@ -198,6 +208,7 @@ class Navigator:
             f = self.runtime.features(frame[None])
         if new_goal:
             self._goal_image, self._route = goal_image.copy(), None
+            self._goal_thumb = None if self._localizer is None else self.runtime.thumbnails(goal_image[None])
         x = self._state(f, odometry)
         goal = self._goal_state()
         self._stack = push_frame(self._stack, x, self.runtime.history)

@@ -105,6 +105,8 @@ class EvalPolicy:
     # map-mode policies: () -> (the localizer's estimates [n, 3], the goals' map poses [n, 3], NaN
     # until placed), in map axes; read after each step to measure where the errors lie
     map_poses: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+    # what the goal images are read as when it is not `features` (a map policy's: embedding and thumbnail)
+    goal_features: FeatureFn | None = None
 
 
 @dataclass
@@ -174,16 +176,19 @@ class TrackedMapPose:
     """The features of a map-mode policy in simulation. At each announced step the robots'
     odometer (their true motion since the last step, read with the `noise` of the odometry the
     map was built from) moves their localizer's estimates and their frames correct them.
-    Goal images, never announced, keep their embeddings: a goal takes the map pose of its most
-    similar recorded frame, and `goal` gives the actor each robot's waypoint on the way to it
-    (waypoints.py; the goal itself when waypoints is None).
+    Goal images, never announced, are read as their embeddings and thumbnails (`goal_features`):
+    a goal takes the map pose the localizer places it at (`MapLocalizer.place`), and `goal` gives
+    the actor each robot's waypoint on the way to it (waypoints.py; the goal itself when
+    waypoints is None).
     embed: frames -> centred embeddings; localizer: n -> a MapLocalizer of n robots; state:
-    map poses -> the actor's frame features."""
+    map poses -> the actor's frame features; thumbnail: images -> their thumbnails (None: the
+    map has none)."""
 
     def __init__(self, embed: Callable[[np.ndarray], torch.Tensor], localizer: Callable[[int], MapLocalizer],
                  state: Callable[[torch.Tensor], torch.Tensor], noise: float, seed: int,
-                 waypoints: Waypoints | None = None):
+                 waypoints: Waypoints | None = None, thumbnail: Callable[[np.ndarray], torch.Tensor | None] | None = None):
         self.embed, self.new_localizer, self.state, self.noise, self.seed = embed, localizer, state, noise, seed
+        self.thumbnail = thumbnail
         self.waypoints, self.goals, self.routes = waypoints, {}, {}
         self.pending: tuple[torch.Tensor, bool] | None = None
         self.localizer, self.last = localizer(0), torch.zeros(0, 3, dtype=torch.float64)
@@ -210,9 +215,16 @@ class TrackedMapPose:
         self.last[rows] = true
         return self.state(self.localizer.update(rows, feat, odometry))
 
+    def goal_features(self, images: np.ndarray, poses: np.ndarray) -> torch.Tensor:
+        """Goal images -> [B, D + T]: their embeddings, then their thumbnails (T = 0 without)."""
+        feat = self.embed(images)
+        thumb = None if self.thumbnail is None else self.thumbnail(images)
+        return feat if thumb is None else torch.cat([feat, thumb.to(feat.dtype)], dim=1)
+
     def place_goal(self, row: int, goal_feat: torch.Tensor) -> torch.Tensor:
-        """The map pose [3] of robot row's goal image (features [1, D]): its most similar frame's."""
-        return self.localizer.retrieve(goal_feat)[0]
+        """The map pose [3] of robot row's goal image (`goal_features` [1, D + T])."""
+        d = self.localizer.bank.shape[1]
+        return self.localizer.place(goal_feat[:, :d], goal_feat[:, d:] if goal_feat.shape[1] > d else None)[0]
 
     def map_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """(estimates [n, 3], goals' map poses [n, 3], NaN where not yet placed) of the chunk's robots."""
@@ -243,7 +255,7 @@ def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tu
     reset = getattr(runtime.policy, "reset_generator", None)
     if runtime.mode == "map":
         tracked = tracker(runtime.features, runtime.localizer, runtime.pose_features, *odometer,
-                                 waypoints=runtime.waypoints())
+                          waypoints=runtime.waypoints(), thumbnail=runtime.thumbnails)
 
         def reseed(k: int) -> None:
             tracked.reseed(k)
@@ -251,7 +263,7 @@ def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tu
                 reset(stream=k)
 
         return EvalPolicy(name, runtime.act, tracked, runtime.history, reseed=reseed, rows=tracked.rows, goal=tracked.goal,
-                          map_poses=tracked.map_poses)
+                          map_poses=tracked.map_poses, goal_features=tracked.goal_features)
     if runtime.mode == "state":
         norm = runtime.meta.get("state_norm")
         if not norm:
@@ -364,9 +376,9 @@ def n_chunks(params: Params, tasks: EvalTasks, batch: int | None = None) -> int:
 def prepare(policy: EvalPolicy, proxy: Proxy, tasks: EvalTasks, goal_images: np.ndarray) -> PreparedPolicy:
     """Encode the goal images once (all of them, whichever chunks run: the same encoder batch)."""
     goal_px = proxy.features(goal_images, tasks.goal_poses)
-    goal_feat = None
-    if policy.features is not None:
-        goal_feat = goal_px if policy.features is proxy.features else policy.features(goal_images, tasks.goal_poses)
+    goal_feat, read_goals = None, policy.goal_features or policy.features
+    if read_goals is not None:
+        goal_feat = goal_px if read_goals is proxy.features else read_goals(goal_images, tasks.goal_poses)
     return PreparedPolicy(policy, proxy, goal_px, goal_feat)
 
 

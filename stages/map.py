@@ -3,7 +3,8 @@
 Reads data/traj, data/emb and data/goals: the loop closures compare the frames' centred
 embeddings, and the odometry is the simulated robot's odometer (each recorded step's motion
 read with map.odometry_noise, across episodes too where the robot drove on). Writes data/map/map.npz (poses [N, 3], the frames' map poses;
-closures [C, 2]) and metrics/map.json: the closures and, as the simulator knows the true
+closures [C, 2]; thumbs [N, T], the frames' thumbnails from data/traj, which place goal images
+beside their embeddings: minav_core/thumbnails.py) and metrics/map.json: the closures and, as the simulator knows the true
 poses, the map's error after a rigid alignment (measured only: nothing downstream reads the
 true poses in map mode). Episodes that no chain of closures joins to the largest group are
 left out of the map (map.npz's `mapped`), and map mode trains and localizes on the others.
@@ -22,6 +23,20 @@ from stages.common import limit_threads, params_of, stage, write_metrics
 
 MAP_DIR, METRICS = Path("data/map"), Path("metrics/map.json")
 OFF = "off.json"  # written instead of map.npz when the shards cannot be mapped: why
+
+
+def frame_thumbnails(shards: list[str], size: int, chunk: int = 1024):
+    """Thumbnails [N, 3 * size * size] of the shards' frames, in the dataset's frame order."""
+    import torch
+
+    from minav_core import store
+    from minav_core.thumbnails import thumbnails
+
+    parts = []
+    for name in shards:
+        traj = store.open_trajectory_shard(Path("data/traj") / f"{name}.zarr")
+        parts += [thumbnails(store.read_frames(traj, a, min(a + chunk, len(traj))), size) for a in range(0, len(traj), chunk)]
+    return torch.cat(parts)
 
 
 @stage
@@ -48,10 +63,11 @@ def main(params: Path = Path("params.yaml")) -> None:
     odometry = posegraph.simulated_odometry(data.pose, data.track_end, cfg.odometry_noise, cfg.seed)
     graph = posegraph.build_map(data.feat, data.ep_start, data.ep_end, odometry, cfg, data.track_end)
     seconds = time.perf_counter() - t0
+    thumbs = frame_thumbnails(p.shard_names(), cfg.thumbnail_size)
     with atomic_dir(MAP_DIR) as tmp:
         tmp.mkdir(parents=True, exist_ok=True)
         np.savez(tmp / "map.npz", poses=graph.poses.float().numpy(), closures=graph.closures.numpy(),
-                 mapped=graph.mapped.numpy())
+                 mapped=graph.mapped.numpy(), thumbs=thumbs.half().numpy())
     err = posegraph.aligned_errors(graph.poses[graph.mapped], data.pose[graph.mapped])
     pair = graph.closures
     closure_m = (data.pose[pair[:, 0], :2] - data.pose[pair[:, 1], :2]).double().norm(dim=1)

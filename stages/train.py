@@ -53,8 +53,10 @@ def policy_meta(params, data) -> dict:
         "center": None if data.center is None else data.center.cpu(),
         "shards": data.shards,
         **({} if data.mode != "map" else {
-            "localizer": {k: getattr(params.map, k) for k in ("top_k", "gate", "gain", "max_misses", "lookahead", "link")},
-            "map": {"bank": data.bank.cpu(), "poses": data.pose.cpu()}}),
+            "localizer": {k: getattr(params.map, k) for k in ("top_k", "gate", "gain", "max_misses", "lookahead", "link",
+                                                              "goal_candidates", "goal_thumbnail_weight", "thumbnail_size")},
+            "map": {"bank": data.bank.cpu(), "poses": data.pose.cpu(),
+                    "thumbs": None if data.thumbs is None else data.thumbs.cpu()}}),
     }
 
 

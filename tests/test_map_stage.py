@@ -10,6 +10,7 @@ import yaml
 from minav_core import store
 from minav_core.config import load_params
 from minav_core.dataset import DatasetError, load_offline_data
+from minav_core.thumbnails import thumbnails
 from stages import map as map_stage
 from tests._corridor import write_corridor
 
@@ -21,6 +22,11 @@ def test_the_map_stage_maps_simulator_shards(tmp_path, monkeypatch):
     metrics = json.loads((tmp_path / "metrics/map.json").read_text())
     with np.load(tmp_path / "data/map/map.npz") as z:
         assert z["poses"].shape == (120, 3) and z["closures"].shape == (metrics["closures"], 2)
+        thumbs = z["thumbs"]
+    size = load_params(params).map.thumbnail_size
+    traj = store.open_trajectory_shard(tmp_path / "data/traj/s0.zarr")
+    np.testing.assert_allclose(thumbs[:40], thumbnails(store.read_frames(traj, 0, 40), size).numpy(), atol=2e-3)
+    assert thumbs.shape == (120, 3 * size * size)
     assert metrics["frames"] == 120 and metrics["map_error_median_m"] >= 0
 
 

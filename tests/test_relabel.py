@@ -281,7 +281,8 @@ def test_map_mode_leaves_out_the_episodes_off_the_map(tmp_path):
     mapped = np.ones(len(x), bool)
     mapped[LENGTH:2 * LENGTH] = False  # the second episode: no closure joins it to the others
     (tmp_path / "data/map").mkdir()
-    np.savez(tmp_path / "data/map/map.npz", poses=np.stack([x, x, x], 1).astype(np.float32), mapped=mapped)
+    thumbs = np.arange(len(x) * 2, dtype=np.float16).reshape(len(x), 2)
+    np.savez(tmp_path / "data/map/map.npz", poses=np.stack([x, x, x], 1).astype(np.float32), mapped=mapped, thumbs=thumbs)
     full = load_offline_data(params.model_copy(update={"train": params.train.model_copy(update={"mode": "image", "reward": "similarity"})}), tmp_path)
     data = load_offline_data(params, tmp_path)
     assert data.n_frames == 2 * LENGTH and data.n_episodes == 2
@@ -289,8 +290,12 @@ def test_map_mode_leaves_out_the_episodes_off_the_map(tmp_path):
     assert data.ep_end.tolist() == [LENGTH - 1] * LENGTH + [2 * LENGTH - 1] * LENGTH
     np.testing.assert_allclose(data.pose[LENGTH:, 0].numpy(), x[2 * LENGTH:])  # the third episode, renumbered
     assert torch.equal(data.bank[LENGTH:], full.feat[2 * LENGTH:]) and torch.equal(data.actions[LENGTH:], full.actions[2 * LENGTH:])
+    np.testing.assert_array_equal(data.thumbs[LENGTH:].numpy(), thumbs[2 * LENGTH:])  # the goal placement's, kept alike
     kept_goals = full.goal_index[(full.goal_index < LENGTH) | (full.goal_index >= 2 * LENGTH)]
     assert torch.equal(data.goal_index, torch.where(kept_goals >= 2 * LENGTH, kept_goals - LENGTH, kept_goals))
     np.savez(tmp_path / "data/map/map.npz", poses=np.zeros((len(x), 3), np.float32), mapped=np.zeros(len(x), bool))
     with pytest.raises(DatasetError, match=r"map\.npz: the map holds none of the frames"):
+        load_offline_data(params, tmp_path)
+    np.savez(tmp_path / "data/map/map.npz", poses=np.stack([x, x, x], 1).astype(np.float32), thumbs=thumbs[1:])
+    with pytest.raises(DatasetError, match=rf"map\.npz: thumbs has shape \[{len(x) - 1}, 2\], expected \[{len(x)}, T\]"):
         load_offline_data(params, tmp_path)

@@ -194,8 +194,9 @@ def test_an_artifact_without_a_usable_success_test_fails_naming_its_directory(tm
         PolicyRuntime(policy, load_image_encoder=False)
 
 
-def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict):
-    """A shipped map-mode artifact over six random frames at `poses` and its Navigator."""
+def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict, thumbs=None):
+    """A shipped map-mode artifact over six random frames at `poses` and its Navigator;
+    thumbs: frames -> the map's thumbnails of them (None: a map without)."""
     from minav_core.deploy import embed_frames
 
     cfg = EncodeConfig(model="random-cnn", feature="grid", grid=2, input_height=32, input_width=32, seed=3)
@@ -204,7 +205,8 @@ def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict):
     bank = embed_frames(encoder, frames, None)
     norm = {"center": [0.75, 0.25], "scale": 1.0}
     actor = _actor(4, seed=5)
-    meta = _meta(10, 4, encoder.info, mode="map", state_norm=norm, map={"bank": bank, "poses": poses},
+    meta = _meta(10, 4, encoder.info, mode="map", state_norm=norm,
+                 map={"bank": bank, "poses": poses, "thumbs": None if thumbs is None else thumbs(frames)},
                  localizer={"top_k": 3, "gate": 1.0, "gain": 0.5, "max_misses": 4, **localizer})
     shipped = fqe_select.ship(save_policy(tmp_path / "ckpt", actor, meta), tmp_path / "policy")
     nav = Navigator(shipped)
@@ -241,6 +243,22 @@ def test_a_map_artifact_localizes_through_navigator(tmp_path):
     (bare / "config.json").write_text(json.dumps({**config, "has_map": True}))
     with pytest.raises(CheckpointError, match=rf"{bare}: config.json says has_map but model.safetensors lacks map.bank"):
         PolicyRuntime(bare, load_image_encoder=False)
+
+
+def test_a_map_artifact_places_the_goal_image_by_its_thumbnail_too(tmp_path):
+    """The map's thumbnails of frames 4 and 5 swapped: the goal image (frame 5) is most similar
+    to frame 5's embedding but matches frame 4's thumbnail, which outweighs it (weight 10), so the
+    actor is sent to frame 4; the shipped thumbnails are the map's."""
+    from minav_core.thumbnails import thumbnails
+
+    poses = torch.tensor([[0.3 * i, 0.1 * i, 0.05 * i] for i in range(6)])
+    swapped = lambda frames: thumbnails(frames[[0, 1, 2, 3, 5, 4]], 4)  # noqa: E731
+    nav, frames, pose_goal, _ = _map_navigator(tmp_path, poses, {"lookahead": 0.0, "goal_candidates": 6,
+                                                                  "goal_thumbnail_weight": 10.0, "thumbnail_size": 4},
+                                                 thumbs=swapped)
+    assert torch.allclose(nav.runtime.map["thumbs"], swapped(frames), atol=2e-3)  # float16 in the artifact
+    command, _ = nav.act(frames[0], frames[5])
+    np.testing.assert_allclose(command, pose_goal([0, 0], poses[4]), atol=1e-5)
 
 
 def test_a_map_artifact_gives_its_actor_the_waypoint_on_the_path_to_the_goal(tmp_path):
