@@ -1,6 +1,6 @@
 """What placing the goal image on the map costs a map-mode policy (ground truth measures only).
 
-    python benchmarks/goal_placement.py [--policy data/select/policy] [--episodes N]
+    python benchmarks/goal_placement.py [--policy data/select/policy] [--params params.yaml] [--episodes N]
                                         [--out benchmarks/results/goal_placement.md] [--readme README.md]
 
 Run from a repository root after `dvc repro` (a map-mode artifact, data/map and the shards'
@@ -92,6 +92,8 @@ def frame_poses(params, runtime) -> tuple[torch.Tensor, torch.Tensor]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--policy", type=Path, default=Path("data/select/policy"))
+    ap.add_argument("--params", type=Path, default=Path("params.yaml"),
+                    help="the world and tasks (another evaluate.seed: a task set held out from the pipeline's)")
     ap.add_argument("--episodes", type=int, help="the first N tasks (default: all of the evaluation's)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/goal_placement.md"))
     ap.add_argument("--readme", type=Path, help="also rewrite README.md's goal-placement block")
@@ -100,7 +102,7 @@ def main() -> None:
     from minav_core.evaluate import Evaluator, checkpoint_policy, run_episodes, summarize
     from stages.common import limit_threads, params_of
 
-    p = params_of(Path("params.yaml"))
+    p = params_of(args.params)
     limit_threads(p)
     ev = Evaluator(p)
     tasks = ev.tasks.head(args.episodes)
