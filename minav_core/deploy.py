@@ -4,7 +4,8 @@ The artifact (a `checkpoint.save_policy` directory: config.json + model.safetens
 its encoder (id, revision, feature, input size), its embedding centre, its success
 threshold, action ranges and control rate. Deployment needs only `policy.py`,
 `checkpoint.py`, `encoders/`, `goals.apply_center` and, for a map-mode artifact (which also
-carries its map), `localize.py` and `posegraph.py`: no dataset, trainer or simulator.
+carries its map), `localize.py`, `posegraph.py`, `waypoints.py` and `thumbnails.py`: no
+dataset, trainer or simulator.
 
 Per frame: the encoder embeds it (rounded through float16, exactly as the embedding shards
 store what the policy was trained on), `goals.apply_center` subtracts the dataset mean and
