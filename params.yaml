@@ -94,7 +94,7 @@ map:                    # the pose-graph map of the recorded frames and the run-
   gate: 1.0             # localizer: metres from the odometry prediction a correction may lie
   gain: 0.5             # localizer: share of the difference corrected per step
   max_misses: 4         # localizer: steps without a correction before restarting from retrieval
-  goal_candidates: 10   # goal images: the most similar recorded frames re-ranked by embedding + thumbnail cosine (1: the most similar alone)
+  goal_candidates: 10   # goal images: the most similar recorded frames re-ranked by embedding + thumbnail cosine (1: the most similar alone; 200 episodes: standard 87.5% vs 84.5%, simple 88.5% vs 78.0%)
   goal_thumbnail_weight: 1.0  # goal images: the thumbnail cosine's weight beside the embedding's
   thumbnail_size: 8     # map: pixels per side of the recorded frames' thumbnails (minav_core/thumbnails.py)
   lookahead: 1.0        # waypoints: the policy's goal is the point this far along the map's path to the goal (0: the goal itself; two robot-hours, 200 episodes: SR 84.0% / 86.5% on two task sets vs 81.5% / 78.5% at 1.5 m, 73.0% at 2 m)
