@@ -212,6 +212,8 @@ stages:
       - map.link
       - map.goal_candidates
       - map.goal_thumbnail_weight
+      - map.goal_average_radius
+      - map.goal_average_temperature
     outs:
       - data/train/checkpoints
       - data/train_bc/checkpoints

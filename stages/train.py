@@ -54,7 +54,8 @@ def policy_meta(params, data) -> dict:
         "shards": data.shards,
         **({} if data.mode != "map" else {
             "localizer": {k: getattr(params.map, k) for k in ("top_k", "gate", "gain", "max_misses", "lookahead", "link",
-                                                              "goal_candidates", "goal_thumbnail_weight", "thumbnail_size")},
+                                                              "goal_candidates", "goal_thumbnail_weight", "goal_average_radius",
+                                                              "goal_average_temperature", "thumbnail_size")},
             "map": {"bank": data.bank.cpu(), "poses": data.pose.cpu(),
                     "thumbs": None if data.thumbs is None else data.thumbs.cpu()}}),
     }

@@ -75,3 +75,26 @@ def test_a_goal_image_goes_to_the_candidate_whose_thumbnail_matches_too():
     assert placed(MapConfig(goal_candidates=2, goal_thumbnail_weight=0.0)) == 0.0
     assert placed(MapConfig(goal_candidates=2), None) == 0.0
     assert placed(MapConfig(goal_candidates=3, goal_thumbnail_weight=10.0)) == 1.0  # frame 2: its embedding is far
+
+
+def test_a_goal_placed_by_averaging_lies_between_the_close_candidates_by_their_scores():
+    """Frames 0 and 1 (0.4 m apart) score alike, frame 2 (3 m off) nearly as well. Averaged
+    within 1 m, the goal lies between 0 and 1, nearer the better-scored, with the best one's
+    heading; frame 2 stays out. A radius of 0 places it at the best frame; a cold softmax
+    weighs the best frame alone."""
+    goal = torch.nn.functional.normalize(torch.tensor([[1.0, 0.0, 0.0]]), dim=1)
+    bank = torch.nn.functional.normalize(torch.tensor([[1.0, 0.10, 0.0], [1.0, 0.12, 0.0], [1.0, 0.0, 0.14]]), dim=1)
+    poses = torch.tensor([[0.0, 0.0, 0.5], [0.4, 0.0, -0.5], [3.0, 0.0, 0.0]])
+    thumb, thumbs = torch.tensor([[1.0, 0.0]]), torch.ones(3, 2) / 2**0.5
+    score = bank @ goal[0]  # the thumbnails score alike: the embeddings decide
+
+    def placed(**cfg):
+        return MapLocalizer(bank, poses, 1, MapConfig(goal_candidates=3, **cfg), thumbs=thumbs).place(goal, thumb)[0]
+
+    w = torch.softmax(score[:2].double() / 0.05, dim=0)
+    x = placed(goal_average_radius=1.0, goal_average_temperature=0.05)
+    assert 0.0 < x[0].item() < 0.2 and x[0].item() == pytest.approx(0.4 * w[1].item())  # frame 0 scores best
+    assert x[1].item() == 0.0 and x[2].item() == pytest.approx(0.5)
+    assert placed(goal_average_radius=0.0).tolist() == pytest.approx([0.0, 0.0, 0.5])
+    assert placed(goal_average_radius=1.0, goal_average_temperature=1e-6)[0].item() == pytest.approx(0.0, abs=1e-9)
+    assert 1.0 < placed(goal_average_radius=5.0, goal_average_temperature=1.0)[0].item() < 1.2  # all three, nearly equal
