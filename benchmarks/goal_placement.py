@@ -1,7 +1,8 @@
 """What placing the goal image on the map costs a map-mode policy (ground truth measures only).
 
     python benchmarks/goal_placement.py [--policy data/select/policy] [--params params.yaml] [--episodes N]
-                                        [--out benchmarks/results/goal_placement.md] [--readme README.md]
+                                        [--place KEY=VALUE ...] [--out benchmarks/results/goal_placement.md]
+                                        [--readme README.md]
 
 Run from a repository root after `dvc repro` (a map-mode artifact, data/map and the shards'
 poses); params.yaml gives the world and the evaluation's tasks. The artifact runs the tasks
@@ -13,6 +14,9 @@ three times through the evaluator, as the evaluate stage runs it:
 - placed by the truth: each goal takes the map pose of the recorded frame truly nearest the goal
   among those facing within 45 deg of it, turned by their heading difference: the best a
   retrieval among the recorded frames could place it (privileged, never the method).
+With `--place KEY=VALUE` (map settings of goal placement, e.g. goal_average_radius=1.0) a fourth
+run places the goals as shipped with those settings changed: a placement rule tried on the same
+artifact and episodes without retraining.
 The gap between the two is what goal placement costs; `goal_map_error_m` (the evaluator's) says
 how far each placement lay from the true goal, and the shipped run's success by that error shows
 where placement starts to fail.
@@ -71,6 +75,40 @@ def most_similar_placement():
     return MostSimilar
 
 
+def placement_with(overrides: dict):
+    """A TrackedMapPose whose goals are placed with the artifact's localizer settings, `overrides` changed."""
+    from minav_core.evaluate import TrackedMapPose
+
+    class Overridden(TrackedMapPose):
+        def place_goal(self, row: int, goal_feat: torch.Tensor) -> torch.Tensor:
+            shipped = self.localizer.cfg
+            self.localizer.cfg = shipped.model_copy(update=overrides)
+            try:
+                return super().place_goal(row, goal_feat)
+            finally:
+                self.localizer.cfg = shipped
+
+    return Overridden
+
+
+def placement_overrides(items: list[str]) -> dict:
+    """["goal_average_radius=1.0", ...] -> validated MapConfig updates, or a one-line exit."""
+    from pydantic import ValidationError
+
+    from minav_core.config import MapConfig
+
+    raw = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in MapConfig.model_fields:
+            raise SystemExit(f"--place {item!r}: expected KEY=VALUE with KEY a map setting ({', '.join(MapConfig.model_fields)})")
+        raw[key] = value
+    try:
+        return MapConfig(**raw).model_dump(include=set(raw))
+    except ValidationError as e:
+        raise SystemExit(f"--place: {e.errors()[0]['loc'][0]}: {e.errors()[0]['msg']}") from None
+
+
 def frame_poses(params, runtime) -> tuple[torch.Tensor, torch.Tensor]:
     """(true poses, map poses) [N, 3] of the artifact's map frames, or a one-line exit."""
     from minav_core.dataset import load_offline_data
@@ -95,6 +133,8 @@ def main() -> None:
     ap.add_argument("--params", type=Path, default=Path("params.yaml"),
                     help="the world and tasks (another evaluate.seed: a task set held out from the pipeline's)")
     ap.add_argument("--episodes", type=int, help="the first N tasks (default: all of the evaluation's)")
+    ap.add_argument("--place", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="a fourth run: goals placed as shipped with these map settings changed")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/goal_placement.md"))
     ap.add_argument("--readme", type=Path, help="also rewrite README.md's goal-placement block")
     args = ap.parse_args()
@@ -102,6 +142,7 @@ def main() -> None:
     from minav_core.evaluate import Evaluator, checkpoint_policy, run_episodes, summarize
     from stages.common import limit_threads, params_of
 
+    overrides = placement_overrides(args.place)
     p = params_of(args.params)
     limit_threads(p)
     ev = Evaluator(p)
@@ -114,8 +155,11 @@ def main() -> None:
     batch = min(p.evaluate.batch, len(tasks))
     proxy = ev.goals_proxy()
     runs = {}
-    for name, tracker in (("as shipped", None), ("the most similar frame alone", most_similar_placement()),
-                          ("placed by the truth", true_placement(tasks, batch, frame_true, frame_map))):
+    variants = [("as shipped", None), ("the most similar frame alone", most_similar_placement()),
+                ("placed by the truth", true_placement(tasks, batch, frame_true, frame_map))]
+    if overrides:
+        variants.insert(1, ("as shipped, " + ", ".join(f"{k} {v}" for k, v in overrides.items()), placement_with(overrides)))
+    for name, tracker in variants:
         policy = checkpoint_policy(runtime, name, odometer, **({"tracker": tracker} if tracker else {}))
         t0 = time.perf_counter()
         runs[name] = run_episodes(ev.world, p, tasks, policy, proxy, ev.goal_images).episodes
