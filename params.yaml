@@ -96,8 +96,8 @@ map:                    # the pose-graph map of the recorded frames and the run-
   max_misses: 4         # localizer: steps without a correction before restarting from retrieval
   goal_candidates: 10   # goal images: the most similar recorded frames re-ranked by embedding + thumbnail cosine (1: the most similar alone; 200 episodes: standard 87.5% vs 84.5%, simple 88.5% vs 78.0%)
   goal_thumbnail_weight: 1.0  # goal images: the thumbnail cosine's weight beside the embedding's
-  goal_average_radius: 0.0    # goal images: average the candidates this close (metres) to the best one, weighted by softmax(score / temperature) (0: the best one's pose)
-  goal_average_temperature: 0.05
+  goal_average_radius: 1.0    # goal images: average the candidates this close (metres) to the best one, weighted by softmax(score / temperature) (0: the best one's pose; 200 episodes, the same artifacts: standard 89.0% vs 87.5%, seed 1 89.0% vs 82.5%, simple 90.0% vs 88.5%)
+  goal_average_temperature: 0.05  # goal images: the softmax temperature on the candidates' scores (cosine sums)
   thumbnail_size: 8     # map: pixels per side of the recorded frames' thumbnails (minav_core/thumbnails.py)
   lookahead: 1.0        # waypoints: the policy's goal is the point this far along the map's path to the goal (0: the goal itself; two robot-hours, 200 episodes: SR 84.0% / 86.5% on two task sets vs 81.5% / 78.5% at 1.5 m, 73.0% at 2 m)
   link: 0.3             # waypoints: map frames this close (metres) join the path graph (0.25: 65.0%, 0.4: 58.5% vs 69.5% at lookahead 1)

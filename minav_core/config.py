@@ -239,7 +239,7 @@ class MapConfig(Section):
     max_misses: int = Field(4, ge=1)  # localizer: steps without a correction before restarting from retrieval
     goal_candidates: int = Field(10, ge=1)  # goal images: most similar recorded frames re-ranked by embedding + thumbnail cosine (1: the most similar)
     goal_thumbnail_weight: float = Field(1.0, ge=0)  # goal images: the thumbnail cosine's weight beside the embedding's
-    goal_average_radius: float = Field(0.0, ge=0)  # goal images: average the candidates this close (metres) to the best one (0: its pose alone)
+    goal_average_radius: float = Field(1.0, ge=0)  # goal images: average the candidates this close (metres) to the best one (0: its pose alone)
     goal_average_temperature: float = Field(0.05, gt=0)  # goal images: ... weighted by softmax(score / this)
     thumbnail_size: int = Field(8, ge=1, le=64)  # map: pixels per side of the recorded frames' thumbnails (thumbnails.py)
     lookahead: float = Field(1.0, ge=0)  # waypoints: metres along the map's path to the goal at which the policy is given its next goal (0: the goal itself)

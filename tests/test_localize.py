@@ -69,7 +69,10 @@ def test_a_goal_image_goes_to_the_candidate_whose_thumbnail_matches_too():
     poses = torch.tensor([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
     thumb = torch.tensor([[0.0, 1.0]])
     thumbs = torch.tensor([[1.0, 0.0], [0.0, 1.0], [0.0, 1.0]])
-    placed = lambda cfg, t=thumbs: MapLocalizer(bank, poses, 1, cfg, thumbs=t).place(goal, thumb)[0, 0].item()  # noqa: E731
+    def placed(cfg, t=thumbs):  # the winning candidate's own pose: no averaging
+        cfg = cfg.model_copy(update={"goal_average_radius": 0.0})
+        return MapLocalizer(bank, poses, 1, cfg, thumbs=t).place(goal, thumb)[0, 0].item()
+
     assert placed(MapConfig(goal_candidates=2)) == 1.0
     assert placed(MapConfig(goal_candidates=1)) == 0.0
     assert placed(MapConfig(goal_candidates=2, goal_thumbnail_weight=0.0)) == 0.0
