@@ -159,7 +159,7 @@ fqe:
   eval_goals: 64        # scored goals: uniform from the valid goal set
   future_goals: 0.5     # fitting goals: this share from the transition's geometric future (as the trainer's critic), the rest uniform (complex rung 1, 25 episodes per checkpoint: Spearman 0.72 vs -0.33 all uniform; standard, 200: 0.84 vs 0.20)
   measure_sr: false     # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
-  sr_task_sets: 1       # measure_sr: task sets per checkpoint (set k: evaluate.seed + 1000 k); one 200-episode set ranks close checkpoints poorly (two sets agree at Spearman 0.54-0.86)
+  sr_task_sets: 1       # measure_sr: task sets per checkpoint (set k: evaluate.seed + 1000 k); one 200-episode set ranks close checkpoints poorly (two sets agree at Spearman 0.54-0.86; three sets, thumbnails: Spearman 0.84 / 0.56 at training seeds 0 / 1, both picks the best)
   seed: 0
 
 evaluate:
