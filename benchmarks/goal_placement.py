@@ -91,8 +91,12 @@ def placement_with(overrides: dict):
     return Overridden
 
 
+PLACEMENT_KEYS = ("goal_candidates", "goal_thumbnail_weight", "goal_average_radius", "goal_average_temperature")
+
+
 def placement_overrides(items: list[str]) -> dict:
-    """["goal_average_radius=1.0", ...] -> validated MapConfig updates, or a one-line exit."""
+    """["goal_average_radius=1.0", ...] -> validated MapConfig updates, or a one-line exit. Only the
+    settings `MapLocalizer.place` reads: any other would change nothing in the fourth run."""
     from pydantic import ValidationError
 
     from minav_core.config import MapConfig
@@ -100,8 +104,9 @@ def placement_overrides(items: list[str]) -> dict:
     raw = {}
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep or key not in MapConfig.model_fields:
-            raise SystemExit(f"--place {item!r}: expected KEY=VALUE with KEY a map setting ({', '.join(MapConfig.model_fields)})")
+        if not sep or key not in PLACEMENT_KEYS:
+            raise SystemExit(f"--place {item!r}: expected KEY=VALUE with KEY a map setting of goal placement "
+                             f"({', '.join(PLACEMENT_KEYS)})")
         raw[key] = value
     try:
         return MapConfig(**raw).model_dump(include=set(raw))
