@@ -12,11 +12,14 @@ For N episodes with success S_i in {0, 1}:
   p_i is the path length the robot travelled, l*_i the shortest-path length.
 - mean time: mean T_i over successful episodes (NaN when none succeeded), as the paper's
   table reports the completion time of successes.
+- the Spearman ceiling of success rates measured over n episodes each (`spearman_ceiling`):
+  how well a ranker that knew every checkpoint's true rate would correlate with them.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import spearmanr
 
 
 def _as_arrays(success, value, reference) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -67,3 +70,21 @@ def path_length(xy: np.ndarray) -> np.ndarray:
     """Length of polylines xy [..., T, 2] (metres), summed over consecutive steps -> [...]."""
     xy = np.asarray(xy, dtype=np.float64)
     return np.linalg.norm(np.diff(xy, axis=-2), axis=-1).sum(axis=-1)
+
+
+def spearman_ceiling(rates, episodes: int, draws: int = 2000, seed: int = 0) -> float | None:
+    """The median Spearman correlation between success rates `rates` (one per checkpoint, each
+    measured over `episodes` episodes) and binomial redraws of them with as many episodes: what
+    a ranker that knew the true rates would score against rates measured this way, taking the
+    measured rates for the true ones. Close checkpoints measured over few episodes cap it well
+    below 1, so a ranking's Spearman reads against this, not against 1. The measured rates
+    spread wider than the true ones (they carry the noise), so it reads a little high. None
+    when undefined: under two checkpoints, or all rates equal."""
+    p = np.asarray(rates, dtype=np.float64).reshape(-1)
+    if p.size < 2 or np.ptp(p) == 0:
+        return None
+    if episodes < 1 or p.min() < 0 or p.max() > 1:
+        raise ValueError(f"spearman_ceiling needs rates in [0, 1] and at least one episode, got {p.tolist()} over {episodes}")
+    redraws = np.random.default_rng(seed).binomial(episodes, p, size=(draws, p.size)) / episodes
+    rho = [spearmanr(p, r).statistic if np.ptp(r) > 0 else np.nan for r in redraws]  # a constant redraw ranks nothing
+    return float(np.nanmedian(rho))

@@ -9,7 +9,9 @@ embedding shards, data/goals/) and params.fqe; the score is defined in minav_cor
 - plots/fqe_scores.png      FQE score per step, the selected one marked
 - metrics/fqe.json          selected_step, selected_fqe, checkpoints, fqe_seconds; with
                             fqe.measure_sr also spearman_fqe_sr (null when undefined: one
-                            checkpoint or a constant SR), sr_episodes (per checkpoint:
+                            checkpoint or a constant SR), spearman_sr_ceiling (what a
+                            ranker that knew the true rates would score against these:
+                            navmetrics.spearman_ceiling), sr_episodes (per checkpoint:
                             fqe.sr_task_sets task sets of evaluate's size), selected_sr,
                             best_sr, best_sr_step
 - plots/fqe_vs_sr.png       FQE score vs ground-truth SR per checkpoint (with fqe.measure_sr;
@@ -163,6 +165,7 @@ def main(params: Path = Path("params.yaml")) -> None:
         from scipy.stats import spearmanr
 
         from minav_core.evaluate import summarize
+        from minav_core.navmetrics import spearman_ceiling
 
         episodes = sr_episodes(params, dirs, p.fqe.sr_task_sets)
         rows = [summarize(episodes[d.name]) for d in dirs]
@@ -172,8 +175,9 @@ def main(params: Path = Path("params.yaml")) -> None:
         # Undefined (null) with one checkpoint or when every checkpoint has the same SR.
         defined = len(dirs) > 1 and np.ptp(sr) > 0 and np.ptp(table["fqe_score"]) > 0
         rho = float(spearmanr(table["fqe_score"], sr).statistic) if defined else None
-        metrics |= {"spearman_fqe_sr": rho, "sr_episodes": len(episodes[dirs[0].name]), "selected_sr": float(sr[best]),
-                    "best_sr": float(sr.max()), "best_sr_step": int(steps[int(np.argmax(sr))])}
+        n_episodes = len(episodes[dirs[0].name])
+        metrics |= {"spearman_fqe_sr": rho, "spearman_sr_ceiling": spearman_ceiling(sr, n_episodes), "sr_episodes": n_episodes,
+                    "selected_sr": float(sr[best]), "best_sr": float(sr.max()), "best_sr_step": int(steps[int(np.argmax(sr))])}
         _plot_fqe_vs_sr(table, best, rho)
     else:
         _plot_sr_not_measured()
@@ -189,7 +193,8 @@ def main(params: Path = Path("params.yaml")) -> None:
     if p.fqe.measure_sr:
         rho = metrics["spearman_fqe_sr"]
         extra = (f"; SR {metrics['selected_sr']:.0%} (best {metrics['best_sr']:.0%} at step {metrics['best_sr_step']}), "
-                 f"Spearman FQE-SR {'undefined' if rho is None else f'{rho:.2f}'}")
+                 f"Spearman FQE-SR {'undefined' if rho is None else f'{rho:.2f}'}"
+                 + ("" if metrics["spearman_sr_ceiling"] is None else f" (ceiling {metrics['spearman_sr_ceiling']:.2f})"))
     print(f"fqe-select: {len(dirs)} checkpoints scored in {result.seconds:.1f} s; selected step {steps[best]} "
           f"(FQE {result.scores[best]:.4f}) -> {SELECTED}{extra}")
 

@@ -51,6 +51,24 @@ def test_path_length_of_polylines():
     np.testing.assert_allclose(navmetrics.path_length(xy), [6.0, 0.0])
 
 
+def test_spearman_ceiling_is_one_for_rates_far_apart_and_low_for_close_ones():
+    far = [0.1, 0.3, 0.5, 0.7, 0.9]  # 20 points apart, 600 episodes: a redraw never swaps two
+    assert navmetrics.spearman_ceiling(far, 600) == pytest.approx(1.0)
+    close = [0.860, 0.865, 0.870, 0.875, 0.880, 0.885, 0.890, 0.895]  # 0.5 points apart, SE ~2.3 at 200
+    few, many = navmetrics.spearman_ceiling(close, 200), navmetrics.spearman_ceiling(close, 100_000)
+    assert few < 0.6 < 0.95 < many  # more episodes per checkpoint raise the ceiling toward 1
+    assert navmetrics.spearman_ceiling(close, 200, seed=3) == pytest.approx(few, abs=0.1)  # a median, not one draw
+
+
+def test_spearman_ceiling_is_undefined_without_a_ranking_and_refuses_non_rates():
+    assert navmetrics.spearman_ceiling([0.5], 200) is None
+    assert navmetrics.spearman_ceiling([0.4, 0.4, 0.4], 200) is None
+    with pytest.raises(ValueError, match="rates in \\[0, 1\\]"):
+        navmetrics.spearman_ceiling([0.5, 1.5], 200)
+    with pytest.raises(ValueError, match="at least one episode"):
+        navmetrics.spearman_ceiling([0.2, 0.5], 0)
+
+
 # ---------------------------------------------------------------- measured episodes
 @pytest.fixture(scope="module")
 def room():

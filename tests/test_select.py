@@ -279,3 +279,28 @@ def test_measure_sr_task_sets_shift_only_the_evaluation_seed(corridor, tmp_path)
     base, second = load_params(params), load_params(fqe_select.task_set_params(params, 2, tmp_path))
     assert second.evaluate.seed == base.evaluate.seed + 2 * fqe_select.TASK_SET_STRIDE
     assert second.model_copy(update={"evaluate": base.evaluate}) == base
+
+
+def test_measured_success_rates_give_the_ranking_and_its_ceiling(corridor, monkeypatch):
+    """With fqe.measure_sr the metrics carry the Spearman of FQE against the checkpoints' success
+    rates and the ceiling of such a ranking at that many episodes (navmetrics.spearman_ceiling).
+    The corridor has no simulator: each checkpoint's episodes are given (successes 2, 5, 8 of 10)."""
+    import pandas as pd
+
+    from minav_core.navmetrics import spearman_ceiling
+
+    raw = yaml.safe_load((corridor / "params.yaml").read_text())
+    raw["fqe"]["measure_sr"] = True
+    (corridor / "params.yaml").write_text(yaml.safe_dump(raw))
+
+    def episodes(params, dirs, task_sets):
+        one = lambda k: pd.DataFrame({"success": [1] * k + [0] * (10 - k), "time_s": 5.0, "ref_time_s": 4.0,  # noqa: E731
+                                      "path_m": 2.0, "shortest_m": 2.0, "proxy_success": 0, "agree": 1.0})
+        return {d.name: one(k) for d, k in zip(dirs, (2, 5, 8))}
+
+    monkeypatch.setattr(fqe_select, "sr_episodes", episodes)
+    fqe_select.main(corridor / "params.yaml")
+    metrics = json.loads((corridor / "metrics/fqe.json").read_text())
+    assert metrics["sr_episodes"] == 10 and metrics["best_sr_step"] == STEPS[2]
+    assert metrics["spearman_sr_ceiling"] == pytest.approx(spearman_ceiling([0.2, 0.5, 0.8], 10))
+    assert -1 <= metrics["spearman_fqe_sr"] <= 1
