@@ -51,7 +51,10 @@ actor: FQE targets for the chosen policy need the checkpoint critic on every can
 every s' (257 critic rows per target: about 0.5 s per batch of 128 on this CPU, where a
 whole FQE step takes 4 ms), while the actor's costs one forward. The ranking is of
 checkpoints, not of the choice rule, and fqe.measure_sr reports how well it ranks the
-shipped policies' true success rates. Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
+shipped policies' true success rates (measured: the actors' own success rates rank the
+choice's at 0.85, and fits whose targets follow the choice among 16 candidates, ten times the
+cost, ranked training seed 1's checkpoints at 0.62 against 0.56: README "Why FQE ranks
+training seed 1's checkpoints at 0.56"). Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
 """
 
 from __future__ import annotations
