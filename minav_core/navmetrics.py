@@ -1,4 +1,4 @@
-"""Navigation metrics over a set of episodes (numpy only).
+"""Navigation metrics over a set of episodes (numpy; scipy for the rank correlation).
 
 For N episodes with success S_i in {0, 1}:
 - success rate  SR  = mean S_i

@@ -49,6 +49,7 @@ COLUMNS = [  # (header, metrics file, key, format)
     ("selected step", "metrics/fqe.json", "selected_step", "{:.0f}"),
     ("best checkpoint SR", "metrics/fqe.json", "best_sr", "{:.1%}"),  # only with fqe.measure_sr
     ("Spearman FQE-SR", "metrics/fqe.json", "spearman_fqe_sr", "{:.2f}"),
+    ("Spearman ceiling", "metrics/fqe.json", "spearman_sr_ceiling", "{:.2f}"),  # what a ranker knowing the true rates would score
     ("frames", "metrics/collect.json", "frames", "{:.0f}"),
 ]
 # eval.json carries the tasks' mean shortest path since T* became the robot's geodesic
