@@ -154,7 +154,7 @@ fqe:
   layers: 2
   lr: 0.001
   tau: 0.3              # fast FQE target: values must propagate in few steps
-  members: 8            # independent FQE fits side by side (own init, batches, target), scores averaged (s29 checkpoints, Spearman vs 600-episode SRs: 0.92 / 0.85 at fqe.seed 0 / 1 against 0.61 / 0.87 for one)
+  members: 16          # independent FQE fits side by side (own init, batches, target), scores averaged (Spearman vs 600-episode SRs at fqe.seed 0 / 1: training seed 0 0.93 / 0.96, seed 1 0.64 / 0.77, seed 2 0.56 / 0.21, against 0.84 / 0.84, 0.56 / 0.45, 0.22 / - for 8; half the FQE steps/s: benchmarks/bench_fqe.py)
   start_states: 512     # scored start states: episode-start frames
   eval_goals: 64        # scored goals: uniform from the valid goal set
   future_goals: 0.5     # fitting goals: this share from the transition's geometric future (as the trainer's critic), the rest uniform (complex rung 1, 25 episodes per checkpoint: Spearman 0.72 vs -0.33 all uniform; standard, 200: 0.84 vs 0.20)

@@ -255,7 +255,7 @@ class FQEConfig(Section):
     layers: int = Field(2, ge=1, le=8)  # FQE critic hidden layers
     lr: float = Field(1e-3, gt=0)  # Adam learning rate of the FQE critic
     tau: float = Field(0.3, gt=0, le=1)  # Polyak rate of the FQE target (fast: values must propagate in few steps)
-    members: int = Field(8, ge=1, le=32)  # independent FQE fits side by side (own init, batches, target); the score averages them
+    members: int = Field(16, ge=1, le=32)  # independent FQE fits side by side (own init, batches, target); the score averages them
     start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
     eval_goals: int = Field(64, ge=1)  # scored goals: drawn uniformly from the valid goal set
     future_goals: float = Field(0.5, ge=0, le=1)  # share of fitting goals from the transition's geometric future (train.geom_p), the rest uniform over G; the score's goals stay uniform
