@@ -11,7 +11,9 @@ episode for the noise.
 
 Per step t: frame t and pose t are recorded, then noise action t is sent, and the command
 actually executed after the collision guard (normalized to [-1, 1]^3) is recorded as
-action t. Frames stream into the shard's temporary store while they are rendered
+action t, and the wheel odometer's reading of that step (sim/odometer.py, seeded by
+odometer.seed and the shard seed) as odometry t: the motion from frame t to frame t + 1
+in frame t's axes. Frames stream into the shard's temporary store while they are rendered
 (`store.stream_trajectory_shard`); it is renamed into place only when complete.
 """
 
@@ -34,6 +36,7 @@ class Exploration:
     actions: np.ndarray  # float32 [N, 3] executed commands in [-1, 1]
     pose: np.ndarray  # float32 [N, 3] (x, y, yaw) at each frame
     episode_ends: np.ndarray  # int64 [E], cumulative
+    odometry: np.ndarray | None = None  # float32 [N, 3] the odometer's (dx, dy, dyaw) from frame t to t + 1
 
 
 def shard_steps(minutes: float, control_hz: float) -> int:
@@ -55,9 +58,10 @@ def episode_noise(collect_cfg, seed: int, n_steps: int) -> tuple[np.random.Gener
     return np.random.default_rng(pose_seq), noises
 
 
-def drive(robot, noise: np.ndarray, frames: np.ndarray | None, actions: np.ndarray, pose: np.ndarray | None) -> None:
+def drive(robot, noise: np.ndarray, frames: np.ndarray | None, actions: np.ndarray, pose: np.ndarray | None,
+          odometry: np.ndarray | None = None) -> None:
     """One episode on any `Robot`: per step record frame t and pose t, send command t, step, record the
-    executed action t. `frames` / `pose` may be None (not recorded)."""
+    executed action t and the odometry of the step. `frames` / `pose` / `odometry` may be None (not recorded)."""
     for t, command in enumerate(noise):
         if frames is not None:
             frames[t] = robot.observe()
@@ -66,12 +70,15 @@ def drive(robot, noise: np.ndarray, frames: np.ndarray | None, actions: np.ndarr
         robot.send(command)
         robot.step()
         actions[t] = robot.executed
+        if odometry is not None:
+            odometry[t] = robot.odometry
 
 
 def explore(world, robot_cfg, camera_cfg, collect_cfg, seed: int, n_steps: int, *, with_frames: bool = True,
-            progress: Callable[[int], None] | None = None, frame_sink=None) -> Exploration:
-    """Noise-driven episodes in the simulator for `n_steps` policy steps, each from a random free pose;
-    frames are rendered only if asked. With `frame_sink` (e.g. `store.FrameStream`) each episode's
+            progress: Callable[[int], None] | None = None, frame_sink=None, odometer=None) -> Exploration:
+    """Noise-driven episodes in the simulator for `n_steps` policy steps, from a random free pose
+    (each, or only the first: collect_cfg.episode_start), read by the wheel odometer of `odometer`
+    (an OdometerConfig; None: exact wheel motion); frames are rendered only if asked. With `frame_sink` (e.g. `store.FrameStream`) each episode's
     frames are appended to it instead of being kept in memory (then `Exploration.frames` is None)."""
     from .sim.robot import SimRobot  # mujoco only where the simulator is used
 
@@ -84,18 +91,23 @@ def explore(world, robot_cfg, camera_cfg, collect_cfg, seed: int, n_steps: int, 
               if with_frames or frame_sink is not None else None)
     actions = np.empty((n_steps, 3), dtype=np.float32)
     pose = np.empty((n_steps, 3), dtype=np.float32)
-    with SimRobot(world, robot_cfg, camera_cfg) as robot:
+    odometry = np.empty((n_steps, 3), dtype=np.float32)
+    if odometer is None:
+        from .config import OdometerConfig
+
+        odometer = OdometerConfig(error_scale=0.0)
+    with SimRobot(world, robot_cfg, camera_cfg, odometer=odometer, odometer_seed=[odometer.seed, seed]) as robot:
         for k, (noise, begin, end, start_pose) in enumerate(zip(noises, ends - lengths, ends, start_poses)):
             if k == 0 or collect_cfg.episode_start == "random":
                 robot.reset(start_pose)
             episode_frames = None if frames is None else (
                 frames[:len(noise)] if frame_sink is not None else frames[begin:end])
-            drive(robot, noise, episode_frames, actions[begin:end], pose[begin:end])
+            drive(robot, noise, episode_frames, actions[begin:end], pose[begin:end], odometry[begin:end])
             if frame_sink is not None:
                 frame_sink.append(episode_frames)
             if progress is not None:
                 progress(len(noise))
-    return Exploration(None if frame_sink is not None else frames, actions, pose, ends)
+    return Exploration(None if frame_sink is not None else frames, actions, pose, ends, odometry)
 
 
 def package_version() -> str:
@@ -126,6 +138,7 @@ def shard_attrs(world, params, shard) -> dict:
                   "ou_sigma": col.ou_sigma},
         "episode_steps": col.episode_steps,
         "episode_start": col.episode_start,
+        "odometer": {"kind": "sim-wheel", **params.odometer.model_dump()},
         "minutes": shard.minutes,
         "image_size": [cam.height, cam.width],
         "package_version": package_version(),
@@ -142,6 +155,6 @@ def collect_shard(path: str | Path, params, shard, progress: Callable[[int], Non
     cam = params.camera
     with stream_trajectory_shard(path, n_steps, cam.height, cam.width, params.collect.frame_chunk) as out:
         data = explore(world, params.robot, cam, params.collect, shard.seed, n_steps, progress=progress,
-                       frame_sink=out.frames)
-        out.finish(data.actions, data.episode_ends, data.pose, shard_attrs(world, params, shard))
+                       frame_sink=out.frames, odometer=params.odometer)
+        out.finish(data.actions, data.episode_ends, data.pose, shard_attrs(world, params, shard), odometry=data.odometry)
     return data

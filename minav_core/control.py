@@ -4,9 +4,10 @@ Action mapping: a = [a_x, a_y, a_z] in [-1, 1]^3 means vx = (a_x + 1) / 2 * vx_m
 vy = a_y * vy_max, wz = a_z * w_max (a_x = -1 stops).
 Smoothing: the policy-rate command is upsampled to smooth_hz by a first-order filter,
 v <- v + alpha * (command - v), alpha = 1 - exp(-1 / (smooth_hz * smooth_tau)).
-Collision guard: when the nearest obstacle ahead (from the body centre, in the guard fan)
-is closer than guard_distance + radius, forward motion stops: the command's vx becomes 0
-and the smoothed vx is zeroed (a hard stop, as a LiDAR safety layer does).
+Collision guard: when the nearest obstacle in the direction of the commanded translation
+(from the body centre, in the guard fan around it: `motion_direction`) is closer than
+guard_distance + radius, translation stops: the command's vx and vy become 0 and the
+smoothed ones are zeroed (a hard stop, as a LiDAR safety layer does); turning goes on.
 """
 
 from __future__ import annotations
@@ -41,12 +42,12 @@ def step_timing(robot_cfg) -> tuple[int, int]:
 
 
 def guard_limit(robot_cfg) -> float:
-    """Distance from the body centre below which the guard stops forward motion, metres."""
+    """Distance from the body centre below which the guard stops translation, metres."""
     return robot_cfg.guard_distance + robot_cfg.radius
 
 
 class VelocitySmoother:
-    """The smoothing filter of n robots, with the guard's hard stop on forward motion."""
+    """The smoothing filter of n robots, with the guard's hard stop on translation."""
 
     def __init__(self, robot_cfg, n: int = 1):
         self.robot_cfg = robot_cfg
@@ -57,11 +58,13 @@ class VelocitySmoother:
     def reset(self) -> None:
         self.v[:] = 0.0
 
-    def guard(self, command: np.ndarray, nearest: np.ndarray) -> np.ndarray:
-        """Stop forward motion in place where the nearest obstacle ahead [n] is too close; -> blocked bool [n]."""
+    def guard(self, command: np.ndarray, nearest: np.ndarray, forward_only: bool = False) -> np.ndarray:
+        """Stop translation in place where the nearest obstacle in its direction [n] is too close
+        (forward_only: a sensor that sees only ahead, which stops vx alone); -> blocked bool [n]."""
         blocked = np.asarray(nearest, dtype=float).reshape(-1) < guard_limit(self.robot_cfg)
-        command[blocked, 0] = 0.0
-        self.v[blocked, 0] = 0.0
+        axes = slice(0, 1) if forward_only else slice(0, 2)
+        command[blocked, axes] = 0.0
+        self.v[blocked, axes] = 0.0
         return blocked
 
     def advance(self, command: np.ndarray, ticks: int) -> np.ndarray:
@@ -72,3 +75,9 @@ class VelocitySmoother:
         ramp = command[:, None] + (self.v - command)[:, None] * decay[None, :, None]
         self.v = ramp[:, -1].copy()
         return ramp
+
+
+def motion_direction(command: np.ndarray) -> np.ndarray:
+    """The commanded translation's direction [n] from the heading, rad (0 when it does not translate)."""
+    moving = np.hypot(command[:, 0], command[:, 1]) > 1e-9
+    return np.where(moving, np.arctan2(command[:, 1], command[:, 0]), 0.0)

@@ -52,6 +52,7 @@ class OfflineData:
     thumbs: torch.Tensor | None = None  # map mode: [N, T] the frames' thumbnails (placing goal images), None if the map has none
     encoder: dict = field(default_factory=dict)  # encoder info dict
     shards: list[str] = field(default_factory=list)
+    odometry: torch.Tensor | None = None  # [N, 3] the robot's (dx, dy, dyaw) from frame t to t + 1 (None: a shard has none)
 
     @property
     def n_frames(self) -> int:
@@ -69,6 +70,7 @@ class OfflineData:
         move = lambda t: None if t is None else t.to(device)  # noqa: E731
         return replace(self, feat=move(self.feat), actions=move(self.actions), ep_start=move(self.ep_start),
                        ep_end=move(self.ep_end), track_end=move(self.track_end), goal_index=move(self.goal_index), pose=move(self.pose),
+                       odometry=move(self.odometry),
                        center=move(self.center), bank=move(self.bank), thumbs=move(self.thumbs))
 
 
@@ -145,7 +147,7 @@ def keep_frames(data: OfflineData, keep: torch.Tensor) -> OfflineData:
     sub = lambda t: None if t is None else t[keep]  # noqa: E731
     goals = data.goal_index[keep[data.goal_index]]
     return replace(data, feat=data.feat[keep], actions=data.actions[keep], ep_start=new[data.ep_start[keep]],
-                   ep_end=new[data.ep_end[keep]], track_end=new[data.track_end[keep]], goal_index=new[goals], pose=sub(data.pose), bank=sub(data.bank),
+                   ep_end=new[data.ep_end[keep]], track_end=new[data.track_end[keep]], goal_index=new[goals], pose=sub(data.pose), odometry=sub(data.odometry), bank=sub(data.bank),
                    thumbs=sub(data.thumbs))
 
 
@@ -155,7 +157,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
     root = Path(root)
     names = params.shard_names()
     need_pose = cfg.mode == "state" or cfg.reward == "ground_truth"
-    actions, starts, ends, tracks, poses, embs = [], [], [], [], [], []
+    actions, starts, ends, tracks, poses, odometry, embs = [], [], [], [], [], [], []
     encoder_attrs: dict = {}
     offset = 0
     for name in names:
@@ -177,10 +179,12 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         ends.append(e)
         tracks.append(np.full(n, offset + n - 1) if traj.attrs.get("episode_start") == "continue" else e)
         poses.append(traj.pose)
+        odometry.append(traj.odometry)
         offset += n
 
     goal_index, center, stats = _read_goals(root, offset)
     pose = np.concatenate(poses) if all(p is not None for p in poses) else None
+    odometry = np.concatenate(odometry) if all(z is not None for z in odometry) else None
     center_t, state_norm, bank, mapped, thumbs = None, None, None, None, None
     if cfg.mode in ("image", "map"):
         emb = np.concatenate(embs)
@@ -203,6 +207,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         track_end=torch.from_numpy(np.concatenate(tracks)),
         goal_index=torch.from_numpy(goal_index),
         pose=None if pose is None else torch.from_numpy(pose),
+        odometry=None if odometry is None else torch.from_numpy(odometry),
         reward_threshold=float(stats["reward_threshold"]),
         success_threshold=float(stats["success_threshold"]),
         mode=cfg.mode,

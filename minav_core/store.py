@@ -125,7 +125,9 @@ def _read(arr: zarr.Array, path: Path, name: str) -> np.ndarray:
 @dataclass
 class TrajectoryShard:
     """frames uint8 [N,H,W,3]; actions float32 [N,3] in [-1,1]; episode_ends int64 [E] cumulative;
-    pose float32 [N,3] (x, y, yaw) or None for real robots; attrs: free-form description."""
+    pose float32 [N,3] (x, y, yaw) or None for real robots (ground truth: measuring only);
+    odometry float32 [N,3] the robot's own (dx, dy, dyaw) from frame t to t + 1 in frame t's
+    axes, or None where it recorded none; attrs: free-form description."""
 
     path: Path
     frames: zarr.Array  # lazy: frames are large
@@ -133,23 +135,28 @@ class TrajectoryShard:
     episode_ends: np.ndarray
     pose: np.ndarray | None
     attrs: dict
+    odometry: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.actions.shape[0])
 
 
+def _optional(arrays: dict, **optional: np.ndarray | None) -> dict:
+    """arrays with the optional float32 [N, 3] ones (pose, odometry) that are given."""
+    return arrays | {k: np.asarray(v, dtype=np.float32) for k, v in optional.items() if v is not None}
+
+
 def write_trajectory_shard(path: str | Path, frames: np.ndarray, actions: np.ndarray,
                            episode_ends: np.ndarray, pose: np.ndarray | None, attrs: dict,
-                           chunk_rows: int = 256) -> Path:
+                           chunk_rows: int = 256, odometry: np.ndarray | None = None) -> Path:
     path = Path(path)
-    arrays = {
+    arrays = _optional({
         "frames": np.asarray(frames, dtype=np.uint8),
         "actions": np.asarray(actions, dtype=np.float32),
         "episode_ends": np.asarray(episode_ends, dtype=np.int64),
-    }
-    if pose is not None:
-        arrays["pose"] = np.asarray(pose, dtype=np.float32)
-    _check_trajectory(path, arrays["frames"].shape, arrays["actions"], arrays["episode_ends"], arrays.get("pose"))
+    }, pose=pose, odometry=odometry)
+    _check_trajectory(path, arrays["frames"].shape, arrays["actions"], arrays["episode_ends"], arrays.get("pose"),
+                      arrays.get("odometry"))
     with atomic_dir(path) as tmp:
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         write_arrays(group, arrays, chunk_rows)
@@ -168,13 +175,13 @@ class TrajectoryStream:
         self.frames = FrameStream(frames, min(chunk_rows, n))
         self._chunk_rows = chunk_rows
 
-    def finish(self, actions: np.ndarray, episode_ends: np.ndarray, pose: np.ndarray | None, attrs: dict) -> None:
+    def finish(self, actions: np.ndarray, episode_ends: np.ndarray, pose: np.ndarray | None, attrs: dict,
+               odometry: np.ndarray | None = None) -> None:
         written = self.frames.close()
-        arrays = {"actions": np.asarray(actions, np.float32), "episode_ends": np.asarray(episode_ends, np.int64)}
-        if pose is not None:
-            arrays["pose"] = np.asarray(pose, np.float32)
+        arrays = _optional({"actions": np.asarray(actions, np.float32), "episode_ends": np.asarray(episode_ends, np.int64)},
+                           pose=pose, odometry=odometry)
         _check_trajectory(self.path, (written,) + self.group["frames"].shape[1:], arrays["actions"],
-                          arrays["episode_ends"], arrays.get("pose"))
+                          arrays["episode_ends"], arrays.get("pose"), arrays.get("odometry"))
         if written != self.n:
             raise StoreError(f"{self.path}: {written} frames streamed, {self.n} announced")
         write_arrays(self.group, arrays, self._chunk_rows)
@@ -194,14 +201,17 @@ def stream_trajectory_shard(path: str | Path, n: int, height: int, width: int,
 
 
 def _check_trajectory(path: Path, frame_shape: tuple, actions: np.ndarray, ends: np.ndarray,
-                      pose: np.ndarray | None) -> None:
+                      pose: np.ndarray | None, odometry: np.ndarray | None = None) -> None:
     n = frame_shape[0]
     if len(frame_shape) != 4 or frame_shape[3] != 3:
         raise StoreError(f"{path}: frames must be [N,H,W,3], got {list(frame_shape)}")
     if actions.shape != (n, 3):
         raise StoreError(f"{path}: actions must be [{n},3], got {list(actions.shape)}")
-    if pose is not None and pose.shape != (n, 3):
-        raise StoreError(f"{path}: pose must be [{n},3], got {list(pose.shape)}")
+    for name, arr in (("pose", pose), ("odometry", odometry)):
+        if arr is not None and arr.shape != (n, 3):
+            raise StoreError(f"{path}: {name} must be [{n},3], got {list(arr.shape)}")
+    if odometry is not None and not np.isfinite(odometry).all():
+        raise StoreError(f"{path}: odometry holds non-finite values")
     if ends.ndim != 1 or ends.size == 0 or ends[-1] != n or np.any(np.diff(ends) <= 0) or ends[0] <= 0:
         raise StoreError(f"{path}: episode_ends must be increasing cumulative ends finishing at N={n}")
 
@@ -212,9 +222,10 @@ def open_trajectory_shard(path: str | Path) -> TrajectoryShard:
     frames = _require(group, path, "frames", "uint8", 4)
     actions = _read(_require(group, path, "actions", "float32", 2), path, "actions")
     ends = _read(_require(group, path, "episode_ends", "int64", 1), path, "episode_ends")
-    pose = _read(_require(group, path, "pose", "float32", 2), path, "pose") if "pose" in group else None
-    _check_trajectory(path, frames.shape, actions, ends, pose)
-    return TrajectoryShard(path, frames, actions, ends, pose, dict(group.attrs))
+    pose, odometry = (_read(_require(group, path, k, "float32", 2), path, k) if k in group else None
+                      for k in ("pose", "odometry"))
+    _check_trajectory(path, frames.shape, actions, ends, pose, odometry)
+    return TrajectoryShard(path, frames, actions, ends, pose, dict(group.attrs), odometry)
 
 
 def read_frames(shard: TrajectoryShard, start: int, stop: int) -> np.ndarray:

@@ -1,15 +1,15 @@
 """map: the pose-graph map of the recorded frames (minav_core/posegraph.py) -> data/map/.
 
 Reads data/traj, data/emb and data/goals: the loop closures compare the frames' centred
-embeddings, and the odometry is the simulated robot's odometer (each recorded step's motion
-read with map.odometry_noise, across episodes too where the robot drove on). Writes data/map/map.npz (poses [N, 3], the frames' map poses;
+embeddings, and the odometry is the shards' `odometry` array (the robot's own wheel odometry,
+across episodes too where the robot drove on); the true poses are never read but to measure. Writes data/map/map.npz (poses [N, 3], the frames' map poses;
 closures [C, 2]; thumbs [N, T], the frames' thumbnails from data/traj, which place goal images
 beside their embeddings: minav_core/thumbnails.py) and metrics/map.json: the closures and, as the simulator knows the true
 poses, the map's error after a rigid alignment (measured only: nothing downstream reads the
 true poses in map mode). Episodes that no chain of closures joins to the largest group are
 left out of the map (map.npz's `mapped`), and map mode trains and localizes on the others.
-Real-robot shards do not record odometry yet, so they cannot be mapped: the stage then
-writes data/map/off.json with the reason, and only map mode stops.
+Shards without odometry cannot be mapped: the stage then writes data/map/off.json with the
+reason, and only map mode stops.
 """
 
 from __future__ import annotations
@@ -52,15 +52,15 @@ def main(params: Path = Path("params.yaml")) -> None:
     cfg = p.map
     limit_threads(p)
     data = load_offline_data(p.model_copy(update={"train": p.train.model_copy(update={"mode": "image", "reward": "similarity"})}))
-    if data.pose is None:  # only map mode needs the map: the other modes train on without one
-        reason = "the shards carry no poses to read odometry from (real-robot shards do not record odometry yet)"
+    if data.odometry is None:  # only map mode needs the map: the other modes train on without one
+        reason = "a shard records no odometry array (re-collect it, or import it with its odometry)"
         with atomic_dir(MAP_DIR) as tmp:
             (tmp / OFF).write_text(json.dumps({"reason": reason}) + "\n")
         write_metrics(METRICS, {"frames": data.n_frames, "off": reason})
         print(f"map: off ({reason})", file=sys.stderr)
         return
     t0 = time.perf_counter()
-    odometry = posegraph.simulated_odometry(data.pose, data.track_end, cfg.odometry_noise, cfg.seed)
+    odometry = data.odometry[posegraph.odometry_steps(data.track_end)].double()
     graph = posegraph.build_map(data.feat, data.ep_start, data.ep_end, odometry, cfg, data.track_end)
     seconds = time.perf_counter() - t0
     thumbs = frame_thumbnails(p.shard_names(), cfg.thumbnail_size)
@@ -68,16 +68,19 @@ def main(params: Path = Path("params.yaml")) -> None:
         tmp.mkdir(parents=True, exist_ok=True)
         np.savez(tmp / "map.npz", poses=graph.poses.float().numpy(), closures=graph.closures.numpy(),
                  mapped=graph.mapped.numpy(), thumbs=thumbs.half().numpy())
-    err = posegraph.aligned_errors(graph.poses[graph.mapped], data.pose[graph.mapped])
     pair = graph.closures
-    closure_m = (data.pose[pair[:, 0], :2] - data.pose[pair[:, 1], :2]).double().norm(dim=1)
     metrics = {"frames": data.n_frames, "episodes": data.n_episodes, "closures": int(pair.shape[0]),
                "unplaced_episodes": graph.unplaced_episodes, "mapped_frames": int(graph.mapped.sum()),
-               "map_seconds": round(seconds, 2),
-               "closure_true_distance_median_m": float(closure_m.median()) if len(closure_m) else None,
-               "closures_over_1m": float((closure_m > 1).double().mean()) if len(closure_m) else None,
-               "map_error_median_m": float(err.median()), "map_error_p90_m": float(err.quantile(0.9))}
+               "map_seconds": round(seconds, 2)}
+    if data.pose is not None:  # the simulator's truth measures the map (nothing downstream reads it)
+        err = posegraph.aligned_errors(graph.poses[graph.mapped], data.pose[graph.mapped])
+        closure_m = (data.pose[pair[:, 0], :2] - data.pose[pair[:, 1], :2]).double().norm(dim=1)
+        metrics |= {"closure_true_distance_median_m": float(closure_m.median()) if len(closure_m) else None,
+                    "closures_over_1m": float((closure_m > 1).double().mean()) if len(closure_m) else None,
+                    "map_error_median_m": float(err.median()), "map_error_p90_m": float(err.quantile(0.9))}
     write_metrics(METRICS, metrics)
+    error = (f"; map error median {metrics['map_error_median_m']:.2f} m, p90 {metrics['map_error_p90_m']:.2f} m "
+             "(true poses measure only)") if "map_error_median_m" in metrics else ""
     print(f"map: {data.n_frames} frames, {pair.shape[0]} loop closures; {graph.unplaced_episodes} episodes no closure joins "
-          f"to the map (left out: train and the localizer use {metrics['mapped_frames']} frames); {seconds:.0f} s; map error median {metrics['map_error_median_m']:.2f} m, p90 {metrics['map_error_p90_m']:.2f} m "
-          "(true poses measure only)", file=sys.stderr)
+          f"to the map (left out: train and the localizer use {metrics['mapped_frames']} frames); {seconds:.0f} s{error}",
+          file=sys.stderr)

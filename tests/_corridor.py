@@ -47,8 +47,11 @@ def write_corridor(root: Path, shards: dict[str, int], length: int = 100, seed: 
     for name, episodes in shards.items():
         x, actions, ends = rollout(rng, episodes, length)
         pose = np.stack([x * METRES, np.zeros_like(x), np.zeros_like(x)], axis=1)
+        odometry = np.zeros_like(pose)  # its exact motion to the next frame (heading +x throughout)
+        odometry[:-1, 0] = np.diff(pose[:, 0])
         frames = np.zeros((len(x), 1, 1, 3), np.uint8)
-        store.write_trajectory_shard(root / f"data/traj/{name}.zarr", frames, actions, ends, pose, {"world": "corridor"})
+        store.write_trajectory_shard(root / f"data/traj/{name}.zarr", frames, actions, ends, pose, {"world": "corridor"},
+                                     odometry=odometry)
         store.write_embedding_shard(root / f"data/emb/{name}.zarr", features(x), np.ones(len(x), np.float32),
                                     {"id": "corridor-bumps", "dim": len(CENTRES)})
         xs.append(x)

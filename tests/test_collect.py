@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import torch
 import pytest
 import yaml
 
@@ -10,6 +11,7 @@ from minav_core.collect import collect_shard, episode_lengths, explore
 from minav_core.config import load_params
 from minav_core.coverage import coverage_metrics, normalized_entropy
 from minav_core.noise import make_noise
+from minav_core.posegraph import relative_pose
 from minav_core.sim.world import World
 from minav_core.store import open_trajectory_shard
 
@@ -76,16 +78,20 @@ def test_collect_shard_layout_round_trip_and_determinism(params, tmp_path):
     assert shard.pose.dtype == np.float32 and shard.pose.shape == (60, 3)
     world = World.from_config(params.world)
     assert world.is_free(shard.pose[:, :2].astype(float), 0.1).all()
-    # episodes restart at new poses; within an episode the robot moves continuously
+    # the robot drives on across its episodes: it moves continuously
     step = np.linalg.norm(np.diff(shard.pose[:, :2], axis=0), axis=1)
-    inside = np.ones(59, dtype=bool)
-    inside[shard.episode_ends[:-1] - 1] = False
-    assert step[inside].max() <= params.robot.vx_max / params.robot.control_hz * 1.2 + 1e-6
+    assert step.max() <= params.robot.vx_max / params.robot.control_hz * 1.2 + 1e-6
+    # the wheel odometer's readings: each step's motion to the next frame, in its axes, with its errors
+    assert shard.odometry.dtype == np.float32 and shard.odometry.shape == (60, 3)
+    true = relative_pose(torch.from_numpy(shard.pose[:-1]).double(), torch.from_numpy(shard.pose[1:]).double()).numpy()
+    moved = np.abs(true[:, 0]) > 0.05
+    assert np.median(np.abs(shard.odometry[:-1, 0][moved] / true[moved, 0] - 1)) < 0.15
+    assert not np.allclose(shard.odometry[:-1], true, atol=1e-3)
     a = shard.attrs
     for key in ("world", "robot", "camera", "control_hz", "action_ranges", "noise", "image_size",
                 "package_version", "episode_steps"):
         assert key in a
-    assert a["episode_start"] == "random"
+    assert a["episode_start"] == "continue" and a["odometer"]["kind"] == "sim-wheel"
     assert a["noise"] == {"kind": "pink_uniform", "seed": 3, "beta": 1.0, "ou_theta": 0.15, "ou_sigma": 0.3}
     assert a["image_size"] == [32, 32] and a["action_ranges"]["vx"] == [0.0, params.robot.vx_max]
     assert a["world"]["name"] == "standard" and len(a["world"]["map"]) == 10
@@ -100,9 +106,9 @@ def test_collect_shard_layout_round_trip_and_determinism(params, tmp_path):
 def test_continuing_episodes_drive_on_from_where_the_last_ended(params):
     world = World.from_config(params.world)
     steps = params.robot.vx_max / params.robot.control_hz * 1.2 + 1e-6
-    on = params.collect.model_copy(update={"episode_start": "continue"})
-    reset = explore(world, params.robot, params.camera, params.collect, 3, 75, with_frames=False)
-    drove = explore(world, params.robot, params.camera, on, 3, 75, with_frames=False)
+    off = params.collect.model_copy(update={"episode_start": "random"})
+    reset = explore(world, params.robot, params.camera, off, 3, 75, with_frames=False)
+    drove = explore(world, params.robot, params.camera, params.collect, 3, 75, with_frames=False)
     np.testing.assert_array_equal(drove.episode_ends, reset.episode_ends)
     np.testing.assert_array_equal(drove.pose[:25], reset.pose[:25])  # the same first episode
     jumps = lambda d: np.linalg.norm(d.pose[d.episode_ends[:-1], :2] - d.pose[d.episode_ends[:-1] - 1, :2], axis=1)  # noqa: E731

@@ -30,19 +30,19 @@ def test_the_map_stage_maps_simulator_shards(tmp_path, monkeypatch):
     assert metrics["frames"] == 120 and metrics["map_error_median_m"] >= 0
 
 
-def test_shards_without_poses_get_no_map_and_map_mode_names_why(tmp_path, monkeypatch, capsys):
+def test_shards_without_odometry_get_no_map_and_map_mode_names_why(tmp_path, monkeypatch, capsys):
     params = write_corridor(tmp_path, {"s0": 2}, length=30)
     shard = store.open_trajectory_shard(tmp_path / "data/traj/s0.zarr")
     store.write_trajectory_shard(tmp_path / "data/traj/s0.zarr", np.asarray(shard.frames[:]), shard.actions,
-                                 shard.episode_ends, None, {"world": "corridor"})  # as a real robot's shard
+                                 shard.episode_ends, None, {"world": "corridor"})  # a robot's shard without odometry
     monkeypatch.chdir(tmp_path)
     map_stage.main(params)
-    assert "map: off (the shards carry no poses" in capsys.readouterr().err
-    assert json.loads((tmp_path / "metrics/map.json").read_text())["off"].startswith("the shards carry no poses")
+    assert "map: off (a shard records no odometry" in capsys.readouterr().err
+    assert json.loads((tmp_path / "metrics/map.json").read_text())["off"].startswith("a shard records no odometry")
     raw = yaml.safe_load(params.read_text())
     raw["train"] = {"mode": "map", "reward": "map"}
     params.write_text(yaml.safe_dump(raw))
-    with pytest.raises(DatasetError, match=r"data/map/map\.npz: the map stage built no map \(the shards carry no poses"):
+    with pytest.raises(DatasetError, match=r"data/map/map\.npz: the map stage built no map \(a shard records no odometry"):
         load_offline_data(load_params(params), tmp_path)
 
 

@@ -292,11 +292,23 @@ def test_guard_stops_forward_motion_before_the_wall(simple):
         assert robot.executed[0] == 1.0
 
 
-def test_walls_block_sideways_motion(simple):
+def test_guard_stops_sideways_motion_before_the_wall(simple):
     with SimRobot(simple, ROBOT, CAM) as robot:
         robot.reset([5.0, 8.0, 0.0])  # facing east, the north wall's face at y = 9 is to the left
         for _ in range(12):
-            robot.send([-1.0, 1.0, 0.0])  # full sway left; the guard only looks ahead
+            robot.send([-1.0, 1.0, 0.0])  # full sway left: the guard looks where the robot moves
+            robot.step()
+            assert robot.batch.data[0].ncon == 0  # never touches the wall
+        assert 9.0 - ROBOT.radius - ROBOT.guard_distance - ROBOT.vy_max / ROBOT.control_hz < robot.pose[1] < 9.0 - ROBOT.radius
+        assert robot.batch.guard_hits[0] and robot.executed[1] == 0.0  # the recorded action is the guarded one
+
+
+def test_walls_block_sideways_motion_without_a_guard(simple):
+    unguarded = RobotConfig(guard_distance=0.0)
+    with SimRobot(simple, unguarded, CAM) as robot:
+        robot.reset([5.0, 8.0, 0.0])
+        for _ in range(12):
+            robot.send([-1.0, 1.0, 0.0])
             robot.step()
             assert robot.pose[1] < 9.0 - ROBOT.radius + 0.02  # soft contact: at most 2 cm
         assert robot.pose[1] > 9.0 - ROBOT.radius - 0.05  # it did reach the wall

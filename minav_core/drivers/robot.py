@@ -62,7 +62,7 @@ class DriverRobot:
             self.clock.sleep_until(t)
             nearest = self._wait_for(self.ranges.nearest_ahead, "range reading")
             tick_command = command.copy()
-            hits += int(self.smoother.guard(tick_command, np.array([nearest]))[0])
+            hits += int(self.smoother.guard(tick_command, np.array([nearest]), forward_only=True)[0])  # it ranges ahead only
             v = self.smoother.advance(tick_command, 1)[0, 0]
             self.base.command(float(v[0]), float(v[1]), float(v[2]))
             guarded.append(tick_command[0])
@@ -75,6 +75,10 @@ class DriverRobot:
     @property
     def pose(self) -> None:
         return None  # a real robot has no ground-truth pose
+
+    @property
+    def odometry(self) -> None:
+        return None  # wheel odometry is not read from live drivers yet: map-mode policies refuse to run
 
     # ------------------------------------------------------------ helpers
     def stop(self) -> None:

@@ -5,10 +5,11 @@ robot frame it means vx = (a_x + 1) / 2 * vx_max in [0, vx_max] (a_x = -1 stops)
 vy = a_y * vy_max, wz = a_z * w_max (`action_to_velocity`).
 
 One step (1 / control_hz seconds):
-1. Collision guard: a fan of `guard_rays` MuJoCo rays over `guard_fov_deg` ahead, at body
-   height, skipping the robot's own geoms. If the nearest hit is closer than
-   guard_distance + radius, forward motion is stopped for this step: the command's vx
-   becomes 0 and the smoothed vx is zeroed (a hard stop, as a LiDAR safety layer does).
+1. Collision guard: a fan of `guard_rays` MuJoCo rays over `guard_fov_deg` around the
+   commanded translation's direction, at body height, skipping the robot's own geoms. If the
+   nearest hit is closer than guard_distance + radius, translation is stopped for this step:
+   the command's vx and vy become 0 and the smoothed ones are zeroed (a hard stop, as a
+   LiDAR safety layer does); turning goes on.
    The guard is never part of the observation. It runs once per step, so when
    vx_max / control_hz < guard_distance a straight drive stops before touching a wall;
    walls block the body physically in any case.
@@ -18,7 +19,7 @@ One step (1 / control_hz seconds):
    site transmission in the robot frame (surge, sway, yaw rate), stepped at physics_dt.
 
 Recorded action. `executed` is the command after the guard, normalized back to [-1, 1]^3:
-the sent action clipped to [-1, 1] with a_x = -1 wherever the guard stopped forward motion.
+the sent action clipped to [-1, 1] with a_x = -1 and a_y = 0 wherever the guard stopped translation.
 Frame t is observed (`observe`) before action t is applied (`step`).
 
 `SimBatch` holds n MjData on one MjModel and one mujoco.Renderer (batched evaluation);
@@ -34,7 +35,9 @@ from typing import Protocol, runtime_checkable
 import mujoco  # the package __init__ has chosen MUJOCO_GL by now
 import numpy as np
 
-from ..control import VelocitySmoother, action_to_velocity, guard_limit, step_timing, velocity_to_action  # noqa: F401 (re-exported)
+from ..control import (VelocitySmoother, action_to_velocity, guard_limit, motion_direction, step_timing,  # noqa: F401
+                       velocity_to_action)
+from .odometer import WheelOdometer, wheel_motion
 from .world import ROBOT_GROUP, SOLID_GROUP, World, robot_body_height
 
 
@@ -58,6 +61,11 @@ class Robot(Protocol):
     @property
     def executed(self) -> np.ndarray:
         """float32 [3]: the command the last step actually executed (after the guard), normalized."""
+
+    @property
+    def odometry(self) -> np.ndarray | None:
+        """The robot's own motion estimate over the last step (dx, dy, dyaw in the axes of the
+        pose before it), as its wheel odometry reports it; None where it has none."""
 
 
 class SimBatch:
@@ -89,6 +97,8 @@ class SimBatch:
         self._ray_geom = np.zeros(len(self._fan), dtype=np.int32)
         self._ray_dist = np.zeros(len(self._fan), dtype=np.float64)
         self.executed = np.zeros((n, 3), dtype=np.float32)
+        self.odometer: WheelOdometer | None = None  # set by the caller: the robots' wheel odometers
+        self.odometry = np.zeros((n, 3))  # their readings of the last step (zero without an odometer)
         self.guard_hits = np.zeros(n, dtype=bool)  # diagnostics: where the guard stopped the last step
         self._frames: np.ndarray | None = None  # render cache, cleared by step/reset ...
         self._rendered = np.zeros(n, dtype=bool)  # ... and which of its rows hold this step's frame
@@ -102,6 +112,7 @@ class SimBatch:
             mujoco.mj_forward(self.model, d)
         self.smoother.reset()
         self.executed[:] = 0.0
+        self.odometry[:] = 0.0
         self.guard_hits[:] = False
         self._frames = None
 
@@ -143,13 +154,15 @@ class SimBatch:
             self._render(d, out)
         return frames
 
-    def nearest_ahead(self) -> np.ndarray:
-        """float [n]: distance to the nearest obstacle in the guard fan, inf beyond the guard limit."""
+    def nearest_ahead(self, direction: np.ndarray | None = None) -> np.ndarray:
+        """float [n]: distance to the nearest obstacle in the guard fan around `direction` [n]
+        (rad from each heading; default ahead), inf beyond the guard limit."""
         limit = guard_limit(self.robot_cfg)
         nearest = np.full(self.n, np.inf)
+        direction = np.zeros(self.n) if direction is None else direction
         for i, d in enumerate(self.data):
             x, y, yaw = d.qpos[:3]
-            angles = yaw + self._fan
+            angles = yaw + direction[i] + self._fan
             dirs = np.column_stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)]).ravel()
             mujoco.mj_multiRay(self.model, d, np.array([x, y, self._ray_z]), dirs, self._ray_groups, 1,
                                self._body, self._ray_geom, self._ray_dist, None, len(angles), limit)
@@ -163,9 +176,11 @@ class SimBatch:
         """Apply normalized actions [n, 3] for one policy period (guard, smoothing, physics)."""
         actions = np.clip(np.asarray(actions, dtype=float).reshape(self.n, 3), -1.0, 1.0)
         command = np.column_stack(action_to_velocity(actions, self.robot_cfg))
-        self.guard_hits = self.smoother.guard(command, self.nearest_ahead())
+        self.guard_hits = self.smoother.guard(command, self.nearest_ahead(motion_direction(command)))
         self.executed = velocity_to_action(command[:, 0], command[:, 1], command[:, 2], self.robot_cfg)
         ramp = self.smoother.advance(command, self.ticks)  # smoothed targets of every tick: [n, ticks, 3]
+        if self.odometer is not None:  # the wheels report the targets they were driven at
+            self.odometry = self.odometer.read(wheel_motion(ramp, 1.0 / self.robot_cfg.smooth_hz))
         for d, targets in zip(self.data, ramp):
             for target in targets:
                 d.ctrl[:3] = target
@@ -183,10 +198,13 @@ class SimBatch:
 
 
 class SimRobot:
-    """One simulated robot: the `Robot` protocol on a SimBatch of one."""
+    """One simulated robot: the `Robot` protocol on a SimBatch of one, with a wheel odometer
+    when `odometer` (an OdometerConfig) is given, its draws seeded by `odometer_seed`."""
 
-    def __init__(self, world: World, robot_cfg, camera_cfg):
+    def __init__(self, world: World, robot_cfg, camera_cfg, odometer=None, odometer_seed=0):
         self.batch = SimBatch(world, robot_cfg, camera_cfg, n=1)
+        if odometer is not None:
+            self.batch.odometer = WheelOdometer(odometer, [odometer_seed], 1.0 / robot_cfg.control_hz)
         self._command = np.zeros(3)
 
     def reset(self, pose: np.ndarray) -> None:
@@ -210,6 +228,11 @@ class SimRobot:
     def executed(self) -> np.ndarray:
         """float32 [3]: the command executed in the last step (after the guard), normalized."""
         return self.batch.executed[0]
+
+    @property
+    def odometry(self) -> np.ndarray | None:
+        """The wheel odometer's reading of the last step (None without an odometer)."""
+        return None if self.batch.odometer is None else self.batch.odometry[0].copy()
 
     def close(self) -> None:
         self.batch.close()
