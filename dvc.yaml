@@ -14,6 +14,7 @@ stages:
         - world
         - camera
         - robot
+        - odometer
         - collect.episode_steps
         - collect.episode_start
         - collect.noise
@@ -164,7 +165,6 @@ stages:
     params:
       - collect.shards
       - ingest.shards
-      - map.odometry_noise
       - map.closure_similarity
       - map.closure_verify
       - map.closure_window
@@ -173,7 +173,6 @@ stages:
       - map.closure_sigma_start
       - map.solver
       - map.iterations
-      - map.seed
       - map.thumbnail_size
     outs:
       - data/map
@@ -258,8 +257,7 @@ stages:
       - ingest.shards
       - fqe
       - train
-      - map.odometry_noise
-      - map.seed
+      - odometer
       - world
       - camera
       - robot
@@ -309,8 +307,7 @@ stages:
       - robot
       - evaluate
       - train.history
-      - map.odometry_noise
-      - map.seed
+      - odometer
       - encode.device
       - encode.batch_size
     metrics:

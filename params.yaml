@@ -29,14 +29,24 @@ robot:
   guard_fov_deg: 60.0   # guard fan width, degrees
   guard_rays: 7         # rays in the guard fan
 
+odometer:               # the simulated wheel odometry: all the map, localizer and policy learn where they are from
+  scale_std: 0.03       # per-robot scale error of dx, dy and dyaw (standard deviation)
+  yaw_bias_std_deg_s: 0.5  # slowly wandering yaw-rate bias, deg/s (standard deviation)
+  yaw_bias_tau_s: 120.0 # correlation time of that bias, seconds
+  relative_noise: 0.05  # per-step noise relative to each component's motion
+  translation_noise_m: 0.005  # per-step noise floor of dx and dy, metres
+  yaw_noise_rad: 0.01   # per-step noise floor of dyaw, rad
+  error_scale: 1.0      # multiplies every error above (0: exact wheel motion)
+  seed: 0               # seeds the odometers (with each shard's or episode's own seed)
+
 collect:
   shards:               # one immutable Zarr store each; adding one collects only it (two robot-hours: map mode SR 81.5% vs 67.0% with one, seed 0)
     - {name: s0, seed: 0, minutes: 30}
     - {name: s1, seed: 1, minutes: 30}
     - {name: s2, seed: 2, minutes: 30}
     - {name: s3, seed: 3, minutes: 30}
-  episode_steps: 300    # policy steps per episode, then a reset to a random free pose ...
-  episode_start: random # ... (random) or driving on from where the last ended (continue: a real robot; the map chains the episodes' odometry)
+  episode_steps: 300    # policy steps per episode (a new noise sequence) ...
+  episode_start: continue  # ... each driving on from where the last ended, as a robot does (random: a teleport)
   noise: pink_uniform   # pink_uniform | pink_gaussian | white_uniform | white_gaussian | ou
   beta: 1.0             # power-law exponent (1 = pink)
   ou_theta: 0.15        # OU mean reversion per step
@@ -81,7 +91,6 @@ distance:               # the distance embedding of frames, learned before train
   seed: 0
 
 map:                    # the pose-graph map of the recorded frames and the run-time localizer (train.mode map)
-  odometry_noise: 0.05  # simulated shards: the odometer reads each step's motion with this relative noise per component
   closure_similarity: 0.93  # loop closure: frame pairs this similar (centred cosine) ...
   closure_verify: 0.85  # ... whose step neighbours stay this similar (standard: 5,341 closures, median 0.13 m apart)
   closure_window: 1     # ... over this many steps on both sides
@@ -101,7 +110,6 @@ map:                    # the pose-graph map of the recorded frames and the run-
   thumbnail_size: 8     # map: pixels per side of the recorded frames' thumbnails (minav_core/thumbnails.py)
   lookahead: 1.0        # waypoints: the policy's goal is the point this far along the map's path to the goal (0: the goal itself; two robot-hours, 200 episodes: SR 84.0% / 86.5% on two task sets vs 81.5% / 78.5% at 1.5 m, 73.0% at 2 m)
   link: 0.3             # waypoints: map frames this close (metres) join the path graph (0.25: 65.0%, 0.4: 58.5% vs 69.5% at lookahead 1)
-  seed: 0               # seeds the simulated odometer
 
 train:
   mode: map             # map (the pose-graph map's poses, localized at run time; 200 episodes: 58.0% SR vs 19.0% for image) | image (the paper's: embeddings) | state (ground-truth poses, diagnostic)
@@ -162,10 +170,21 @@ fqe:
   sr_task_sets: 1       # measure_sr: task sets per checkpoint (set k: evaluate.seed + 1000 k); one 200-episode set ranks close checkpoints poorly (two sets agree at Spearman 0.54-0.86; three sets, thumbnails: Spearman 0.84 / 0.56 at training seeds 0 / 1, both picks the best)
   seed: 0
 
+arrival:                # how the shipped policy decides it has arrived (written into the artifact)
+  rule: map             # map | similarity | map_and_similarity
+  distance: 0.5         # metres between its map pose and the goal image's place
+  heading_deg: 45.0     # heading difference, degrees
+
+pursuit:                # the learning-free baseline: pure pursuit along the same waypoints
+  speed: 1.0            # share of robot.vx_max
+  turn_gain: 1.5        # yaw rate per radian of bearing to the waypoint, 1/s
+  turn_in_place_deg: 60.0  # turn on the spot when the waypoint lies this far off the heading
+
 evaluate:
   goals: 40             # x starts = 200 episodes: the standard error at 20% SR is 3 points (50 episodes: 6)
   starts: 5
-  max_steps: 80
+  max_steps: auto       # policy steps per episode (auto: 40 / 60 / 80 in simple / standard / complex)
+  compare_steps: 80     # the same episodes also scored at this limit
   min_start_distance: 1.0
   success_distance: 0.5
   success_heading_deg: 45.0
@@ -173,7 +192,9 @@ evaluate:
   baselines: true
   baseline_episodes: 50 # random and BC run the first 50 of the episodes (10 goals x 5 starts; 0 = all): both near 0% SR, it saves 2 of 3 baseline minutes
   batch: 25
-  seed: 1000
+  seed: 1000            # the tuning task set (every default is chosen on it)
+  heldout_seed: 424242  # the held-out task set of the headline (never used to choose anything)
+  heldout: true
 
 ingest:                 # real-robot logs imported as trajectory shards (see README "Real robot")
   shards: []            # [{name: lab0, source: bags/lab0}, ...]: ROS 1/2 bags or frame folders

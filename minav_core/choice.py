@@ -77,11 +77,22 @@ class CriticChoice(nn.Module):
         """Joint obs [B, (H+1)*D] -> what the critic and the actor's trained layers read."""
         return self.actor.embed(obs)
 
+    def draw(self, b: int, gen: torch.Generator | None = None) -> torch.Tensor:
+        """Candidate actions [b, candidates + 1, 3] uniform in [-1, 1] from `gen` (default: the
+        policy's own stream); slot 0 is replaced by the actor's action in `choose`."""
+        device = next(self.critic.parameters()).device
+        return torch.rand(b, self.candidates + 1, ACTION_DIM, generator=gen or self.gen, device=device) * 2 - 1
+
     @torch.no_grad()
     def act(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.choose(obs, self.draw(obs.shape[0]))
+
+    @torch.no_grad()
+    def choose(self, obs: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+        """The chosen actions [B, 3] of observations obs among their candidates u [B, n, 3]."""
         z = self.embed(obs.float())  # once, shared by the actor and the critic
-        b, n = z.shape[0], self.candidates + 1
-        u = torch.rand(b, n, ACTION_DIM, generator=self.gen, device=z.device) * 2 - 1
+        b, n = z.shape[0], u.shape[1]
+        u = u.clone()
         u[:, 0] = self.actor.act_embedded(z).float()
         step = max(1, CANDIDATE_ROWS // n)  # observations per critic pass
         q = torch.cat([self.critic.q_candidates(z[i:i + step], u[i:i + step]).min(dim=0).values

@@ -57,7 +57,7 @@ class RobotConfig(Section):
     smooth_hz: float = Field(20.0, gt=0)  # velocity smoothing filter rate (the paper: 20 Hz)
     smooth_tau: float = Field(0.25, ge=0)  # first-order smoothing time constant, seconds
     physics_dt: float = Field(0.01, gt=0, le=0.05)  # MuJoCo timestep, seconds
-    guard_distance: float = Field(0.3, ge=0)  # stop forward motion when an obstacle is this close ahead, metres
+    guard_distance: float = Field(0.3, ge=0)  # stop translation when an obstacle is this close in its direction, metres
     guard_fov_deg: float = Field(60.0, gt=0, le=180)  # angular width of the LiDAR-style guard fan
     guard_rays: int = Field(7, ge=1, le=64)  # rays in the guard fan
 
@@ -73,6 +73,19 @@ class RobotConfig(Section):
 
 
 # ---------------------------------------------------------------- collect
+class OdometerConfig(Section):
+    """The simulated robot's wheel odometry (sim/odometer.py): what its wheels report per step."""
+
+    scale_std: float = Field(0.03, ge=0, le=0.5)  # per-robot scale error of each axis (dx, dy, dyaw), standard deviation
+    yaw_bias_std_deg_s: float = Field(0.5, ge=0, le=20)  # yaw-rate bias, deg/s, standard deviation of its slow wander
+    yaw_bias_tau_s: float = Field(120.0, gt=0)  # seconds: correlation time of the yaw-rate bias
+    relative_noise: float = Field(0.05, ge=0, le=1)  # per-step noise relative to each component's motion
+    translation_noise_m: float = Field(0.005, ge=0)  # per-step noise floor of dx and dy, metres
+    yaw_noise_rad: float = Field(0.01, ge=0)  # per-step noise floor of dyaw, rad
+    error_scale: float = Field(1.0, ge=0, le=100)  # multiplies every error above (0: exact wheel motion)
+    seed: int = Field(0, ge=0)  # seeds every robot's odometer draws (with the shard's or the episode's own seed)
+
+
 class ShardConfig(Section):
     name: str = Field(pattern=r"^[A-Za-z0-9_-]+$")  # shard id: data/traj/<name>.zarr
     seed: int = Field(ge=0)  # seeds noise and reset poses of this shard
@@ -85,7 +98,7 @@ NoiseKind = Literal["pink_uniform", "pink_gaussian", "white_uniform", "white_gau
 class CollectConfig(Section):
     shards: list[ShardConfig] = Field(default_factory=list)  # one immutable trajectory store each (simulator)
     episode_steps: int = Field(300, ge=8)  # policy steps per episode before a reset
-    episode_start: Literal["random", "continue"] = "random"  # simulator: each later episode of a shard starts at a random free pose, or where the last one ended (a real robot)
+    episode_start: Literal["random", "continue"] = "continue"  # simulator: later episodes drive on from where the last ended (a robot), or start at a random free pose
     noise: NoiseKind = "pink_uniform"  # exploration noise process
     beta: float = Field(1.0, ge=0, le=3)  # power-law exponent of coloured noise (1 = pink)
     ou_theta: float = Field(0.15, gt=0, le=1)  # Ornstein-Uhlenbeck mean reversion per step
@@ -224,7 +237,6 @@ class MapConfig(Section):
     """The pose-graph map of the recorded frames (posegraph.py) and the run-time localizer
     (localize.py), used when train.mode is map."""
 
-    odometry_noise: float = Field(0.05, ge=0, le=1)  # simulated shards: the odometer's relative noise per component
     closure_similarity: float = Field(0.93, gt=0, le=1)  # cosine of a loop closure's frame pair
     closure_verify: float = Field(0.85, gt=0, le=1)  # cosine both step neighbours of the pair must keep
     closure_min_gap: int = Field(20, ge=1)  # frames of one episode closer than this in time never close
@@ -244,7 +256,22 @@ class MapConfig(Section):
     thumbnail_size: int = Field(8, ge=1, le=64)  # map: pixels per side of the recorded frames' thumbnails (thumbnails.py)
     lookahead: float = Field(1.0, ge=0)  # waypoints: metres along the map's path to the goal at which the policy is given its next goal (0: the goal itself)
     link: float = Field(0.3, gt=0)  # waypoints: map frames this close (metres) are joined in the path graph
-    seed: int = Field(0, ge=0)  # seeds the simulated odometer's noise
+
+
+class ArrivalConfig(Section):
+    """How a shipped policy decides it has arrived (arrival.py), from what it knows at run time."""
+
+    rule: Literal["map", "similarity", "map_and_similarity"] = "map"  # map: its pose on the map near the goal image's place; similarity: the paper's proxy
+    distance: float = Field(0.5, gt=0)  # map rules: metres between the robot's map pose and the goal image's
+    heading_deg: float = Field(45.0, gt=0, le=180)  # map rules: heading difference, degrees
+
+
+class PursuitConfig(Section):
+    """The learning-free baseline: pure pursuit along the map's waypoints (controllers.py)."""
+
+    speed: float = Field(1.0, gt=0, le=1)  # share of robot.vx_max on straight stretches
+    turn_gain: float = Field(1.5, gt=0)  # yaw rate per radian of bearing to the waypoint, 1/s
+    turn_in_place_deg: float = Field(60.0, gt=0, le=180)  # turn without driving when the waypoint is this far off the heading
 
 
 class FQEConfig(Section):
@@ -267,15 +294,24 @@ class FQEConfig(Section):
 class EvalConfig(Section):
     goals: int = Field(40, ge=1)  # goal poses (40 x 5 starts: 200 episodes, standard error about 3 points at 20%)
     starts: int = Field(5, ge=1)  # random start poses per goal
-    max_steps: int = Field(80, ge=1)  # policy steps per episode
+    max_steps: int | Literal["auto"] = "auto"  # policy steps per episode (auto: the paper's 40 / 60 / 80 in simple / standard / complex, else 2x the longest task at full speed)
+    compare_steps: int = Field(80, ge=0)  # the same episodes also scored at this step limit (0: not)
     min_start_distance: float = Field(1.0, ge=0)  # metres between start and goal
     goal_clearance: float = Field(0.35, ge=0)  # goal poses this far from walls and obstacles, metres (starts: robot.radius)
     success_distance: float = Field(0.5, gt=0)  # ground-truth success radius, metres
     success_heading_deg: float = Field(45.0, gt=0, le=180)  # ground-truth heading tolerance
-    baselines: bool = True  # also evaluate the random and behaviour-cloning policies
+    baselines: bool = True  # also evaluate the random, behaviour-cloning and pure-pursuit baselines
     baseline_episodes: int = Field(50, ge=0)  # ... on the first this many episodes (0: all); 50 = 10 goals x 5 starts
     batch: int = Field(25, ge=1)  # simulators stepped together
-    seed: int = Field(1000, ge=0)  # seeds goal and start poses (disjoint from collect seeds)
+    seed: int = Field(1000, ge=0)  # seeds the tuning task set's goal and start poses (disjoint from collect seeds)
+    heldout_seed: int = Field(424242, ge=0)  # seeds the held-out task set of the headline (never seed + 1000 k)
+    heldout: bool = True  # also evaluate on the held-out task set
+
+    @model_validator(mode="after")
+    def _heldout_apart(self) -> "EvalConfig":
+        if (self.heldout_seed - self.seed) % 1000 == 0:
+            raise ValueError(f"evaluate.heldout_seed: {self.heldout_seed} is one of the tuning sets evaluate.seed + 1000 k")
+        return self
 
 
 # ---------------------------------------------------------------- real robots: import recorded logs
@@ -318,6 +354,7 @@ class Params(Section):
     world: WorldConfig = WorldConfig()
     camera: CameraConfig = CameraConfig()
     robot: RobotConfig = RobotConfig()
+    odometer: OdometerConfig = OdometerConfig()
     collect: CollectConfig
     encode: EncodeConfig = EncodeConfig()
     filter_goals: GoalsConfig = GoalsConfig()
@@ -325,6 +362,8 @@ class Params(Section):
     map: MapConfig = MapConfig()
     train: TrainConfig = TrainConfig()
     fqe: FQEConfig = FQEConfig()
+    arrival: ArrivalConfig = ArrivalConfig()
+    pursuit: PursuitConfig = PursuitConfig()
     evaluate: EvalConfig = EvalConfig()
     ingest: IngestConfig = IngestConfig()  # optional: importing real-robot logs
     ros2: Ros2Config = Ros2Config()  # optional: live ROS 2 topics for collection and deployment

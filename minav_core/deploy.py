@@ -13,15 +13,15 @@ renormalizes when the artifact carries a centre, and the feature joins a `histor
 stack (after `reset()`, the first frame fills every slot, as the dataset pads an episode's
 start). The goal image is embedded the same way (once per distinct goal). Then
 
-    command = policy(stack, goal)                      float32 [3] in [-1, 1]^3 = [vx, vy, wz]
-    reached = S(stack, goal) >= success threshold,     S = mean_h cos(f_h, goal)
+    command = policy(stack, goal)        float32 [3] in [-1, 1]^3 = [vx, vy, wz]
+    reached = the artifact's arrival rule (arrival.py: its map pose at the goal image's place,
+              or S(stack, goal) = mean_h cos(f_h, goal) >= the success threshold)
 
-S is the paper's state-goal similarity over the newest `thresholds.similarity_frames` stacked
-frames (the training reward's; older artifacts without it: the whole stack). The policy is the actor, or,
-when the artifact carries its critic (train.candidates > 0, the default), the critic's choice
-among the actor's action and random candidates (`choice.CriticChoice`). The caller sends `command`
-to the robot at the artifact's control rate (`Navigator.control_hz`) and stops when
-`reached`. `PolicyRuntime` is the batched core shared with the simulator evaluator.
+The policy is the actor, or, when the artifact carries its critic (train.candidates > 0, the
+default), the critic's choice among the actor's action and random candidates
+(`choice.CriticChoice`). The caller sends `command` to the robot at the artifact's control
+rate (`Navigator.control_hz`) and stops when `reached`. `BatchNavigator` is the same run time
+for n robots: `Navigator` is one of it, and the simulator evaluator runs it batched.
 
 A map-mode artifact's policy reads map poses instead of image features: the localizer's
 estimate of the robot (localize.py), and for the goal its waypoint (waypoints.py), the point
@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from minav_core.arrival import ArrivalRule
 from minav_core.checkpoint import CheckpointError, load_policy
 from minav_core.config import EncodeConfig, MapConfig
 from minav_core.encoders import FrameEncoder, load_encoder
@@ -112,6 +113,20 @@ class PolicyRuntime:
         """uint8 [B, H, W, 3] -> the actor's frame features [B, D] (`embed_frames`)."""
         return embed_frames(self.encoder, frames, self.center, self.device)
 
+    @property
+    def frame_dim(self) -> int:
+        return int(self.encoder.info["dim"])
+
+    def goal_features(self, images: np.ndarray) -> torch.Tensor:
+        """Goal images -> [B, D + T]: their embeddings, then their thumbnails (T = 0 without a map's)."""
+        feat = self.features(images)
+        thumb = self.thumbnails(images)
+        return feat if thumb is None else torch.cat([feat, thumb.to(feat.dtype)], dim=1)
+
+    def arrival(self) -> ArrivalRule:
+        """The artifact's arrival rule (config.json `arrival`)."""
+        return ArrivalRule.from_meta(self.meta.get("arrival"), str(self.policy_dir))
+
     def localizer(self, n: int) -> MapLocalizer:
         """A localizer of n robots on a map-mode artifact's map (its own settings)."""
         return MapLocalizer(self.map["bank"], self.map["poses"], n, MapConfig(**self.meta["localizer"]),
@@ -139,33 +154,131 @@ class PolicyRuntime:
         return self.policy(stack.flatten(1).float(), goal.float()).cpu().numpy().astype(np.float32)
 
 
+class BatchNavigator:
+    """n robots running one artifact, the run time of `Navigator` batched (the evaluator's).
+
+    Per step, robots `rows` give their frames' features (`PolicyRuntime.features`) and, from
+    the second frame of an episode on, their odometry since the previous frame (dx forward,
+    dy left in metres, dyaw in rad, in the axes of the previous pose, as wheel odometry
+    reports it); `act` returns their commands and whether each has arrived (the artifact's
+    arrival rule, arrival.py). `controller` makes the commands (controllers.py; default: the
+    learned policy); `arrival` replaces the artifact's rule (a checkpoint not yet shipped)."""
+
+    def __init__(self, runtime: PolicyRuntime, n: int, controller=None, arrival: ArrivalRule | None = None):
+        from minav_core.controllers import LearnedController
+
+        self.runtime, self.n = runtime, n
+        self.controller = controller or LearnedController(runtime.policy, n)
+        self.arrival = arrival or runtime.arrival()
+        if self.arrival.uses_map and runtime.mode != "map":
+            raise CheckpointError(f"{runtime.policy_dir}: arrival rule {self.arrival.rule!r} needs a map-mode policy")
+        self.localizer = runtime.localizer(n) if runtime.mode == "map" else None
+        self.stack: torch.Tensor | None = None  # [n, H, D'] what the policy reads
+        self.seen: torch.Tensor | None = None  # [n, H, D] the frames' features (the similarity)
+        self.fresh = torch.ones(n, dtype=torch.bool)  # robots whose episode has seen no frame yet
+        self.goal = [None] * n  # each robot's goal image features [D]
+        self.goal_map = torch.full((n, 3), float("nan"), dtype=torch.float64)  # map mode: its place
+        self.routes: list[Route | None] = [None] * n
+        self.similarity = torch.full((n,), float("nan"))
+
+    def reset(self, rows: np.ndarray, streams: np.ndarray | None = None) -> None:
+        """New episodes for robots rows (their frame history and pose estimate start afresh)."""
+        rows = np.asarray(rows)
+        self.fresh[torch.from_numpy(rows)] = True
+        self.controller.start(rows, np.zeros(len(rows), np.int64) if streams is None else streams)
+
+    def set_goals(self, rows: np.ndarray, goal_feat: torch.Tensor) -> None:
+        """Robots rows' goal images, as `PolicyRuntime.goal_features` reads them [B, D (+ T)]."""
+        d = self.runtime.frame_dim
+        for i, row in enumerate(np.asarray(rows).tolist()):
+            self.goal[row] = goal_feat[i, :d]
+            if self.localizer is not None:
+                thumb = goal_feat[i:i + 1, d:] if goal_feat.shape[1] > d else None
+                self.goal_map[row] = self.localizer.place(goal_feat[i:i + 1, :d], thumb)[0]
+                self.routes[row] = self.runtime.waypoints().route(self.goal_map[row])
+
+    def _states(self, rows: torch.Tensor, feat: torch.Tensor, odometry) -> torch.Tensor:
+        """The policy's features of these frames: the images', or the localized map poses."""
+        if self.localizer is None:
+            return feat
+        fresh = self.fresh[rows]
+        est = torch.empty(len(rows), 3, dtype=torch.float64)
+        if fresh.any():
+            est[fresh] = self.localizer.reset(rows[fresh], feat[fresh])
+        if (~fresh).any():
+            z = None if odometry is None else torch.as_tensor(np.asarray(odometry, dtype=np.float64)).reshape(-1, 3)
+            if z is None or z.shape[0] != len(rows) or not bool(torch.isfinite(z[~fresh]).all()):
+                raise ValueError("Navigator.act: a map-mode policy needs odometry = (dx, dy, dyaw) since the last frame, "
+                                 f"3 finite numbers per robot; got {odometry!r}")
+            est[~fresh] = self.localizer.update(rows[~fresh], feat[~fresh], z[~fresh])
+        return self.runtime.pose_features(est)
+
+    def _push(self, name: str, rows: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """Robots rows' [B, H, D] histories with x [B, D] as the newest frame (a fresh one fills every slot)."""
+        h = self.runtime.history
+        stack = getattr(self, name)
+        if stack is None or stack.shape[2] != x.shape[1]:
+            stack = torch.zeros(self.n, h, x.shape[1], dtype=x.dtype)
+        fresh = self.fresh[rows]
+        stack[rows] = torch.where(fresh[:, None, None], x[:, None].expand(-1, h, -1),
+                                  torch.cat([stack[rows, 1:], x[:, None].to(stack.dtype)], dim=1))
+        setattr(self, name, stack)
+        return stack[rows]
+
+    def act(self, rows: np.ndarray, feat: torch.Tensor, odometry=None) -> tuple[np.ndarray, np.ndarray]:
+        """(commands float32 [B, 3], arrived bool [B]) of robots rows, given their frames' features [B, D]."""
+        r = torch.from_numpy(np.asarray(rows, dtype=np.int64))
+        states = self._states(r, feat, odometry)
+        stack, seen = self._push("stack", r, states), self._push("seen", r, feat)
+        self.fresh[r] = False
+        goal_img = torch.stack([self.goal[row] for row in r.tolist()])
+        self.similarity[r] = similarity(seen[:, -self.runtime.similarity_frames:], goal_img).float()
+        here = waypoint = None
+        if self.localizer is None:
+            goal = goal_img
+        else:
+            here = self.localizer.estimate[r]
+            waypoint = torch.stack([self.runtime.waypoints().waypoint(self.routes[row], self.localizer.estimate[row])
+                                    for row in r.tolist()])
+            goal = self.runtime.pose_features(waypoint)
+        commands = self.controller.command(np.asarray(rows), stack, goal, here, waypoint)
+        arrived = self.arrival.arrived(self.similarity[r], self.runtime.success_threshold, here, self.goal_map[r])
+        return commands, arrived.numpy()
+
+
 class Navigator:
     """One robot: `act(frame, goal_image[, odometry]) -> (command float32 [3], reached bool)`;
     `reset()` starts a new episode (clears the frame history). A map-mode artifact localizes
     the robot on its map: from the second frame of an episode on, `odometry` is the robot's
     motion since the previous frame (dx forward, dy left in metres, dyaw in rad, in the axes of
-    the previous pose), as its wheel odometry reports it."""
+    the previous pose), as its wheel odometry reports it. `reached` is the artifact's own
+    arrival decision: the caller stops the robot there."""
 
-    def __init__(self, policy_dir: str | Path, *, device: str = "cpu", encoder_model: str | None = None):
+    def __init__(self, policy_dir: str | Path, *, device: str = "cpu", encoder_model: str | None = None,
+                 controller=None):
         self.runtime = PolicyRuntime(policy_dir, device=device, encoder_model=encoder_model)
         if self.runtime.mode not in ("image", "map"):
             raise CheckpointError(f"{policy_dir}: a mode={self.runtime.mode!r} policy needs ground-truth poses, "
                                   "not camera frames; Navigator runs image- and map-mode policies")
+        self.batch = BatchNavigator(self.runtime, 1, controller)
         robot = self.runtime.meta.get("robot") or {}
         self.control_hz = float(robot.get("control_hz", 2.0))
         self.action_ranges = {k: robot[k] for k in ("vx_max", "vy_max", "w_max") if k in robot}
-        self.last_similarity = float("nan")
         self._goal_image: np.ndarray | None = None
-        self._goal: torch.Tensor | None = None  # the goal image's features
-        self._goal_thumb: torch.Tensor | None = None  # map mode: its thumbnail (None: the map has none)
-        self._route: Route | None = None  # map mode: the goal image's paths on the map
         self.reset()
 
-    def reset(self) -> None:
-        self._stack: torch.Tensor | None = None  # [1, H, D'] what the policy reads
-        self._seen: torch.Tensor | None = None  # [1, H, D] the frames' features (the success test)
-        self._localizer = self.runtime.localizer(1) if self.runtime.mode == "map" else None
-        self._localized = False
+    @property
+    def last_similarity(self) -> float:
+        return float(self.batch.similarity[0])
+
+    @property
+    def estimate(self) -> np.ndarray | None:
+        """The robot's localized map pose (map mode), else None."""
+        return None if self.batch.localizer is None else self.batch.localizer.estimate[0].numpy().copy()
+
+    def reset(self, stream: int = 0) -> None:
+        """A new episode; `stream` picks the critic's candidate stream (the evaluator's episode's)."""
+        self.batch.reset(np.zeros(1, np.int64), np.array([stream]))
 
     def _check(self, name: str, image: np.ndarray) -> np.ndarray:
         image = np.asarray(image)
@@ -173,54 +286,12 @@ class Navigator:
             raise ValueError(f"Navigator.act: {name} must be uint8 [H, W, 3], got {image.dtype} {list(image.shape)}")
         return image
 
-    def _state(self, f: torch.Tensor, odometry) -> torch.Tensor:
-        """The policy's feature of this frame: the image's, or the localizer's map pose."""
-        if self._localizer is None:
-            return f
-        row = torch.zeros(1, dtype=torch.long)
-        if not self._localized:
-            self._localized = True
-            return self.runtime.pose_features(self._localizer.reset(row, f))
-        z = None if odometry is None else torch.as_tensor(np.asarray(odometry, dtype=np.float64))
-        if z is None or z.shape != (3,) or not bool(torch.isfinite(z).all()):
-            raise ValueError("Navigator.act: a map-mode policy needs odometry = (dx, dy, dyaw) since the last frame, "
-                             f"3 finite numbers; got {odometry!r}")
-        return self.runtime.pose_features(self._localizer.update(row, f, z[None]))
-
-    def _goal_state(self) -> torch.Tensor:
-        """The goal as the policy reads it: the goal image's features, or on the map the robot's
-        waypoint (waypoints.py) toward the goal image's map pose (`MapLocalizer.place`)."""
-        if self._localizer is None:
-            return self._goal
-        waypoints = self.runtime.waypoints()
-        if self._route is None:
-            self._route = waypoints.route(self._localizer.place(self._goal, self._goal_thumb)[0])
-        return self.runtime.pose_features(waypoints.waypoint(self._route, self._localizer.estimate[0])[None])
-
     def act(self, frame: np.ndarray, goal_image: np.ndarray, odometry=None) -> tuple[np.ndarray, bool]:
         frame, goal_image = self._check("frame", frame), self._check("goal_image", goal_image)
-        new_goal = self._goal_image is None or not np.array_equal(goal_image, self._goal_image)
-        if new_goal and goal_image.shape == frame.shape:  # one encoder batch for frame and goal
-            feats = self.runtime.features(np.stack([frame, goal_image]))
-            f, self._goal = feats[:1], feats[1:]
-        else:
-            if new_goal:
-                self._goal = self.runtime.features(goal_image[None])
-            f = self.runtime.features(frame[None])
-        if new_goal:
-            self._goal_image, self._route = goal_image.copy(), None
-            self._goal_thumb = None if self._localizer is None else self.runtime.thumbnails(goal_image[None])
-        x = self._state(f, odometry)
-        goal = self._goal_state()
-        self._stack = push_frame(self._stack, x, self.runtime.history)
-        self._seen = push_frame(self._seen, f, self.runtime.history)
-        command = self.runtime.act(self._stack, goal)[0]
-        self.last_similarity = float(similarity(self._seen[:, -self.runtime.similarity_frames:], self._goal)[0])
-        return command, self.last_similarity >= self.runtime.success_threshold
-
-
-def push_frame(stack: torch.Tensor | None, f: torch.Tensor, history: int) -> torch.Tensor:
-    """A [1, H, D] history with f [1, D] as its newest frame (the first fills every slot)."""
-    if stack is None:
-        return f[:, None].repeat(1, history, 1)
-    return torch.cat([stack[:, 1:], f[:, None]], dim=1)
+        row = np.zeros(1, np.int64)
+        if self._goal_image is None or not np.array_equal(goal_image, self._goal_image):
+            self._goal_image = goal_image.copy()
+            self.batch.set_goals(row, self.runtime.goal_features(goal_image[None]))
+        f = self.runtime.features(frame[None])
+        commands, arrived = self.batch.act(row, f, None if odometry is None else np.asarray(odometry)[None])
+        return commands[0], bool(arrived[0])

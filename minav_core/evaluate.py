@@ -1,45 +1,29 @@
-"""Batched image-goal navigation episodes in simulation, scored two ways.
+"""Batched image-goal navigation episodes in simulation, run the way a robot runs the policy.
 
-Tasks (`make_tasks`, seeded by evaluate.seed): `evaluate.goals` goal poses with at least
-`evaluate.goal_clearance` metres to walls and obstacles, each with `evaluate.starts` start
-poses (clearance robot.radius, as collection) at least `evaluate.min_start_distance` of
-shortest path from their goal. Goal images are rendered at the goal poses
-(`SimBatch.render_at`).
+Tasks (`make_tasks`, one task set per seed: evaluate.seed tunes, evaluate.heldout_seed
+reports): `evaluate.goals` goal poses at least `evaluate.goal_clearance` metres from walls and
+obstacles, each with `evaluate.starts` start poses at least `evaluate.min_start_distance` of
+shortest path away. Goal images are rendered at the goal poses.
 
-Episodes run in chunks of `evaluate.batch` tasks on one `SimBatch`, with the same 2 Hz
-control, smoothing and collision guard as collection (`SimBatch.step`). Per policy step:
-the policy's command for every active robot, one `SimBatch.step`, the active robots' frames
-rendered and encoded in one encoder batch. A stochastic policy restarts its draws at every
-chunk from (its seed, the chunk's index) (`EvalPolicy.reseed`), so a chunk's episodes do not
-depend on which chunks ran before it, or in which process: the evaluate stage spreads the
-chunks of all its policies over the cores (`run_chunks`, `assemble`). The policy sees a
-`history`-frame stack (the first frame repeated at the start, as the dataset pads episode
-starts) of
-- image mode: the artifact's encoder features, centred (`deploy.PolicyRuntime.features`);
-- state mode: pose features `policy.pose_features` with the checkpoint's `state_norm`,
-  exactly as `dataset.py` builds them.
+Episodes run in chunks of `evaluate.batch` robots on one `SimBatch`. Each robot has its own
+wheel odometer (sim/odometer.py, seeded by the task set and episode) and its own random
+stream (the critic's candidates, a random baseline's commands), so an episode is the same
+whichever chunk, process or batch size runs it, and the same as `minav navigate --robot sim`
+on that task. Per policy step t = 0, 1, ...: every active robot's frame is rendered and, with
+its odometry of the last step, given to its policy (`NavigatorPolicy`: the artifact's own run
+time, `deploy.BatchNavigator`); a robot whose policy declares arrival stops there and then
+the ground truth is asked: success = within evaluate.success_distance and
+evaluate.success_heading_deg of the goal at that step. The others execute their command.
+An episode ends at its declaration or after the step limit (`episode_limit`).
 
-Success, after each executed step (the state the action arrives in, as the training reward):
-- ground truth: within evaluate.success_distance metres and evaluate.success_heading_deg
-  of the goal pose (`relabel.pose_reached`); the episode ends at the first one;
-- similarity proxy (the paper's, for real robots): S(stack, goal) = mean_h cos(f_h, g)
-  over the newest similarity_frames stacked encoder features (the training reward's,
-  train.reward_history) >= the success threshold; its first step is recorded.
-  Proxy success = the proxy fired by the episode's end. Agreement = share of episodes
-  where both say the same.
-Episodes that never succeed run `evaluate.max_steps` steps. time = steps / control_hz;
-path length from the poses; T* = the shortest path a robot of radius robot.radius can drive
-(World.shortest_path_length) / vx_max.
-Metrics (`summarize`): success_rate, mean_time_s (successes), stl, spl,
-similarity_success_rate, agreement (see `navmetrics`).
-A map-mode policy's episodes also say where its errors lie (`map_errors`, true poses measuring
-only): goal_map_error_m (how far from the true goal its goal image was placed on the map) and
-localization_error_{median,max}_m, with their medians among the metrics.
+Measured beside it, never fed to the policy: the first step at which the truth puts the robot
+at the goal (`passthrough_success_rate`: the goal was passed through, a privileged diagnostic)
+and, for map policies, where their errors lie (`map_errors`).
 """
 
 from __future__ import annotations
 
-import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,22 +34,22 @@ import pandas as pd
 import torch
 
 from minav_core import navmetrics
+from minav_core.arrival import ArrivalRule
 from minav_core.checkpoint import read_config
 from minav_core.config import Params
-from minav_core.deploy import PolicyRuntime, embed_frames, encoder_config, similarity
+from minav_core.controllers import LearnedController, PursuitController, RandomController
+from minav_core.deploy import BatchNavigator, PolicyRuntime, encoder_config
 from minav_core.encoders import FrameEncoder, load_encoder
-from minav_core.localize import MapLocalizer
 from minav_core.policy import pose_features
-from minav_core.posegraph import compose, fit_rigid, noisy_motion, relative_pose
+from minav_core.posegraph import compose, fit_rigid
 from minav_core.relabel import pose_reached
+from minav_core.sim.odometer import WheelOdometer
 from minav_core.sim.robot import SimBatch
 from minav_core.sim.world import World
-from minav_core.waypoints import Waypoints
 
-FeatureFn = Callable[[np.ndarray, np.ndarray], torch.Tensor]  # (frames uint8 [B,H,W,3], poses [B,3]) -> [B, D]
-ActFn = Callable[[torch.Tensor | None, torch.Tensor | None], np.ndarray]  # (stack [B,H,D], goal [B,D]) -> [B, 3]
 STOP = np.array([-1.0, 0.0, 0.0], dtype=np.float32)  # a_x = -1 is standstill
 PER_STEP = ("traj", "est")  # chunk arrays [steps + 1, n, 3]; the others are [n, ...]
+PAPER_LIMITS = {"simple": 40, "standard": 60, "complex": 80}  # policy steps: the paper's 20 / 30 / 40 s at 2 Hz
 
 
 @dataclass
@@ -75,6 +59,7 @@ class EvalTasks:
     start_pose: np.ndarray  # [E, 3]
     shortest: np.ndarray  # [E] metres, the shortest path from start to goal for the robot's disk
     goal_poses: np.ndarray  # [G, 3] the distinct goals (goal_pose = goal_poses[goal_id])
+    seed: int = 0  # the task set's seed: with the episode index it seeds each episode's draws
 
     def __len__(self) -> int:
         return len(self.goal_id)
@@ -83,49 +68,12 @@ class EvalTasks:
         """The first n tasks (None: all); goal_poses stays whole, so goal_id still indexes it."""
         if n is None or n >= len(self):
             return self
-        return EvalTasks(self.goal_id[:n], self.goal_pose[:n], self.start_pose[:n], self.shortest[:n], self.goal_poses)
+        return EvalTasks(self.goal_id[:n], self.goal_pose[:n], self.start_pose[:n], self.shortest[:n], self.goal_poses,
+                         self.seed)
 
-
-@dataclass
-class EvalPolicy:
-    """What the evaluator drives: `act(stack, goal)` on features from `features` (None: the
-    policy sees nothing, e.g. the random baseline)."""
-
-    name: str
-    act: ActFn
-    features: FeatureFn | None
-    history: int = 1
-    reseed: Callable[[int], None] | None = None  # restart the random draws for chunk k (stochastic policies)
-    # stateful features (a localizer): told the robots (rows) and whether their episodes begin,
-    # before each of their features calls in the episodes (goal images are never announced)
-    rows: Callable[[np.ndarray, bool], None] | None = None
-    # stateful goals (waypoints): (rows, their goal images' features) -> the goal features the
-    # actor reads now, asked before each act
-    goal: Callable[[np.ndarray, torch.Tensor], torch.Tensor] | None = None
-    # map-mode policies: () -> (the localizer's estimates [n, 3], the goals' map poses [n, 3], NaN
-    # until placed), in map axes; read after each step to measure where the errors lie
-    map_poses: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
-    # what the goal images are read as when it is not `features` (a map policy's: embedding and thumbnail)
-    goal_features: FeatureFn | None = None
-
-
-@dataclass
-class Proxy:
-    """The similarity proxy of success: image features (centred, unit norm) and a threshold."""
-
-    features: FeatureFn
-    threshold: float
-    history: int
-
-
-@dataclass
-class PreparedPolicy:
-    """A policy, its proxy and the goal images' features under both, computed once for all chunks."""
-
-    policy: EvalPolicy
-    proxy: Proxy
-    goal_px: torch.Tensor  # [G, D] proxy features of the goal images
-    goal_feat: torch.Tensor | None  # [G, D'] the policy's own (None: it sees nothing)
+    def streams(self, episodes: np.ndarray) -> np.ndarray:
+        """Each episode's own random stream (uint32) from the task set's seed and its index."""
+        return np.array([np.random.SeedSequence([self.seed, int(e)]).generate_state(1)[0] for e in episodes], np.int64)
 
 
 @dataclass
@@ -143,9 +91,11 @@ class EvalResult:
 
 
 # ---------------------------------------------------------------- tasks
-def make_tasks(world: World, params: Params) -> EvalTasks:
+def make_tasks(world: World, params: Params, seed: int | None = None) -> EvalTasks:
+    """The task set of `seed` (default: evaluate.seed, the tuning set)."""
     cfg = params.evaluate
-    rng = np.random.default_rng(cfg.seed)
+    seed = cfg.seed if seed is None else seed
+    rng = np.random.default_rng(seed)
     goals = world.sample_free_poses(rng, cfg.goals, clearance=max(cfg.goal_clearance, params.robot.radius))
     starts, shortest = [], []
     for g in goals:
@@ -164,202 +114,140 @@ def make_tasks(world: World, params: Params) -> EvalTasks:
         starts.append(found[0][:cfg.starts])
         shortest.append(found[1][:cfg.starts])
     goal_id = np.repeat(np.arange(cfg.goals), cfg.starts)
-    return EvalTasks(goal_id, goals[goal_id], np.concatenate(starts), np.concatenate(shortest), goals)
+    return EvalTasks(goal_id, goals[goal_id], np.concatenate(starts), np.concatenate(shortest), goals, seed)
 
 
-# ---------------------------------------------------------------- policies and the proxy
-def image_features(runtime: PolicyRuntime) -> FeatureFn:
-    return lambda frames, poses: runtime.features(frames)
+def episode_limit(params: Params, tasks: EvalTasks) -> int:
+    """evaluate.max_steps, or with auto the paper's limit of a built-in world, elsewhere twice the
+    longest task's shortest path at full speed."""
+    limit = params.evaluate.max_steps
+    if limit != "auto":
+        return int(limit)
+    if params.world.name in PAPER_LIMITS:
+        return PAPER_LIMITS[params.world.name]
+    return int(math.ceil(2 * tasks.shortest.max() / params.robot.vx_max * params.robot.control_hz))
 
 
-class TrackedMapPose:
-    """The features of a map-mode policy in simulation. At each announced step the robots'
-    odometer (their true motion since the last step, read with the `noise` of the odometry the
-    map was built from) moves their localizer's estimates and their frames correct them.
-    Goal images, never announced, are read as their embeddings and thumbnails (`goal_features`):
-    a goal takes the map pose the localizer places it at (`MapLocalizer.place`), and `goal` gives
-    the actor each robot's waypoint on the way to it (waypoints.py; the goal itself when
-    waypoints is None).
-    embed: frames -> centred embeddings; localizer: n -> a MapLocalizer of n robots; state:
-    map poses -> the actor's frame features; thumbnail: images -> their thumbnails (None: the
-    map has none)."""
+def run_steps(params: Params, tasks: EvalTasks) -> int:
+    """Steps an episode may run: the limit, or the longer comparison limit scored beside it."""
+    return max(episode_limit(params, tasks), params.evaluate.compare_steps)
 
-    def __init__(self, embed: Callable[[np.ndarray], torch.Tensor], localizer: Callable[[int], MapLocalizer],
-                 state: Callable[[torch.Tensor], torch.Tensor], noise: float, seed: int,
-                 waypoints: Waypoints | None = None, thumbnail: Callable[[np.ndarray], torch.Tensor | None] | None = None):
-        self.embed, self.new_localizer, self.state, self.noise, self.seed = embed, localizer, state, noise, seed
-        self.thumbnail = thumbnail
-        self.waypoints, self.goals, self.routes = waypoints, {}, {}
-        self.pending: tuple[torch.Tensor, bool] | None = None
-        self.localizer, self.last = localizer(0), torch.zeros(0, 3, dtype=torch.float64)
-        self.gen = torch.Generator()
-        self.reseed(0)
 
-    def reseed(self, chunk: int) -> None:
-        self.gen.manual_seed(self.seed * 2**32 + chunk)
+# ---------------------------------------------------------------- the policies
+@dataclass(frozen=True)
+class PolicySpec:
+    """What to run: an artifact (None: the random baseline on `arrival_from`'s run time) with a
+    controller (learned | random | pursuit), and the arrival rule config.json `arrival` of
+    another artifact or of params (`arrival`: a dict) when its own has none or must not count."""
 
-    def rows(self, rows: np.ndarray, start: bool) -> None:
-        self.pending = (torch.from_numpy(rows), start)
+    name: str
+    artifact: Path
+    controller: str = "learned"
+    arrival: dict | None = None
 
-    def __call__(self, frames: np.ndarray, poses: np.ndarray) -> torch.Tensor:
-        feat = self.embed(frames)
-        if self.pending is None:
-            return feat
-        (rows, start), self.pending = self.pending, None
-        true = torch.from_numpy(np.asarray(poses)).double()
-        if start:
-            self.localizer, self.last = self.new_localizer(len(rows)), true.clone()
-            self.goals, self.routes = {}, {}
-            return self.state(self.localizer.reset(rows, feat))
-        odometry = noisy_motion(relative_pose(self.last[rows], true), self.noise, self.gen)
-        self.last[rows] = true
-        return self.state(self.localizer.update(rows, feat, odometry))
+
+class NavigatorPolicy:
+    """An artifact run exactly as on a robot (deploy.BatchNavigator), batched over a chunk."""
+
+    privileged = False
+
+    def __init__(self, runtime: PolicyRuntime, controller: Callable[[int], object], arrival: ArrivalRule | None):
+        self.runtime, self.controller, self.arrival = runtime, controller, arrival
+        self.nav: BatchNavigator | None = None
 
     def goal_features(self, images: np.ndarray, poses: np.ndarray) -> torch.Tensor:
-        """Goal images -> [B, D + T]: their embeddings, then their thumbnails (T = 0 without)."""
-        feat = self.embed(images)
-        thumb = None if self.thumbnail is None else self.thumbnail(images)
-        return feat if thumb is None else torch.cat([feat, thumb.to(feat.dtype)], dim=1)
+        return self.runtime.goal_features(images)
 
-    def place_goal(self, row: int, goal_feat: torch.Tensor) -> torch.Tensor:
-        """The map pose [3] of robot row's goal image (`goal_features` [1, D + T])."""
-        d = self.localizer.bank.shape[1]
-        return self.localizer.place(goal_feat[:, :d], goal_feat[:, d:] if goal_feat.shape[1] > d else None)[0]
+    def begin(self, streams: np.ndarray, goal_feat: torch.Tensor) -> None:
+        n = len(streams)
+        self.nav = BatchNavigator(self.runtime, n, self.controller(n), self.arrival)
+        self.nav.reset(np.arange(n), streams)
+        self.nav.set_goals(np.arange(n), goal_feat)
 
-    def map_poses(self) -> tuple[np.ndarray, np.ndarray]:
-        """(estimates [n, 3], goals' map poses [n, 3], NaN where not yet placed) of the chunk's robots."""
-        goals = np.full((len(self.localizer.estimate), 3), np.nan)
-        for row, pose in self.goals.items():
-            goals[row] = pose.numpy()
-        return self.localizer.estimate.numpy().copy(), goals
+    def step(self, rows: np.ndarray, frames: np.ndarray, odometry: np.ndarray | None,
+             poses: np.ndarray, goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.nav.act(rows, self.runtime.features(frames), odometry)
 
-    def goal(self, rows: np.ndarray, goal_feat: torch.Tensor) -> torch.Tensor:
-        """The actor's goal features [B, 4] of rows, given their goal images' embeddings."""
-        for i, row in enumerate(rows.tolist()):
-            if row not in self.goals:  # the episode's first step
-                self.goals[row] = self.place_goal(row, goal_feat[i:i + 1])
-                if self.waypoints is not None:
-                    self.routes[row] = self.waypoints.route(self.goals[row])
-        if self.waypoints is None:
-            return self.state(torch.stack([self.goals[row] for row in rows.tolist()]))
-        return self.state(torch.stack([self.waypoints.waypoint(self.routes[row], self.localizer.estimate[row])
-                                       for row in rows.tolist()]))
+    def map_poses(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(estimates [n, 3], the goals' map poses [n, 3]) in map axes (None: no map)."""
+        if self.nav is None or self.nav.localizer is None:
+            return None
+        return self.nav.localizer.estimate.numpy().copy(), self.nav.goal_map.numpy().copy()
 
 
-def checkpoint_policy(runtime: PolicyRuntime, name: str = "policy", odometer: tuple[float, int] = (0.05, 0),
-                      tracker: type[TrackedMapPose] = TrackedMapPose) -> EvalPolicy:
-    """An artifact's actor fed what it was trained on (image features, true pose features, or
-    for a map-mode artifact its localizer's map poses, with a simulated odometer of (relative
-    noise, seed), tracked by `tracker`); with a critic's choice, its candidate stream restarts
-    per chunk."""
-    reset = getattr(runtime.policy, "reset_generator", None)
-    if runtime.mode == "map":
-        tracked = tracker(runtime.features, runtime.localizer, runtime.pose_features, *odometer,
-                          waypoints=runtime.waypoints(), thumbnail=runtime.thumbnails)
+class StatePolicy:
+    """Diagnostic with privileges: a state-mode checkpoint fed the true poses, stopped by the
+    truth (an oracle stop). Its figures are never the result."""
 
-        def reseed(k: int) -> None:
-            tracked.reseed(k)
-            if reset is not None:
-                reset(stream=k)
+    privileged = True
 
-        return EvalPolicy(name, runtime.act, tracked, runtime.history, reseed=reseed, rows=tracked.rows, goal=tracked.goal,
-                          map_poses=tracked.map_poses, goal_features=tracked.goal_features)
-    if runtime.mode == "state":
+    def __init__(self, runtime: PolicyRuntime, params: Params):
         norm = runtime.meta.get("state_norm")
         if not norm:
             raise ValueError(f"{runtime.policy_dir}: a state-mode checkpoint needs state_norm in config.json")
-        feats: FeatureFn = lambda frames, poses: pose_features(torch.from_numpy(np.asarray(poses)), norm)  # noqa: E731
-    else:
-        feats = image_features(runtime)
-    return EvalPolicy(name, runtime.act, feats, runtime.history,
-                      reseed=None if reset is None else lambda k: reset(stream=k))
+        self.runtime, self.norm, self.cfg = runtime, norm, params.evaluate
+        self.controller: LearnedController | None = None
+        self.stack: torch.Tensor | None = None
 
+    def goal_features(self, images: np.ndarray, poses: np.ndarray) -> torch.Tensor:
+        return pose_features(torch.from_numpy(np.asarray(poses)), self.norm)
 
-def random_policy(seed: int) -> EvalPolicy:
-    """Uniform actions in [-1, 1]^3 (a seeded stream, restarted per chunk from (seed, chunk))."""
-    state = {"rng": np.random.default_rng(seed)}
+    def begin(self, streams: np.ndarray, goal_feat: torch.Tensor) -> None:
+        self.controller = LearnedController(self.runtime.policy, len(streams))
+        self.controller.start(np.arange(len(streams)), streams)
+        self.goal, self.stack = goal_feat, None
 
-    def act(stack, goal) -> np.ndarray:
-        n = stack.shape[0] if stack is not None else goal.shape[0]
-        return state["rng"].uniform(-1.0, 1.0, (n, 3)).astype(np.float32)
+    def step(self, rows, frames, odometry, poses, goals) -> tuple[np.ndarray, np.ndarray]:
+        x = pose_features(torch.from_numpy(np.asarray(poses)), self.norm)
+        r = torch.from_numpy(rows)
+        if self.stack is None:
+            self.stack = x[:, None].repeat(1, self.runtime.history, 1)
+        else:
+            self.stack[r] = torch.cat([self.stack[r, 1:], x[:, None]], dim=1)
+        commands = self.controller.command(rows, self.stack[r], self.goal[r])
+        there = pose_reached(torch.from_numpy(poses), torch.from_numpy(goals), self.cfg.success_distance,
+                             self.cfg.success_heading_deg).numpy()
+        return commands, there
 
-    def reseed(k: int) -> None:
-        state["rng"] = np.random.default_rng([seed, k])
-
-    return EvalPolicy("random", act, None, 1, reseed=reseed)
+    def map_poses(self) -> None:
+        return None
 
 
 # ---------------------------------------------------------------- the episodes
-class _Stacks:
-    """Per-robot feature histories [n, H, D], updated only for the rows given."""
-
-    def __init__(self, first: torch.Tensor, history: int):
-        self.x = first[:, None].repeat(1, history, 1)
-
-    def push(self, rows: np.ndarray, f: torch.Tensor) -> None:
-        idx = torch.from_numpy(rows)
-        self.x[idx] = torch.cat([self.x[idx, 1:], f[:, None]], dim=1)
-
-
-def _run_chunk(sim: SimBatch, params: Params, policy: EvalPolicy, proxy: Proxy, goal_pose: np.ndarray,
-               start_pose: np.ndarray, goal_feat: torch.Tensor | None, goal_px: torch.Tensor, n_real: int) -> dict:
-    cfg = params.evaluate
-    n, steps = sim.n, cfg.max_steps
-    share = policy.features is proxy.features  # image policies: one encoding serves both
-    sim.reset(start_pose)
-    frames, poses = sim.observe(), sim.poses
-    px = proxy.features(frames, poses)
-    x_stack = _Stacks(px, proxy.history)
-    p_stack = None
-    if policy.features is not None:
-        if policy.rows is not None:
-            policy.rows(np.arange(n), True)
-        p_stack = _Stacks(px if share else policy.features(frames, poses), policy.history)
+def _run_chunk(sim: SimBatch, params: Params, policy, tasks: EvalTasks, idx: np.ndarray, n_real: int,
+               goal_feat: torch.Tensor) -> dict:
+    """The episodes of tasks idx (padded to the batch: rows >= n_real never act)."""
+    cfg, n, steps = params.evaluate, sim.n, run_steps(params, tasks)
+    sim.reset(tasks.start_pose[idx])
+    sim.odometer = WheelOdometer(params.odometer, [[params.odometer.seed, tasks.seed, int(e)] for e in idx],
+                                 1.0 / params.robot.control_hz)
+    policy.begin(tasks.streams(idx), goal_feat)
+    goal_pose = tasks.goal_pose[idx]
     traj = np.zeros((steps + 1, n, 3))
-    traj[0] = poses
-    est = None if policy.map_poses is None else np.full((steps + 1, n, 3), np.nan)
-    if est is not None:
-        est[0] = policy.map_poses()[0]
-    active = np.arange(n) < n_real  # padding rows never act
-    end_step = np.full(n, steps)
+    est = None if policy.map_poses() is None else np.full((steps + 1, n, 3), np.nan)
+    active = np.arange(n) < n_real
+    declared, first_there = np.full(n, -1), np.full(n, -1)
     success = np.zeros(n, bool)
-    proxy_step = np.full(n, -1)
-    sim_now = np.full(n, np.nan)
-    sim_max = np.full(n, -np.inf)
-    goal_t = torch.from_numpy(goal_pose)
-    for t in range(1, steps + 1):
+    for t in range(steps + 1):
         rows = np.flatnonzero(active)
-        actions = np.tile(STOP, (n, 1))
-        sub = torch.from_numpy(rows)
-        goal = goal_px[sub] if goal_feat is None else goal_feat[sub]
-        actions[rows] = policy.act(None if p_stack is None else p_stack.x[sub],
-                                   goal if policy.goal is None else policy.goal(rows, goal))
-        sim.step(actions)
         frames, poses = sim.observe(rows), sim.poses  # finished robots are not rendered
         traj[t] = poses
-        px = proxy.features(frames, poses[rows])  # one encoder batch for all active robots
-        x_stack.push(rows, px)
-        if p_stack is not None:
-            if policy.rows is not None:
-                policy.rows(rows, False)
-            p_stack.push(rows, px if share else policy.features(frames, poses[rows]))
+        there = pose_reached(torch.from_numpy(poses[rows]), torch.from_numpy(goal_pose[rows]), cfg.success_distance,
+                             cfg.success_heading_deg).numpy()
+        first_there[rows[there & (first_there[rows] < 0)]] = t
+        odometry = None if t == 0 else sim.odometry[rows]
+        commands, arrived = policy.step(rows, frames, odometry, poses[rows], goal_pose[rows])
         if est is not None:
             est[t] = policy.map_poses()[0]
-        s = similarity(x_stack.x[sub], goal_px[sub]).numpy()
-        sim_now[rows] = s
-        sim_max[rows] = np.maximum(sim_max[rows], s)
-        fired = rows[(s >= proxy.threshold) & (proxy_step[rows] < 0)]
-        proxy_step[fired] = t
-        reached = pose_reached(torch.from_numpy(poses[rows]), goal_t[sub], cfg.success_distance,
-                               cfg.success_heading_deg).numpy()
-        done = rows[reached]
-        success[done] = True
-        end_step[done] = t
-        active[done] = False
-        if not active.any():
+        stop = rows[arrived]
+        declared[stop], success[stop] = t, there[arrived]
+        active[stop] = False
+        if t == steps or not active.any():
             break
-    out = {"traj": traj, "end_step": end_step, "success": success, "proxy_step": proxy_step,
-           "final_similarity": sim_now, "max_similarity": sim_max}
+        actions = np.tile(STOP, (n, 1))
+        actions[rows[~arrived]] = commands[~arrived]
+        sim.step(actions)
+    out = {"traj": traj, "declared_step": declared, "success": success, "first_there_step": first_there}
     if est is not None:
         out |= {"est": est, "goal_map": policy.map_poses()[1]}
     return out
@@ -373,31 +261,18 @@ def n_chunks(params: Params, tasks: EvalTasks, batch: int | None = None) -> int:
     return -(-len(tasks) // chunk_size(params, tasks, batch))
 
 
-def prepare(policy: EvalPolicy, proxy: Proxy, tasks: EvalTasks, goal_images: np.ndarray) -> PreparedPolicy:
-    """Encode the goal images once (all of them, whichever chunks run: the same encoder batch)."""
-    goal_px = proxy.features(goal_images, tasks.goal_poses)
-    goal_feat, read_goals = None, policy.goal_features or policy.features
-    if read_goals is not None:
-        goal_feat = goal_px if read_goals is proxy.features else read_goals(goal_images, tasks.goal_poses)
-    return PreparedPolicy(policy, proxy, goal_px, goal_feat)
-
-
-def run_chunks(world: World, params: Params, tasks: EvalTasks, prepared: PreparedPolicy, indices: list[int],
+def run_chunks(world: World, params: Params, tasks: EvalTasks, policy, goal_feat: torch.Tensor, indices: list[int],
                batch: int | None = None, progress: Callable[[int], None] = lambda n: None) -> list[ChunkResult]:
-    """The episodes of chunks `indices` (chunk k: tasks [k * batch, (k + 1) * batch)), `batch`
-    simulators at a time (evaluate.batch by default)."""
+    """The episodes of chunks `indices` (chunk k: tasks [k * batch, (k + 1) * batch)); goal_feat:
+    the policy's features of every goal image [G, ...]."""
     batch = chunk_size(params, tasks, batch)
-    policy, results = prepared.policy, []
+    results = []
     with SimBatch(world, params.robot, params.camera, n=batch) as sim:
         for k in indices:
             t0 = time.perf_counter()
             idx = np.arange(k * batch, min((k + 1) * batch, len(tasks)))
             pad = np.concatenate([idx, np.full(batch - len(idx), idx[-1])])  # fill the last chunk
-            gid = torch.from_numpy(tasks.goal_id[pad])
-            if policy.reseed is not None:
-                policy.reseed(k)
-            out = _run_chunk(sim, params, policy, prepared.proxy, tasks.goal_pose[pad], tasks.start_pose[pad],
-                             None if prepared.goal_feat is None else prepared.goal_feat[gid], prepared.goal_px[gid], len(idx))
+            out = _run_chunk(sim, params, policy, tasks, pad, len(idx), goal_feat[torch.from_numpy(tasks.goal_id[pad])])
             part = {key: v[:, :len(idx)] if key in PER_STEP else v[:len(idx)] for key, v in out.items()}
             results.append(ChunkResult(k, part, time.perf_counter() - t0))
             progress(len(idx))
@@ -412,45 +287,31 @@ def assemble(params: Params, tasks: EvalTasks, name: str, chunks: list[ChunkResu
     return _tabulate(params, tasks, name, [c.part for c in chunks], sum(c.seconds for c in chunks))
 
 
-def run_episodes(world: World, params: Params, tasks: EvalTasks, policy: EvalPolicy, proxy: Proxy,
-                 goal_images: np.ndarray, batch: int | None = None,
-                 progress: Callable[[int], None] = lambda n: None) -> EvalResult:
-    """Run every task's episode, `batch` simulators at a time (evaluate.batch by default)."""
-    prepared = prepare(policy, proxy, tasks, goal_images)
-    chunks = run_chunks(world, params, tasks, prepared, list(range(n_chunks(params, tasks, batch))), batch, progress)
-    return assemble(params, tasks, policy.name, chunks)
-
-
 def _tabulate(params: Params, tasks: EvalTasks, name: str, parts: list[dict], seconds: float) -> EvalResult:
     cat = {k: np.concatenate([p[k] for p in parts], axis=1 if k in PER_STEP else 0) for k in parts[0]}
-    hz = params.robot.control_hz
-    end = cat["end_step"]
+    hz, steps = params.robot.control_hz, run_steps(params, tasks)
+    declared = cat["declared_step"]
+    end = np.where(declared >= 0, declared, steps)
     trajs = [cat["traj"][:end[i] + 1, i] for i in range(len(end))]
-    path = np.array([navmetrics.path_length(tr[:, :2]) for tr in trajs])
     final = np.array([tr[-1] for tr in trajs])
-    proxy_step = cat["proxy_step"]
-    px_pose = np.array([trajs[i][s] if s >= 0 else np.full(3, np.nan) for i, s in enumerate(proxy_step)])
-    proxy_success = proxy_step >= 0
     df = pd.DataFrame({
         "policy": name,
+        "task_seed": tasks.seed,
         "episode": np.arange(len(tasks)),
         "goal_id": tasks.goal_id,
         "start_x": tasks.start_pose[:, 0], "start_y": tasks.start_pose[:, 1], "start_yaw": tasks.start_pose[:, 2],
         "goal_x": tasks.goal_pose[:, 0], "goal_y": tasks.goal_pose[:, 1], "goal_yaw": tasks.goal_pose[:, 2],
         "shortest_m": tasks.shortest,
         "ref_time_s": tasks.shortest / params.robot.vx_max,
-        "success": cat["success"],
+        "declared_step": declared,  # -1: never declared arrival
+        "there_at_declared": cat["success"],
+        "first_there_step": cat["first_there_step"],  # -1: the truth never put it at the goal
         "steps": end,
-        "time_s": end / hz,
-        "path_m": path,
+        "path_m": np.array([navmetrics.path_length(tr[:, :2]) for tr in trajs]),
         "final_distance_m": np.linalg.norm(final[:, :2] - tasks.goal_pose[:, :2], axis=1),
-        "proxy_success": proxy_success,
-        "proxy_step": proxy_step,
-        "proxy_distance_m": np.linalg.norm(px_pose[:, :2] - tasks.goal_pose[:, :2], axis=1),
-        "final_similarity": cat["final_similarity"],
-        "max_similarity": cat["max_similarity"],
     })
-    df["agree"] = df["success"] == df["proxy_success"]
+    df["limit_steps"] = episode_limit(params, tasks)
+    df["control_hz"] = hz
     if "est" in cat:
         for key, value in map_errors([cat["est"][:end[i] + 1, i] for i in range(len(end))], trajs,
                                      cat["goal_map"], tasks.goal_pose).items():
@@ -461,33 +322,52 @@ def _tabulate(params: Params, tasks: EvalTasks, name: str, parts: list[dict], se
 def map_errors(estimates: list[np.ndarray], trajs: list[np.ndarray], goal_map: np.ndarray,
                goal_pose: np.ndarray) -> dict[str, np.ndarray]:
     """Where a map-mode policy's errors lie, per episode (the simulator's true poses measure
-    only; nothing the policy reads): the map's axes are its own, so the rigid motion that best
-    fits all the localizer's estimates onto the true poses (posegraph.fit_rigid, refitted without
-    outliers) takes them and the goals' map poses [E, 3] to the world. goal_map_error_m: the goal
-    image's map pose from the true goal; localization_error_{median,max}_m: the estimates' from the
-    robot's true positions over the episode (estimates and trajs: [steps + 1, 3] per episode).
-    Where the map itself is bent (metrics/map.json's map error) one rigid motion leaves the bend
-    in both."""
+    only; nothing the policy reads): the rigid motion that best fits all the localizer's
+    estimates onto the true poses (posegraph.fit_rigid) takes them and the goals' map poses
+    [E, 3] to the world. goal_map_error_m: the goal image's map pose from the true goal;
+    localization_error_{median,max}_m: the estimates' from the robot's true positions."""
     est, true = np.concatenate(estimates), np.concatenate(trajs)
-    move = fit_rigid(torch.from_numpy(est[:, :2]), torch.from_numpy(true[:, :2]))
+    ok = np.isfinite(est).all(axis=1)
+    move = fit_rigid(torch.from_numpy(est[ok, :2]), torch.from_numpy(true[ok, :2]))
     to_world = lambda a: compose(move.expand(len(a), 3), torch.from_numpy(a)).numpy()  # noqa: E731
     loc = [np.linalg.norm(to_world(e)[:, :2] - t[:, :2], axis=1) for e, t in zip(estimates, trajs)]
     return {"goal_map_error_m": np.linalg.norm(to_world(goal_map)[:, :2] - goal_pose[:, :2], axis=1),
-            "localization_error_median_m": np.array([np.median(e) for e in loc]),
-            "localization_error_max_m": np.array([e.max() for e in loc])}
+            "localization_error_median_m": np.array([np.nanmedian(e) for e in loc]),
+            "localization_error_max_m": np.array([np.nanmax(e) for e in loc])}
 
 
-def summarize(df: pd.DataFrame) -> dict[str, float]:
-    """Flat metrics of one policy's episodes."""
-    s = df["success"].to_numpy()
+def outcomes(df: pd.DataFrame, limit: int | None = None) -> pd.DataFrame:
+    """Per episode at a step limit (default: each episode's own): declared, success (declared and
+    truly there), passed_through (the truth put it at the goal by then), time_s of its end."""
+    limit = df["limit_steps"].to_numpy() if limit is None else np.full(len(df), limit)
+    declared = (df["declared_step"].to_numpy() >= 0) & (df["declared_step"].to_numpy() <= limit)
+    first = df["first_there_step"].to_numpy()
+    return pd.DataFrame({"declared": declared, "success": declared & df["there_at_declared"].to_numpy(),
+                         "passed_through": (first >= 0) & (first <= limit),
+                         "time_s": np.where(declared, df["declared_step"], limit) / df["control_hz"].to_numpy()},
+                        index=df.index)
+
+
+def summarize(df: pd.DataFrame, limit: int | None = None) -> dict[str, float]:
+    """Flat metrics of one policy's episodes at a step limit (default: the evaluation's)."""
+    o = outcomes(df, limit)
+    s, n = o["success"].to_numpy(), len(df)
+    false_stop = o["declared"] & ~o["success"]
+    missed = o["passed_through"] & ~o["success"]
+    far = df.loc[false_stop, "final_distance_m"]
     return {
         "success_rate": navmetrics.success_rate(s),
-        "mean_time_s": navmetrics.mean_success_time(s, df["time_s"]),
-        "stl": navmetrics.stl(s, df["time_s"], df["ref_time_s"]),
+        "mean_time_s": navmetrics.mean_success_time(s, o["time_s"]),
+        "stl": navmetrics.stl(s, o["time_s"], df["ref_time_s"]),
         "spl": navmetrics.spl(s, df["path_m"], df["shortest_m"]),
-        "similarity_success_rate": navmetrics.success_rate(df["proxy_success"]),
-        "agreement": float(df["agree"].mean()),
-        "episodes": int(len(df)),
+        "passthrough_success_rate": navmetrics.success_rate(o["passed_through"]),
+        "arrival_precision": float(s.sum() / o["declared"].sum()) if o["declared"].any() else float("nan"),
+        "arrival_recall": float(s.sum() / o["passed_through"].sum()) if o["passed_through"].any() else float("nan"),
+        "false_stop_rate": float(false_stop.sum() / n),
+        "missed_stop_rate": float(missed.sum() / n),
+        "false_stop_distance_median_m": float(far.median()) if len(far) else float("nan"),
+        "episodes": int(n),
+        "limit_steps": int(df["limit_steps"].iloc[0] if limit is None else limit),
         "mean_shortest_m": float(df["shortest_m"].mean()),  # the tasks' scale (T* = shortest / vx_max)
     } | map_summary(df)
 
@@ -503,18 +383,17 @@ def map_summary(df: pd.DataFrame) -> dict[str, float]:
 
 # ---------------------------------------------------------------- one task set, many policies
 class Evaluator:
-    """The world, the tasks and their goal images, built once; then `policy_dir(...)` or
-    `random()` runs a policy on exactly those episodes. Encoders are loaded once per
-    distinct encoder and shared by the checkpoints that use it."""
+    """The world, one task set and its goal images, built once; then `policy(spec)` builds a
+    policy and `chunks` / `run` drive it on exactly those episodes. Encoders are loaded once
+    per distinct encoder and shared by the checkpoints that use it."""
 
-    def __init__(self, params: Params, root: Path = Path(".")):
-        self.params, self.root = params, Path(root)
+    def __init__(self, params: Params, seed: int | None = None):
+        self.params = params
         self.world = World.from_config(params.world)
-        self.tasks = make_tasks(self.world, params)
+        self.tasks = make_tasks(self.world, params, seed)
         with SimBatch(self.world, params.robot, params.camera, n=1) as sim:
             self.goal_images = sim.render_at(self.tasks.goal_poses)
         self._encoders: dict[str, FrameEncoder] = {}
-        self._goals_proxy: Proxy | None = None
 
     def encoder(self, info: dict) -> FrameEncoder:
         cfg = encoder_config(info, device=self.params.encode.device, batch_size=self.params.encode.batch_size)
@@ -523,48 +402,36 @@ class Evaluator:
             self._encoders[key] = load_encoder(cfg)
         return self._encoders[key]
 
-    def goals_proxy(self) -> Proxy:
-        """The proxy from data/goals/ (its encoder, centre and success threshold): for policies
-        that do not see images (state mode, random)."""
-        if self._goals_proxy is None:
-            goals_dir = self.root / "data/goals"
-            stats = json.loads((goals_dir / "stats.json").read_text())
-            with np.load(goals_dir / "goals.npz") as z:
-                center = torch.from_numpy(np.asarray(z["center"], np.float32))
-            center = center if bool(torch.any(center != 0)) else None
-            encoder = self.encoder(stats["encoder"])
-            self._goals_proxy = Proxy(lambda frames, poses: embed_frames(encoder, frames, center),
-                                      float(stats["success_threshold"]), self.params.train.similarity_frames)
-        return self._goals_proxy
-
     def runtime(self, policy_dir: Path) -> PolicyRuntime:
         meta = read_config(policy_dir)
         sees_images = meta.get("mode", "image") in ("image", "map")
         return PolicyRuntime(policy_dir, encoder=self.encoder(meta.get("encoder") or {}) if sees_images else None)
 
-    def run(self, policy: EvalPolicy, proxy: Proxy, **kwargs) -> EvalResult:
-        return run_episodes(self.world, self.params, self.tasks, policy, proxy, self.goal_images, **kwargs)
+    def policy(self, spec: PolicySpec):
+        runtime = self.runtime(Path(spec.artifact))
+        if runtime.mode == "state":
+            return StatePolicy(runtime, self.params)
+        arrival = None if spec.arrival is None else ArrivalRule.from_meta(spec.arrival, spec.name)
+        robot = runtime.meta.get("robot") or self.params.robot.model_dump()
+        controllers = {"learned": lambda n: LearnedController(runtime.policy, n),
+                       "random": lambda n: RandomController(self.params.evaluate.seed, n),
+                       "pursuit": lambda n: PursuitController(self.params.pursuit, robot, n)}
+        if spec.controller not in controllers:
+            raise ValueError(f"{spec.name}: unknown controller {spec.controller!r} ({', '.join(controllers)})")
+        return NavigatorPolicy(runtime, controllers[spec.controller], arrival)
 
-    def policy_and_proxy(self, policy_dir: Path | None, name: str = "policy") -> tuple[EvalPolicy, Proxy]:
-        """An artifact's policy (None: the random baseline) and the proxy it is scored with."""
-        if policy_dir is None:
-            return random_policy(self.params.evaluate.seed), self.goals_proxy()
-        runtime = self.runtime(Path(policy_dir))
-        policy = checkpoint_policy(runtime, name, odometer=(self.params.map.odometry_noise, self.params.map.seed))
-        if runtime.mode == "image":  # the artifact's own proxy, as Navigator computes it
-            return policy, Proxy(policy.features, runtime.success_threshold, runtime.similarity_frames)
-        return policy, self.goals_proxy()
+    def prepared(self, spec: PolicySpec) -> tuple[object, torch.Tensor]:
+        """(the policy, its features of every goal image), computed once for all chunks."""
+        policy = self.policy(spec)
+        return policy, policy.goal_features(self.goal_images, self.tasks.goal_poses)
 
-    def prepared(self, policy_dir: Path | None, name: str = "policy") -> PreparedPolicy:
-        return prepare(*self.policy_and_proxy(policy_dir, name), self.tasks, self.goal_images)
-
-    def chunks(self, prepared: PreparedPolicy, indices: list[int], episodes: int | None = None,
+    def chunks(self, prepared: tuple[object, torch.Tensor], indices: list[int], episodes: int | None = None,
                **kwargs) -> list[ChunkResult]:
         """Chunks of the first `episodes` tasks (None: all): chunk k is the same episodes either way."""
-        return run_chunks(self.world, self.params, self.tasks.head(episodes), prepared, indices, **kwargs)
+        return run_chunks(self.world, self.params, self.tasks.head(episodes), *prepared, indices, **kwargs)
 
-    def policy_dir(self, policy_dir: Path, name: str = "policy", **kwargs) -> EvalResult:
-        return self.run(*self.policy_and_proxy(policy_dir, name), **kwargs)
-
-    def random(self, **kwargs) -> EvalResult:
-        return self.run(*self.policy_and_proxy(None), **kwargs)
+    def run(self, spec: PolicySpec, episodes: int | None = None, **kwargs) -> EvalResult:
+        tasks = self.tasks.head(episodes)
+        chunks = self.chunks(self.prepared(spec), list(range(n_chunks(self.params, tasks, kwargs.get("batch")))),
+                             episodes, **kwargs)
+        return assemble(self.params, tasks, spec.name, chunks)

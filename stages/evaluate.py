@@ -1,20 +1,20 @@
-"""evaluate: the shipped policy (data/select/policy/) and the baselines in simulation.
+"""evaluate: the shipped policy (data/select/policy/) and the baselines in simulation, run as a robot runs them.
 
-Tasks, episodes and metrics are defined in minav_core/evaluate.py (evaluate.goals x
-evaluate.starts episodes, batched). With evaluate.baselines the first evaluate.baseline_episodes of
-those episodes (0: all) are run by a random policy (uniform actions) and by the
-behaviour-cloning policy at --bc (the trainer with its RL term off: an artifact, or a
-checkpoints directory whose last step_* is used); with a multiple of evaluate.batch they are
-exactly the episodes the baselines would give in a run of all. The
-policies' chunks of evaluate.batch episodes run side by side, one single-threaded process per
-usable core taking the next chunk when it finishes one, the selected policy's first; every chunk
-is seeded on its own (minav_core/evaluate.py), so the episodes are those of one process running
-them all in turn. Writes
-- metrics/eval.json           success_rate, stl, spl, mean_time_s, similarity_success_rate,
-                              agreement, episodes, eval_seconds (summed over the policy's chunks),
-                              plus random_* and bc_* (flat);
-                              mean_time_s is null when no episode succeeded
-- plots/eval_episodes.csv     one row per episode and policy
+Tasks, episodes and metrics are defined in minav_core/evaluate.py: the policy declares arrival
+itself (its artifact's arrival rule) and is judged by the truth only then. Two task sets: the
+tuning set (evaluate.seed, on which defaults are chosen) and the held-out set
+(evaluate.heldout_seed) of the headline. With evaluate.baselines, on the headline's tasks:
+behaviour cloning (--bc: an artifact, or a checkpoints directory whose last step_* is used) and
+random commands on the first evaluate.baseline_episodes (0: all), and pure pursuit along the
+map's waypoints on all; each is stopped by the shipped policy's arrival rule. Chunks of
+evaluate.batch episodes run one single-threaded process per usable core; every episode is
+seeded on its own, so the results do not depend on the split. Writes
+- metrics/eval.json           success_rate, stl, spl, mean_time_s (held-out, the policy stopping
+                              itself), passthrough_success_rate (privileged diagnostic),
+                              arrival_precision, arrival_recall, false_stop_rate, missed_stop_rate,
+                              map error medians; the same with tuning_ (tuning set), compare_ (at
+                              evaluate.compare_steps), bc_, random_, pursuit_; NaN becomes null
+- plots/eval_episodes.csv     one row per episode, policy and task set
 - plots/eval_trajectories.png the selected policy's trajectories over the map, goals marked
 """
 
@@ -52,48 +52,40 @@ def _flat(prefix: str, summary: dict) -> dict:
     return {f"{prefix}{k}": (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}
 
 
-def _evaluator(params: Path):
+_PROCESS_CACHE: dict = {}  # per process: its Evaluators and prepared policies, built once, reused by its chunks
+
+
+def _run_chunk(params: Path, seed: int, spec, chunk: int, episodes: int | None):
+    """(name, ChunkResult) of one chunk of one policy spec on the first `episodes` tasks (None:
+    all) of task set `seed`, in whichever process runs it."""
     from minav_core.evaluate import Evaluator
 
-    p = params_of(params)
-    limit_threads(p)
-    return Evaluator(p)
-
-
-_PROCESS_CACHE: dict = {}  # per process: its Evaluator and prepared policies, built once, reused by its chunks
-
-
-def _run_chunk(params: Path, name: str, directory: Path | None, chunk: int, episodes: int | None):
-    """(name, ChunkResult) of one chunk of one policy (None: random) on the first `episodes`
-    tasks (None: all), in whichever process runs it."""
-    if params not in _PROCESS_CACHE:
-        _PROCESS_CACHE.clear()
-        _PROCESS_CACHE[params] = _evaluator(params)
-    evaluator = _PROCESS_CACHE[params]
-    key = (params, name, directory)
+    if (params, seed) not in _PROCESS_CACHE:
+        p = params_of(params)
+        limit_threads(p)
+        _PROCESS_CACHE[(params, seed)] = Evaluator(p, seed)
+    evaluator = _PROCESS_CACHE[(params, seed)]
+    key = (params, seed, spec)
     if key not in _PROCESS_CACHE:
-        _PROCESS_CACHE[key] = evaluator.prepared(directory, name)
-    return name, evaluator.chunks(_PROCESS_CACHE[key], [chunk], episodes=episodes)[0]
+        _PROCESS_CACHE[key] = evaluator.prepared(spec)
+    return spec.name, evaluator.chunks(_PROCESS_CACHE[key], [chunk], episodes=episodes)[0]
 
 
-def run_policies(params: Path, runs: list[tuple[str, Path | None]], processes: int,
-                 done: Callable[[str], None] = lambda name: None, tasks=None,
-                 episodes: dict[str, int] | None = None) -> dict:
-    """{name: EvalResult} of each (name, policy dir or None for random): their chunks in order, up
-    to `processes` at once, each single-threaded in a spawned process (the stage would otherwise
-    leave all cores but one idle); `done(name)` after each chunk. `tasks`: params' EvalTasks when
-    the caller has built them already (make_tasks takes seconds). `episodes[name]`: that policy
-    runs only the first so many tasks (with a multiple of evaluate.batch, the same episodes as in a
-    run of all)."""
+def run_policies(params: Path, runs: list, processes: int, seed: int | None = None,
+                 done: Callable[[str], None] = lambda name: None, episodes: dict[str, int] | None = None) -> dict:
+    """{name: EvalResult} of each PolicySpec on task set `seed` (default: evaluate.seed): their
+    chunks in order, up to `processes` at once, each single-threaded in a spawned process;
+    `done(name)` after each chunk. `episodes[name]`: that policy runs only the first so many
+    tasks (with a multiple of evaluate.batch, the same episodes as in a run of all)."""
     from minav_core.evaluate import assemble, make_tasks, n_chunks
     from minav_core.sim.world import World
 
     p = params_of(params)
-    tasks = tasks if tasks is not None else make_tasks(World.from_config(p.world), p)
-    heads = {name: tasks.head((episodes or {}).get(name)) for name, _ in runs}
-    jobs = [(params, name, directory, k, len(heads[name])) for name, directory in runs
-            for k in range(n_chunks(p, heads[name]))]
-    chunks: dict[str, list] = {name: [] for name, _ in runs}
+    seed = p.evaluate.seed if seed is None else seed
+    tasks = make_tasks(World.from_config(p.world), p, seed)
+    heads = {spec.name: tasks.head((episodes or {}).get(spec.name)) for spec in runs}
+    jobs = [(params, seed, spec, k, len(heads[spec.name])) for spec in runs for k in range(n_chunks(p, heads[spec.name]))]
+    chunks: dict[str, list] = {spec.name: [] for spec in runs}
     if processes <= 1 or len(jobs) == 1:
         try:
             for job in jobs:
@@ -108,7 +100,23 @@ def run_policies(params: Path, runs: list[tuple[str, Path | None]], processes: i
                 name, chunk = future.result()
                 chunks[name].append(chunk)
                 done(name)
-    return {name: assemble(p, heads[name], name, chunks[name]) for name, _ in runs}
+    return {spec.name: assemble(p, heads[spec.name], spec.name, chunks[spec.name]) for spec in runs}
+
+
+def policy_specs(p, policy: Path, bc: Path | None) -> list:
+    """The shipped policy, and with evaluate.baselines BC, random and (map policies) pure pursuit,
+    each stopped by the shipped policy's own arrival rule."""
+    from minav_core.checkpoint import read_config
+    from minav_core.evaluate import PolicySpec
+
+    meta = read_config(policy)
+    specs = [PolicySpec("policy", policy)]
+    if p.evaluate.baselines:
+        arrival = meta.get("arrival")
+        specs += [PolicySpec("bc", bc, arrival=arrival), PolicySpec("random", policy, "random")]
+        if meta.get("mode") == "map":
+            specs.append(PolicySpec("pursuit", policy, "pursuit"))
+    return specs
 
 
 @stage
@@ -120,62 +128,70 @@ def main(params: Path = Path("params.yaml"),
     from rich.progress import Progress
     from rich.table import Table
 
+    from minav_core.arrival import ArrivalRule
     from minav_core.checkpoint import read_config
-    from minav_core.evaluate import make_tasks, n_chunks, summarize
-    from minav_core.sim.world import World
+    from minav_core.evaluate import summarize
 
     p = params_of(params)
-    read_config(policy)  # a missing or corrupt artifact fails before the simulator starts
-    runs: list[tuple[str, Path | None]] = [("policy", policy)]
+    ArrivalRule.from_meta(read_config(policy).get("arrival"), str(policy))  # fails before the simulator starts
     if p.evaluate.baselines:
         if not bc.exists():
             raise FileNotFoundError(f"{bc}: behaviour-cloning baseline not found (train it with the RL term off, "
                                     "train.alpha: 0, or set evaluate.baselines: false)")
         bc = resolve_policy(bc)
         read_config(bc)
-        runs += [("bc", bc), ("random", None)]  # the longest first: the cores finish together soonest
-    world = World.from_config(p.world)
-    tasks = make_tasks(world, p)
-    baseline_episodes = {name: p.evaluate.baseline_episodes or len(tasks) for name in ("bc", "random")}
+    specs = policy_specs(p, policy, bc)
+    sets = {"tuning": p.evaluate.seed} | ({"heldout": p.evaluate.heldout_seed} if p.evaluate.heldout else {})
+    headline = "heldout" if p.evaluate.heldout else "tuning"
+    baseline_episodes = {s.name: p.evaluate.baseline_episodes or None for s in specs if s.name in ("bc", "random")}
+    results: dict[str, dict] = {}
     with Progress(transient=True) as bar:
-        task = bar.add_task(f"evaluate {', '.join(n for n, _ in runs)} (chunks of {p.evaluate.batch} episodes)",
-                            total=sum(n_chunks(p, tasks.head(baseline_episodes.get(n))) for n, _ in runs))
-        results = run_policies(params, runs, usable_cores(), done=lambda name: bar.advance(task), tasks=tasks,
-                               episodes=baseline_episodes)
-    prefixes = {"policy": "", "random": "random_", "bc": "bc_"}
-    shown = [n for n in prefixes if n in results]  # the metrics', CSV's and table's order of before
-    metrics = {}
-    for name in shown:
-        res = results[name]
-        metrics |= _flat(prefixes[name], summarize(res.episodes)) | {f"{prefixes[name]}eval_seconds": round(res.seconds, 3)}
+        task = bar.add_task(f"evaluate on {', '.join(sets)}", total=None)
+        for set_name, seed in sets.items():
+            runs = specs if set_name == headline else specs[:1]  # the baselines on the headline's tasks
+            results[set_name] = run_policies(params, runs, usable_cores(), seed=seed, done=lambda name: bar.advance(task),
+                                             episodes=baseline_episodes)
+    metrics, shown = {}, []
+    for set_name, by_policy in results.items():
+        for name, res in by_policy.items():
+            prefix = ("" if name == "policy" else f"{name}_") + ("" if set_name == headline else f"{set_name}_")
+            metrics |= _flat(prefix, summarize(res.episodes)) | {f"{prefix}eval_seconds": round(res.seconds, 3)}
+            if name == "policy" and set_name == headline and p.evaluate.compare_steps:
+                at = summarize(res.episodes, p.evaluate.compare_steps)
+                metrics |= _flat("compare_", {k: at[k] for k in ("success_rate", "stl", "spl", "limit_steps")})
+            shown.append((set_name, name, res))
 
     EPISODES.parent.mkdir(parents=True, exist_ok=True)
     tmp = EPISODES.with_name(EPISODES.name + ".tmp")
-    pd.concat([results[n].episodes for n in shown]).to_csv(tmp, index=False)
+    pd.concat([res.episodes.assign(task_set=set_name) for set_name, _, res in shown]).to_csv(tmp, index=False)
     tmp.replace(EPISODES)
-    _plot_trajectories(world, tasks.goal_poses, results["policy"])
+    _plot_trajectories(results[headline]["policy"], p)
     write_metrics(METRICS, metrics)
 
-    n = len(tasks)
-    table = Table(title=f"evaluate: {n} episodes in {p.world.name} ({p.evaluate.goals} goals x {p.evaluate.starts} starts)"
-                        + (f", the baselines the first {len(results['random'].episodes)}" if "random" in results else ""))
-    for col in ("policy", "SR", "time (s)", "STL", "SPL", "proxy SR", "agreement"):
+    table = Table(title=f"evaluate in {p.world.name}: the policy declares arrival itself; success = truly there then")
+    for col in ("task set", "policy", "episodes", "limit", "SR", "STL", "SPL", "false stops", "missed", "passed through*"):
         table.add_column(col, justify="right")
-    for name in shown:
-        s = summarize(results[name].episodes)
-        table.add_row(name, f"{s['success_rate']:.0%}", "-" if math.isnan(s["mean_time_s"]) else f"{s['mean_time_s']:.1f}",
-                      f"{s['stl']:.0%}", f"{s['spl']:.0%}", f"{s['similarity_success_rate']:.0%}", f"{s['agreement']:.0%}")
+    for set_name, name, res in shown:
+        s = summarize(res.episodes)
+        table.add_row(set_name, name, str(s["episodes"]), str(s["limit_steps"]), f"{s['success_rate']:.1%}",
+                      f"{s['stl']:.1%}", f"{s['spl']:.1%}", f"{s['false_stop_rate']:.1%}", f"{s['missed_stop_rate']:.1%}",
+                      f"{s['passthrough_success_rate']:.1%}")
     Console().print(table)
+    print("* passed through: the truth put the robot at the goal at some step (a privileged diagnostic, not a result)")
 
 
-def _plot_trajectories(world, goals, result) -> None:
+def _plot_trajectories(result, p) -> None:
     import numpy as np
 
+    from minav_core.evaluate import outcomes
     from minav_core.sim.draw import draw_points, new_figure, save_figure
+    from minav_core.sim.world import World
 
-    fig, ax = new_figure(world)
+    fig, ax = new_figure(World.from_config(p.world))
     df = result.episodes
-    for ok, tr in zip(df["success"], result.trajectories):
+    goals = df[["goal_x", "goal_y", "goal_yaw"]].drop_duplicates().to_numpy()
+    ok_all = outcomes(df)["success"]
+    for ok, tr in zip(ok_all, result.trajectories):
         ax.plot(tr[:, 0], tr[:, 1], "-", lw=1.0, alpha=0.8, color="#2ca02c" if ok else "#d62728")
     starts = np.column_stack([df["start_x"], df["start_y"]])
     draw_points(ax, starts, s=12, color="#555555", zorder=3, label="start")
@@ -184,8 +200,7 @@ def _plot_trajectories(world, goals, result) -> None:
               scale=25, width=0.004)
     ax.plot([], [], color="#2ca02c", label="success")
     ax.plot([], [], color="#d62728", label="failure")
-    sr = df["success"].mean()
-    ax.set_title(f"evaluation trajectories: SR {sr:.0%} over {len(df)} episodes")
+    ax.set_title(f"evaluation trajectories (the policy stops itself): SR {ok_all.mean():.0%} over {len(df)} episodes")
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
     save_figure(fig, TRAJ_PLOT)
 

@@ -69,12 +69,25 @@ def select_best(steps: list[int], scores: list[float]) -> int:
     return int(np.nanargmax(np.where(np.isfinite(s), s, np.nan)))
 
 
-def ship(src: Path, dst: Path = SELECTED) -> Path:
-    """Copy the selected checkpoint to `dst` atomically (the previous artifact survives a kill)."""
+def arrival_meta(p, mode: str) -> dict:
+    """The arrival rule the artifact ships with: params' arrival; a policy without a map can
+    only use the similarity proxy."""
+    arrival = p.arrival.model_dump()
+    return arrival if mode == "map" else arrival | {"rule": "similarity"}
+
+
+def ship(src: Path, arrival: dict, dst: Path = SELECTED) -> Path:
+    """Copy the selected checkpoint to `dst` with its arrival rule in config.json, atomically
+    (the previous artifact survives a kill)."""
+    import json
+
+    from minav_core.checkpoint import CONFIG, read_config
     from minav_core.store import atomic_dir
 
     with atomic_dir(dst) as tmp:
         shutil.copytree(src, tmp, dirs_exist_ok=True)
+        config = read_config(tmp) | {"arrival": arrival}
+        (tmp / CONFIG).write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
     return dst
 
 
@@ -112,33 +125,19 @@ def score_all(params: Path, dirs: list[Path], processes: int, advance: Callable[
     return FQEResult(scores, losses, time.perf_counter() - t0, part.n_start_states, part.n_eval_goals)
 
 
-def task_set_params(params: Path, k: int, folder: Path) -> Path:
-    """The params of measure_sr's k-th task set: params itself for k = 0, else a copy in `folder`
-    with evaluate.seed + TASK_SET_STRIDE * k (the evaluation's workers read params from a file)."""
-    import yaml
-
-    if k == 0:
-        return params
-    raw = yaml.safe_load(params.read_text())
-    raw.setdefault("evaluate", {})["seed"] = params_of(params).evaluate.seed + TASK_SET_STRIDE * k
-    out = folder / f"params_task_set_{k}.yaml"
-    out.write_text(yaml.safe_dump(raw, sort_keys=False))
-    return out
-
-
-def sr_episodes(params: Path, dirs: list[Path], task_sets: int):
-    """{checkpoint name: its episodes (one DataFrame)} on `task_sets` task sets (evaluate's first).
+def sr_episodes(params: Path, dirs: list[Path], task_sets: int, arrival: dict):
+    """{checkpoint name: its episodes (one DataFrame)} on `task_sets` tuning task sets (set k:
+    evaluate.seed + TASK_SET_STRIDE * k), each checkpoint run as it would ship (`arrival`).
     One 200-episode set measures a success rate to about 2.5 points: close checkpoints' order
     (and so the Spearman of FQE against it) needs more."""
-    import tempfile
-
     import pandas as pd
 
+    from minav_core.evaluate import PolicySpec
     from stages.evaluate import run_policies
 
-    runs = [(d.name, d) for d in dirs]
-    with tempfile.TemporaryDirectory(prefix="minav-sr-") as tmp:
-        sets = [run_policies(task_set_params(params, k, Path(tmp)), runs, usable_cores()) for k in range(task_sets)]
+    seed = params_of(params).evaluate.seed
+    runs = [PolicySpec(d.name, d, arrival=arrival) for d in dirs]
+    sets = [run_policies(params, runs, usable_cores(), seed=seed + TASK_SET_STRIDE * k) for k in range(task_sets)]
     return {d.name: pd.concat([s[d.name].episodes for s in sets], ignore_index=True) for d in dirs}
 
 
@@ -157,6 +156,9 @@ def main(params: Path = Path("params.yaml")) -> None:
     table = pd.DataFrame({"step": steps, "fqe_score": result.scores, "fqe_loss": result.losses})
     table["rank"] = table["fqe_score"].rank(ascending=False, method="min").astype(int)
     best = select_best(steps, result.scores)
+    from minav_core.checkpoint import read_config
+
+    arrival = arrival_meta(p, read_config(dirs[best]).get("mode", "image"))
     metrics = {"selected_step": steps[best], "selected_fqe": float(result.scores[best]), "checkpoints": len(dirs),
                "fqe_seconds": round(result.seconds, 3), "fqe_start_states": result.n_start_states,
                "fqe_eval_goals": result.n_eval_goals}
@@ -167,9 +169,9 @@ def main(params: Path = Path("params.yaml")) -> None:
         from minav_core.evaluate import summarize
         from minav_core.navmetrics import spearman_ceiling
 
-        episodes = sr_episodes(params, dirs, p.fqe.sr_task_sets)
+        episodes = sr_episodes(params, dirs, p.fqe.sr_task_sets, arrival)
         rows = [summarize(episodes[d.name]) for d in dirs]
-        for key in ("success_rate", "stl", "spl", "similarity_success_rate"):
+        for key in ("success_rate", "stl", "spl", "passthrough_success_rate", "false_stop_rate"):
             table[key] = [r[key] for r in rows]
         sr = table["success_rate"].to_numpy()
         # Undefined (null) with one checkpoint or when every checkpoint has the same SR.
@@ -182,7 +184,7 @@ def main(params: Path = Path("params.yaml")) -> None:
     else:
         _plot_sr_not_measured()
 
-    ship(dirs[best])
+    ship(dirs[best], arrival)
     TABLE.parent.mkdir(parents=True, exist_ok=True)
     tmp = TABLE.with_name(TABLE.name + ".tmp")
     table.to_csv(tmp, index=False)

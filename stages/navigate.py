@@ -4,9 +4,10 @@
     minav navigate --policy data/select/policy --robot sim --eval-task 0     # the evaluation's task 0
 
 With --robot sim the simulator of params.yaml stands in for the robot: it starts at --start
-"x,y,yaw" or at evaluation task --eval-task's start (tasks as `minav evaluate` draws them),
-and without --goal the goal image is rendered at that task's goal pose; the ground-truth
-outcome is printed next to the proxy's. Every step goes to --log as one JSON line; the
+"x,y,yaw" or at task --eval-task's start of task set --task-set (tasks as `minav evaluate`
+draws them), with that episode's wheel odometer and random stream, so it repeats the
+evaluator's episode step for step; without --goal the goal image is rendered at that task's
+goal pose, and once the policy declares arrival the ground truth says whether it is there. Every step goes to --log as one JSON line; the
 summary gives the per-step latency (encode + policy) on this machine.
 """
 
@@ -61,6 +62,7 @@ def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (c
          max_steps: Annotated[int, typer.Option(min=1, help="policy steps before giving up")] = 80,
          start: Annotated[str, typer.Option(help="sim: start pose x,y,yaw (default: the task's start)")] = "",
          eval_task: Annotated[int, typer.Option(min=0, help="sim: index into the evaluation's tasks (goal x start)")] = 0,
+         task_set: Annotated[str, typer.Option(help="sim: heldout (evaluate.heldout_seed) or tuning (evaluate.seed)")] = "heldout",
          log: Annotated[Path, typer.Option(help="JSON lines, one per step")] = Path("logs/navigate.jsonl"),
          device: Annotated[str, typer.Option(help="torch device for encoder and actor")] = "cpu",
          threads: Annotated[int, typer.Option(min=0, help="torch CPU threads (0: torch's default)")] = 0,
@@ -78,17 +80,22 @@ def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (c
     if abs(navigator.control_hz - p.robot.control_hz) > 1e-9:
         raise NavigateError(f"{policy}: trained at {navigator.control_hz:g} Hz, robot.control_hz is {p.robot.control_hz:g}")
 
-    goal_pose = None
+    goal_pose, stream = None, 0
     if robot is RobotKind.sim:
         from minav_core.evaluate import make_tasks
         from minav_core.sim.robot import SimRobot
         from minav_core.sim.world import World
 
+        seeds = {"heldout": p.evaluate.heldout_seed, "tuning": p.evaluate.seed}
+        if task_set not in seeds:
+            raise NavigateError(f"--task-set {task_set!r}: expected heldout or tuning")
         world = World.from_config(p.world)
-        tasks = make_tasks(world, p)
+        tasks = make_tasks(world, p, seeds[task_set])
         if eval_task >= len(tasks):
             raise NavigateError(f"--eval-task {eval_task}: the evaluation has {len(tasks)} tasks (evaluate.goals x starts)")
-        bot = SimRobot(world, p.robot, p.camera)
+        stream = int(tasks.streams([eval_task])[0])
+        bot = SimRobot(world, p.robot, p.camera, odometer=p.odometer,
+                       odometer_seed=[p.odometer.seed, tasks.seed, eval_task])
         bot.reset(np.asarray(_parse_pose(start)) if start else tasks.start_pose[eval_task])
         if goal is None:
             goal_pose = tasks.goal_pose[eval_task]
@@ -117,11 +124,11 @@ def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (c
                   f"  {record['latency_ms']:6.1f} ms{'  reached' if record['reached'] else ''}")
 
         try:
-            result = navigate(bot, navigator, goal_image, max_steps, on_step=on_step)
+            result = navigate(bot, navigator, goal_image, max_steps, on_step=on_step, stream=stream)
         finally:
             close()
 
-    outcome = f"reached (proxy) after {result.steps} steps" if result.reached else f"not reached in {result.steps} steps"
+    outcome = f"declared arrival after {result.steps} steps" if result.reached else f"no arrival declared in {result.steps} steps"
     if goal_pose is not None:
         from minav_core.relabel import pose_reached
 

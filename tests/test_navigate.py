@@ -26,6 +26,9 @@ from minav_core.sim.world import World
 from tests.pipeline_params import tiny_params
 
 
+SIMILARITY_ARRIVAL = {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0}
+
+
 def _untrained_artifact(directory: Path, choice: bool = False) -> Path:
     params = Params.model_validate(tiny_params())
     encoder = load_encoder(EncodeConfig(model="thumbnail", feature="grid", grid=4, input_height=32, input_width=32,
@@ -37,8 +40,43 @@ def _untrained_artifact(directory: Path, choice: bool = False) -> Path:
     r = params.robot
     meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.99, "success": 0.99},
             "robot": {"vx_max": r.vx_max, "vy_max": r.vy_max, "w_max": r.w_max, "control_hz": r.control_hz,
-                      "smooth_hz": r.smooth_hz}, "world": params.world.name}
+                      "smooth_hz": r.smooth_hz}, "world": params.world.name, "arrival": SIMILARITY_ARRIVAL}
     return save_policy(directory, policy, meta)
+
+
+def _map_artifact(directory: Path) -> Path:
+    """An untrained map-mode artifact whose map is a short exploration's frames at their true
+    poses, with the critic's choice (per-robot candidate streams) and the map arrival rule."""
+    import torch
+
+    from minav_core.collect import explore
+    from minav_core.config import MapConfig
+    from minav_core.dataset import fit_state_norm
+    from minav_core.deploy import embed_frames
+    from minav_core.thumbnails import thumbnails
+
+    params = Params.model_validate(tiny_params())
+    encoder = load_encoder(EncodeConfig(model="thumbnail", feature="grid", grid=4, input_height=32, input_width=32,
+                                        device="cpu"))
+    world = World.from_config(params.world)
+    data = explore(world, params.robot, params.camera, params.collect, 5, 120)
+    bank = embed_frames(encoder, data.frames, None)
+    cfg = MapConfig()
+    actor = Actor(ActorSpec(feature_dim=4, history=2, hidden=16, layers=1, projector=0, layer_norm=False, last_init=0.5))
+    policy = CriticChoice(actor, TwinCritic(4, 2, 16, 1, 0, False), candidates=8, seed=3,
+                          goal_speeds=(params.robot.vx_max, params.robot.vy_max))
+    r = params.robot
+    meta = {"step": 0, "mode": "map", "encoder": encoder.info, "thresholds": {"reward": 0.99, "success": 0.5},
+            "robot": {"vx_max": r.vx_max, "vy_max": r.vy_max, "w_max": r.w_max, "control_hz": r.control_hz,
+                      "smooth_hz": r.smooth_hz}, "world": params.world.name,
+            "state_norm": fit_state_norm(data.pose), "localizer": {k: getattr(cfg, k) for k in MAP_RUNTIME_KEYS},
+            "map": {"bank": bank, "poses": torch.from_numpy(data.pose), "thumbs": thumbnails(data.frames, cfg.thumbnail_size)},
+            "arrival": {"rule": "map", "distance": 0.5, "heading_deg": 45.0}}
+    return save_policy(directory, policy, meta)
+
+
+MAP_RUNTIME_KEYS = ("top_k", "gate", "gain", "max_misses", "lookahead", "link", "goal_candidates", "goal_thumbnail_weight",
+                    "goal_average_radius", "goal_average_temperature", "thumbnail_size")
 
 
 @pytest.fixture(scope="module")
@@ -49,6 +87,11 @@ def artifact(tmp_path_factory):
 @pytest.fixture(scope="module")
 def choice_artifact(tmp_path_factory):
     return _untrained_artifact(tmp_path_factory.mktemp("choice") / "policy", choice=True)
+
+
+@pytest.fixture(scope="module")
+def map_artifact(tmp_path_factory):
+    return _map_artifact(tmp_path_factory.mktemp("map") / "policy")
 
 
 @pytest.fixture()
@@ -78,32 +121,61 @@ def test_step_limit_ends_a_run_that_never_looks_like_the_goal(artifact, sim):
     assert "executed" in result.records[0] and result.median_latency_ms > 0
 
 
-def test_navigate_in_the_simulator_follows_the_evaluation_episode(artifact):
-    """From an evaluation task's start towards its goal image, the deployment loop (one robot,
-    Navigator) drives the same trajectory as the batched evaluator on that task."""
-    from minav_core.evaluate import Evaluator
+@pytest.mark.parametrize("which", ["artifact", "map_artifact"])
+def test_navigate_in_the_simulator_repeats_the_evaluation_episode_step_for_step(which, request):
+    """The deployment loop (one robot, Navigator, its wheel odometer and random stream) drives
+    the evaluator's episode of the same task step for step: the same poses, the same step of
+    declared arrival and so the same outcome."""
+    from minav_core.evaluate import Evaluator, PolicySpec, run_steps
 
-    params = Params.model_validate(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 1, "batch": 2}))
-    evaluator = Evaluator(params)
-    expected = evaluator.policy_dir(artifact).trajectories
-    world, tasks = evaluator.world, evaluator.tasks
-    with SimRobot(world, params.robot, params.camera) as robot:
-        for i in range(len(tasks)):
+    policy_dir = request.getfixturevalue(which)
+    params = Params.model_validate(tiny_params(evaluate={"max_steps": 8, "compare_steps": 0, "goals": 2, "starts": 2,
+                                                         "batch": 3}))
+    evaluator = Evaluator(params, seed=params.evaluate.heldout_seed)
+    result = evaluator.run(PolicySpec("policy", policy_dir))
+    tasks, steps = evaluator.tasks, run_steps(params, evaluator.tasks)
+    for i in range(len(tasks)):
+        with SimRobot(evaluator.world, params.robot, params.camera, odometer=params.odometer,
+                      odometer_seed=[params.odometer.seed, tasks.seed, i]) as robot:
             robot.reset(tasks.start_pose[i])
             goal = evaluator.goal_images[tasks.goal_id[i]]
-            result = navigate(robot, Navigator(artifact), goal, max_steps=len(expected[i]) - 1)
-            poses = np.array([r["pose"] for r in result.records])
-            np.testing.assert_allclose(poses, expected[i], atol=2e-3)
+            run = navigate(robot, Navigator(policy_dir), goal, max_steps=steps, stream=int(tasks.streams([i])[0]))
+        poses = np.array([r["pose"] for r in run.records])
+        np.testing.assert_allclose(poses, result.trajectories[i], atol=1e-3)
+        row = result.episodes.iloc[i]
+        assert run.reached == (row["declared_step"] >= 0)
+        assert run.steps == row["steps"]
+
+
+def test_the_policy_stops_itself_and_is_judged_there(map_artifact):
+    """An episode ends where the policy declares arrival; success is the truth at that step,
+    and the goal passed through without a declaration counts only as the diagnostic."""
+    from minav_core.evaluate import Evaluator, PolicySpec, outcomes, summarize
+
+    params = Params.model_validate(tiny_params(evaluate={"max_steps": 10, "compare_steps": 14, "goals": 2, "starts": 2,
+                                                         "batch": 4}))
+    evaluator = Evaluator(params)
+    df = evaluator.run(PolicySpec("policy", map_artifact)).episodes
+    declared = df["declared_step"] >= 0
+    assert (df.loc[declared, "steps"] == df.loc[declared, "declared_step"]).all()
+    assert (df.loc[~declared, "steps"] == 14).all()  # ran on to the comparison limit
+    o = outcomes(df)
+    assert (o["success"] == (declared & (df["declared_step"] <= 10) & df["there_at_declared"])).all()
+    s = summarize(df)
+    assert s["limit_steps"] == 10 and summarize(df, 14)["limit_steps"] == 14
+    assert s["false_stop_rate"] == pytest.approx(((o["declared"]) & ~o["success"]).mean())
+    assert s["success_rate"] <= s["passthrough_success_rate"] or s["success_rate"] <= o["declared"].mean()
 
 
 def test_evaluate_stage_chunks_side_by_side_give_the_episodes_of_one_process(artifact, choice_artifact, tmp_path):
     """The evaluate stage spreads its policies' chunks over processes: the episodes are those of
-    one process running them in turn (tasks, goal images and each chunk's draws are seeded)."""
+    one process running them in turn (tasks, goal images and each episode's draws are seeded)."""
+    from minav_core.evaluate import PolicySpec
     from stages.evaluate import run_policies
 
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 2, "batch": 2})))
-    runs = [("choice", choice_artifact), ("actor", artifact)]
+    runs = [PolicySpec("choice", choice_artifact), PolicySpec("actor", artifact)]
     done = []
     alone, side_by_side = run_policies(path, runs, processes=1), run_policies(path, runs, processes=2, done=done.append)
     assert list(side_by_side) == ["choice", "actor"] and sorted(done) == ["actor", "actor", "choice", "choice"]
@@ -113,7 +185,7 @@ def test_evaluate_stage_chunks_side_by_side_give_the_episodes_of_one_process(art
         for a, b in zip(alone[name].trajectories, side_by_side[name].trajectories):
             np.testing.assert_array_equal(a, b)
     # A policy held to the first chunk's episodes (the stage's baselines) runs exactly those.
-    head = run_policies(path, [("actor", artifact)], processes=1, episodes={"actor": 2})["actor"]
+    head = run_policies(path, [PolicySpec("actor", artifact)], processes=1, episodes={"actor": 2})["actor"]
     assert len(head.episodes) == 2
     assert head.episodes.equals(alone["actor"].episodes.iloc[:2])
     for a, b in zip(head.trajectories, alone["actor"].trajectories[:2]):
@@ -121,16 +193,30 @@ def test_evaluate_stage_chunks_side_by_side_give_the_episodes_of_one_process(art
 
 
 def test_a_chunk_repeats_whatever_ran_before_it(choice_artifact):
-    """Chunk 1 alone gives the episodes it gives after chunk 0 (its candidate draws restart
-    from its own seed), so chunks can run in any order and process."""
-    from minav_core.evaluate import Evaluator
+    """Chunk 1 alone gives the episodes it gives after chunk 0 (each episode's draws come from
+    its own stream), so chunks can run in any order and process."""
+    from minav_core.evaluate import Evaluator, PolicySpec
 
     evaluator = Evaluator(Params.model_validate(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 2, "batch": 2})))
-    prepared = evaluator.prepared(choice_artifact)
+    prepared = evaluator.prepared(PolicySpec("choice", choice_artifact))
     after, alone = evaluator.chunks(prepared, [0, 1])[1], evaluator.chunks(prepared, [1])[0]
     assert after.index == alone.index == 1
     for key in after.part:
         np.testing.assert_array_equal(after.part[key], alone.part[key])
+
+
+def test_an_artifact_without_an_arrival_rule_is_refused_in_one_line(artifact, tmp_path):
+    import shutil
+
+    from minav_core.checkpoint import CheckpointError
+
+    old = tmp_path / "old"
+    shutil.copytree(artifact, old)
+    config = json.loads((old / "config.json").read_text())
+    del config["arrival"]
+    (old / "config.json").write_text(json.dumps(config))
+    with pytest.raises(CheckpointError, match="no arrival rule .* re-ship it with `dvc repro fqe-select`"):
+        Navigator(old)
 
 
 def test_navigate_stage_logs_every_step_and_reports_latency(artifact, tmp_path, monkeypatch, capsys):
@@ -155,45 +241,3 @@ def test_navigate_stage_rejects_a_bad_goal_in_one_line(artifact, tmp_path, monke
         main(policy=artifact, goal=tmp_path / "goal.png", max_steps=3)
     err = capsys.readouterr().err
     assert exit_info.value.code == 1 and err.count("\n") == 1 and "goal.png: not a decodable PNG/JPEG image" in err
-
-
-ROOT = Path(__file__).resolve().parents[1]
-# The policy `dvc repro` ships on the default params.yaml (standard world, the sim encoder, the
-# distance embedding, 256 wide; SR 25.0% over the evaluation's 200 tasks, 2026-12-17), copied from data/select/policy.
-# Regenerate after a change to the defaults: dvc repro && cp -r data/select/policy tests/assets/default_policy
-DEFAULT_POLICY = ROOT / "tests/assets/default_policy"
-
-
-def test_trained_policy_reaches_an_evaluation_goal(monkeypatch):
-    """The default pipeline's shipped policy, run by the deployment loop from the evaluation's
-    starts (nearest first), stops (on the similarity proxy) within the ground-truth success
-    radius of a goal. MINAV_TRAINED_POLICY / MINAV_TRAINED_PARAMS point it at another artifact and its params."""
-    from minav_core.config import load_params
-    from minav_core.evaluate import Evaluator
-    from minav_core.relabel import pose_reached
-    import torch
-
-    monkeypatch.chdir(ROOT)  # the artifact names its encoder by the repository path
-    params = load_params(os.environ.get("MINAV_TRAINED_PARAMS", str(ROOT / "params.yaml")))
-    evaluator = Evaluator(params)
-    tasks, cfg = evaluator.tasks, params.evaluate
-    navigator = Navigator(os.environ.get("MINAV_TRAINED_POLICY", str(DEFAULT_POLICY)))
-    with SimRobot(evaluator.world, params.robot, params.camera) as robot:
-        for i in np.argsort(tasks.shortest, kind="stable"):  # the nearest starts first: the likeliest reached
-            robot.reset(tasks.start_pose[i])
-            result = navigate(robot, navigator, evaluator.goal_images[tasks.goal_id[i]], cfg.max_steps)
-            final = torch.tensor(result.records[-1]["pose"], dtype=torch.float64)
-            goal = torch.as_tensor(tasks.goal_pose[i], dtype=torch.float64)
-            if result.reached and bool(pose_reached(final, goal, cfg.success_distance, cfg.success_heading_deg)):
-                return  # task i: reached, and stopped there by the proxy
-    pytest.fail(f"no evaluation task reached (proxy stop within the success radius) in {len(tasks)}")
-
-
-def test_a_robot_that_reports_its_pose_gives_its_step_odometry():
-    from minav_core.drivers.navigate import step_odometry
-
-    odometry, last = step_odometry(None, [1.0, 2.0, np.pi / 2])
-    assert odometry is None and last.tolist() == [1.0, 2.0, np.pi / 2]  # the first frame: nothing moved yet
-    odometry, last = step_odometry(last, [1.0, 2.5, np.pi / 2 + 0.1])  # 0.5 m along its heading, turning left
-    np.testing.assert_allclose(odometry, [0.5, 0.0, 0.1], atol=1e-12)
-    assert step_odometry(last, None) == (None, None)  # a real driver reports no pose: no odometry

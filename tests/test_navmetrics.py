@@ -72,19 +72,16 @@ def test_spearman_ceiling_is_undefined_without_a_ranking_and_refuses_non_rates()
 # ---------------------------------------------------------------- measured episodes
 @pytest.fixture(scope="module")
 def room():
-    """The empty 8 m room, a 32-px camera and the random CNN for the proxy."""
-    import torch
-
-    from minav_core.config import EncodeConfig, Params
-    from minav_core.deploy import embed_frames
-    from minav_core.encoders import load_encoder
-    from minav_core.evaluate import EvalTasks, Proxy
+    """The empty 8 m room and a 32-px camera, with tasks whose answers are known."""
+    from minav_core.config import Params
+    from minav_core.evaluate import EvalTasks
+    from minav_core.sim.robot import SimBatch
     from minav_core.sim.world import World
 
     params = Params.model_validate({
         "world": {"name": "simple"}, "camera": {"width": 32, "height": 32},
         "collect": {"shards": [{"name": "s0", "seed": 0, "minutes": 1}]},
-        "evaluate": {"max_steps": 12, "success_distance": 0.5, "success_heading_deg": 45.0}})
+        "evaluate": {"max_steps": 12, "compare_steps": 0, "success_distance": 0.5, "success_heading_deg": 45.0}})
     world = World.from_config(params.world)
     # Two goals straight ahead of their starts (2 m along +x, 2 m along +y; cell centres, so the
     # graph's shortest path is the straight line), and the same two with the robot facing away.
@@ -92,96 +89,88 @@ def room():
     starts = np.array([[2.5, 4.5, 0.0], [5.5, 3.5, np.pi / 2], [2.5, 4.5, np.pi], [5.5, 3.5, -np.pi / 2]])
     goal_id = np.array([0, 1, 0, 1])
     shortest = np.asarray(world.shortest_path_length(starts[:, :2], goals[goal_id, :2]))
-    tasks = EvalTasks(goal_id, goals[goal_id], starts, shortest, goals)
-    encoder = load_encoder(EncodeConfig(model="random-cnn", feature="grid", grid=2, input_height=32, input_width=32))
-    torch.set_num_threads(1)
-    proxy = Proxy(lambda frames, poses: embed_frames(encoder, frames, None), threshold=0.99, history=4)
-    return params, world, tasks, proxy
-
-
-def _drive_forward():
-    from minav_core.evaluate import EvalPolicy
-
-    return EvalPolicy("forward", lambda stack, goal: np.tile([1.0, 0.0, 0.0], (goal.shape[0], 1)), None)
-
-
-def test_evaluated_episodes_follow_the_metric_definitions(room):
-    from minav_core.evaluate import run_episodes, summarize
-    from minav_core.sim.robot import SimBatch
-
-    params, world, tasks, proxy = room
+    tasks = EvalTasks(goal_id, goals[goal_id], starts, shortest, goals, seed=7)
     with SimBatch(world, params.robot, params.camera, n=1) as sim:
-        goal_images = sim.render_at(tasks.goal_poses)
-    result = run_episodes(world, params, tasks, _drive_forward(), proxy, goal_images, batch=4)
+        goal_images = sim.render_at(goals)
+    return params, world, tasks, goal_images
+
+
+class DriveForward:
+    """A scripted policy for the bookkeeping: full speed ahead, declaring arrival at step
+    `declare_at` (None: never)."""
+
+    privileged = False
+
+    def __init__(self, declare_at: int | None):
+        self.declare_at, self.t = declare_at, 0
+
+    def goal_features(self, images, poses):
+        return torch.zeros(len(images), 1)
+
+    def begin(self, streams, goal_feat):
+        self.t = 0
+
+    def step(self, rows, frames, odometry, poses, goals):
+        assert (odometry is None) == (self.t == 0) and len(frames) == len(rows)
+        arrived = np.full(len(rows), self.t == self.declare_at)
+        self.t += 1
+        return np.tile([1.0, 0.0, 0.0], (len(rows), 1)).astype(np.float32), arrived
+
+    def map_poses(self):
+        return None
+
+
+def _episodes(room, policy, batch):
+    from minav_core.evaluate import assemble, n_chunks, run_chunks
+
+    params, world, tasks, goal_images = room
+    goal_feat = policy.goal_features(goal_images, tasks.goal_poses)
+    chunks = run_chunks(world, params, tasks, policy, goal_feat, list(range(n_chunks(params, tasks, batch))), batch)
+    return assemble(params, tasks, "forward", chunks)
+
+
+def test_a_declared_arrival_is_judged_by_the_truth_at_that_step(room):
+    from minav_core.evaluate import outcomes, summarize
+
+    params = room[0]
+    result = _episodes(room, DriveForward(declare_at=8), batch=4)
     df = result.episodes
-    assert list(df["success"]) == [True, True, False, False]  # facing the goal: reached; facing away: not
-    assert (df["steps"][2:] == params.evaluate.max_steps).all()
-    np.testing.assert_allclose(df["time_s"], df["steps"] / params.robot.control_hz)
+    assert list(df["declared_step"]) == [8] * 4 and list(df["steps"]) == [8] * 4
+    assert list(df["there_at_declared"]) == [True, True, False, False]  # facing the goal: there; facing away: not
+    o = outcomes(df)
+    np.testing.assert_allclose(o["time_s"], 8 / params.robot.control_hz)
     np.testing.assert_allclose(df["ref_time_s"], df["shortest_m"] / params.robot.vx_max)
     np.testing.assert_allclose(df["shortest_m"][:2], [2.0, 2.0], atol=1e-9)  # one straight line each
-    # Forward at <= vx_max: reaching 0.5 m short of the goal takes at least (l* - 0.5) / vx_max.
-    assert (df["time_s"][:2] >= (df["shortest_m"][:2] - 0.5) / params.robot.vx_max).all()
     assert (df["final_distance_m"][:2] <= 0.5).all() and (df["final_distance_m"][2:] > 0.5).all()
     for tr, path in zip(result.trajectories, df["path_m"]):
-        assert path == pytest.approx(navmetrics.path_length(tr[:, :2]))
+        assert len(tr) == 9 and path == pytest.approx(navmetrics.path_length(tr[:, :2]))
     m = summarize(df)
-    assert m["success_rate"] == 0.5
-    assert m["stl"] == pytest.approx(navmetrics.stl(df["success"], df["time_s"], df["ref_time_s"]))
-    assert m["spl"] == pytest.approx(navmetrics.spl(df["success"], df["path_m"], df["shortest_m"]))
+    assert m["success_rate"] == 0.5 and m["arrival_precision"] == 0.5 and m["false_stop_rate"] == 0.5
+    assert m["passthrough_success_rate"] == 0.5 and m["arrival_recall"] == 1.0 and m["missed_stop_rate"] == 0.0
+    assert m["stl"] == pytest.approx(navmetrics.stl(o["success"], o["time_s"], df["ref_time_s"]))
+    assert m["spl"] == pytest.approx(navmetrics.spl(o["success"], df["path_m"], df["shortest_m"]))
     assert 0 < m["spl"] <= 0.5 and 0 < m["stl"] <= 0.5
-    assert m["agreement"] == pytest.approx(np.mean(df["success"] == df["proxy_success"]))
+    assert m["false_stop_distance_median_m"] > 1.5  # driven away from the goal
+    assert summarize(df, limit=7)["success_rate"] == 0.0  # declared after a 7-step limit: not in time
+
+
+def test_passing_through_the_goal_without_declaring_it_is_no_success(room):
+    from minav_core.evaluate import summarize
+
+    params = room[0]
+    df = _episodes(room, DriveForward(declare_at=None), batch=4).episodes
+    assert (df["declared_step"] == -1).all() and (df["steps"] == params.evaluate.max_steps).all()
+    assert list(df["first_there_step"] > 0) == [True, True, False, False]
+    m = summarize(df)
+    assert m["success_rate"] == 0.0 and m["passthrough_success_rate"] == 0.5 and m["missed_stop_rate"] == 0.5
+    assert m["false_stop_rate"] == 0.0 and np.isnan(m["arrival_precision"]) and m["arrival_recall"] == 0.0
 
 
 def test_batched_episodes_equal_one_robot_at_a_time(room):
-    from minav_core.evaluate import run_episodes
-    from minav_core.sim.robot import SimBatch
-
-    params, world, tasks, proxy = room
-    with SimBatch(world, params.robot, params.camera, n=1) as sim:
-        goal_images = sim.render_at(tasks.goal_poses)
-    batched = run_episodes(world, params, tasks, _drive_forward(), proxy, goal_images, batch=3)  # 3 + 1 padded
-    single = run_episodes(world, params, tasks, _drive_forward(), proxy, goal_images, batch=1)
-    cols = ["success", "steps", "path_m", "final_distance_m"]
-    pd_equal = batched.episodes[cols].reset_index(drop=True).equals(single.episodes[cols].reset_index(drop=True))
-    assert pd_equal, (batched.episodes[cols], single.episodes[cols])
-
-
-def test_stateful_features_are_told_their_robots(room):
-    """A localizer's features learn which robots each call is for: all rows when a chunk's
-    episodes begin, then the active ones each step (finished robots drop out); goal images
-    are encoded unannounced. Stateful goals (waypoints) are asked for the active rows before
-    each act, and the actor gets what they answer."""
-    import torch
-
-    from minav_core.evaluate import EvalPolicy, run_episodes
-    from minav_core.sim.robot import SimBatch
-
-    params, world, tasks, proxy = room
-    with SimBatch(world, params.robot, params.camera, n=1) as sim:
-        goal_images = sim.render_at(tasks.goal_poses)
-    calls, told, asked = [], [], []
-
-    def features(frames, poses):
-        calls.append((told.pop() if told else None, len(frames)))
-        return torch.zeros(len(frames), 2)
-
-    def act(stack, goal):
-        assert goal.shape[1] == 5  # the goal hook's answer, not the goal images' features
-        return np.tile([1.0, 0.0, 0.0], (goal.shape[0], 1))
-
-    def goal(rows, goal_feat):
-        asked.append(tuple(rows))
-        return torch.zeros(len(rows), 5)
-
-    policy = EvalPolicy("forward", act, features, rows=lambda rows, start: told.append((tuple(rows), start)), goal=goal)
-    df = run_episodes(world, params, tasks, policy, proxy, goal_images, batch=4).episodes
-    assert calls[0] == (None, len(goal_images))  # the goal images, once
-    assert calls[1] == (((0, 1, 2, 3), True), 4)
-    steps = [c[0] for c in calls[2:]]
-    assert all(not start and len(rows) == n for (rows, start), n in zip(steps, (c[1] for c in calls[2:])))
-    assert steps[-1][0] == (2, 3)  # the robots facing away still drive at the end; the others arrived
-    assert len(steps) == params.evaluate.max_steps and list(df["success"]) == [True, True, False, False]
-    assert asked[0] == (0, 1, 2, 3) and asked[-1] == (2, 3) and len(asked) == params.evaluate.max_steps
+    batched = _episodes(room, DriveForward(declare_at=9), batch=3).episodes  # 3 + 1 padded
+    single = _episodes(room, DriveForward(declare_at=9), batch=1).episodes
+    cols = ["declared_step", "there_at_declared", "first_there_step", "steps", "path_m", "final_distance_m"]
+    assert batched[cols].reset_index(drop=True).equals(single[cols].reset_index(drop=True))
 
 
 def test_map_errors_measure_goals_and_estimates_in_the_worlds_axes():

@@ -31,6 +31,8 @@ STEPS = (10, 20, 30)
 
 
 
+SIMILARITY = {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0}  # the arrival rule of an image-mode artifact
+
 def _actor(feature_dim: int, seed: int, last_init: float = 0.5) -> Actor:
     torch.manual_seed(seed)
     return Actor(ActorSpec(feature_dim=feature_dim, history=HISTORY, hidden=16, layers=1, projector=0,
@@ -76,8 +78,10 @@ def test_fqe_select_ships_the_highest_scoring_checkpoint(corridor):
     assert math.isclose(metrics["selected_fqe"], table["fqe_score"][best], rel_tol=1e-6)
     assert len(set(np.round(table["fqe_score"], 6))) == len(STEPS)  # the checkpoints were told apart
     shipped, source = corridor / "data/select/policy", corridor / f"data/train/checkpoints/step_{metrics['selected_step']:06d}"
-    assert filecmp.cmpfiles(shipped, source, ["config.json", "model.safetensors"], shallow=False)[0] == \
-        ["config.json", "model.safetensors"]
+    assert filecmp.cmpfiles(shipped, source, ["model.safetensors"], shallow=False)[0] == ["model.safetensors"]
+    shipped_config = json.loads((shipped / "config.json").read_text())
+    assert shipped_config == json.loads((source / "config.json").read_text()) | {"arrival": shipped_config["arrival"]}
+    assert shipped_config["arrival"]["rule"] == "similarity"  # the corridor's policy has no map: the proxy
     assert (corridor / "plots/fqe_scores.png").stat().st_size > 0
 
 
@@ -156,7 +160,7 @@ def test_artifact_round_trips_through_navigator(tmp_path, similarity_frames):
     if similarity_frames is not None:  # the proxy scores the newest frames only (absent: the whole stack)
         meta["thresholds"]["similarity_frames"] = similarity_frames
     ckpt = save_policy(tmp_path / "data/train/checkpoints/step_000010", actor, meta)
-    shipped = fqe_select.ship(ckpt, tmp_path / "data/select/policy")
+    shipped = fqe_select.ship(ckpt, SIMILARITY, tmp_path / "data/select/policy")
 
     # By hand: float16-rounded embeddings (as the shards store them), centred, stacked
     # (the first frame repeated), the actor loaded back from the artifact.
@@ -208,7 +212,7 @@ def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict, thumbs=None):
     meta = _meta(10, 4, encoder.info, mode="map", state_norm=norm,
                  map={"bank": bank, "poses": poses, "thumbs": None if thumbs is None else thumbs(frames)},
                  localizer={"top_k": 3, "gate": 1.0, "gain": 0.5, "max_misses": 4, **localizer})
-    shipped = fqe_select.ship(save_policy(tmp_path / "ckpt", actor, meta), tmp_path / "policy")
+    shipped = fqe_select.ship(save_policy(tmp_path / "ckpt", actor, meta), SIMILARITY, tmp_path / "policy")
     nav = Navigator(shipped)
     stored = nav.runtime.map["bank"]  # float16 in the artifact
     assert torch.allclose(stored, bank, atol=2e-3) and torch.equal(nav.runtime.map["poses"], poses)
@@ -270,17 +274,6 @@ def test_a_map_artifact_gives_its_actor_the_waypoint_on_the_path_to_the_goal(tmp
     np.testing.assert_allclose(command, expected([0, 0], torch.tensor([0.6, 0.0, 0.0])), atol=1e-5)
 
 
-def test_measure_sr_task_sets_shift_only_the_evaluation_seed(corridor, tmp_path):
-    """Task set 0 is evaluate's own; set k differs from the params only in evaluate.seed (+1000 k)."""
-    from minav_core.config import load_params
-
-    params = corridor / "params.yaml"
-    assert fqe_select.task_set_params(params, 0, tmp_path) == params
-    base, second = load_params(params), load_params(fqe_select.task_set_params(params, 2, tmp_path))
-    assert second.evaluate.seed == base.evaluate.seed + 2 * fqe_select.TASK_SET_STRIDE
-    assert second.model_copy(update={"evaluate": base.evaluate}) == base
-
-
 def test_measured_success_rates_give_the_ranking_and_its_ceiling(corridor, monkeypatch):
     """With fqe.measure_sr the metrics carry the Spearman of FQE against the checkpoints' success
     rates and the ceiling of such a ranking at that many episodes (navmetrics.spearman_ceiling).
@@ -293,9 +286,10 @@ def test_measured_success_rates_give_the_ranking_and_its_ceiling(corridor, monke
     raw["fqe"]["measure_sr"] = True
     (corridor / "params.yaml").write_text(yaml.safe_dump(raw))
 
-    def episodes(params, dirs, task_sets):
-        one = lambda k: pd.DataFrame({"success": [1] * k + [0] * (10 - k), "time_s": 5.0, "ref_time_s": 4.0,  # noqa: E731
-                                      "path_m": 2.0, "shortest_m": 2.0, "proxy_success": 0, "agree": 1.0})
+    def episodes(params, dirs, task_sets, arrival):
+        one = lambda k: pd.DataFrame({"declared_step": 10, "there_at_declared": [True] * k + [False] * (10 - k),  # noqa: E731
+                                      "first_there_step": 8, "limit_steps": 60, "control_hz": 2.0, "ref_time_s": 4.0,
+                                      "path_m": 2.0, "shortest_m": 2.0, "final_distance_m": 1.0})
         return {d.name: one(k) for d, k in zip(dirs, (2, 5, 8))}
 
     monkeypatch.setattr(fqe_select, "sr_episodes", episodes)

@@ -1,7 +1,8 @@
-"""Deployment loop over any `Robot`: frame -> policy -> command, until the goal looks reached.
+"""Deployment loop over any `Robot`: frame (+ odometry) -> policy -> command, until it arrives.
 
-Per policy step: observe a frame, `Navigator.act` (encode, stack, actor, similarity proxy),
-then, unless the proxy says the goal is reached, send the command and `step` the robot
+Per policy step: observe a frame and the robot's odometry of the last step, `Navigator.act`
+(encode, localize, stack, policy, arrival rule), then, unless the policy declares arrival,
+send the command and `step` the robot
 (smoothing and the collision guard happen there, at smooth_hz). The period is kept by the
 robot (`DriverRobot` on wall time; the simulator in simulated time). Each step is logged
 as one JSON record: step, time, command, similarity, reached, latency (encode + policy:
@@ -18,25 +19,9 @@ from typing import Callable
 import numpy as np
 
 
-def step_odometry(last_pose, pose) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """(the motion since last_pose in its axes, or None; the new last pose). A robot that reports
-    its pose (the simulator) gives its exact odometry; one that does not (real drivers, which do
-    not read wheel odometry yet) gives None, which only a map-mode policy refuses."""
-    if pose is None:
-        return None, None
-    pose = np.asarray(pose, dtype=np.float64)
-    if last_pose is None:
-        return None, pose
-    import torch
-
-    from minav_core.posegraph import relative_pose
-
-    return relative_pose(torch.from_numpy(last_pose), torch.from_numpy(pose)).numpy(), pose
-
-
 @dataclass
 class NavigationResult:
-    reached: bool  # the similarity proxy fired
+    reached: bool  # the policy declared arrival
     steps: int  # policy steps executed (commands sent)
     latency_ms: np.ndarray  # float [steps observed] encode + policy wall-clock time per step
     cpu_ms: np.ndarray  # float [steps observed] process CPU time of the same (all threads)
@@ -48,17 +33,17 @@ class NavigationResult:
 
 
 def navigate(robot, navigator, goal_image: np.ndarray, max_steps: int,
-             on_step: Callable[[dict], None] | None = None) -> NavigationResult:
-    """Drive `robot` towards `goal_image` for at most `max_steps` policy steps."""
-    navigator.reset()
+             on_step: Callable[[dict], None] | None = None, stream: int = 0) -> NavigationResult:
+    """Drive `robot` towards `goal_image` for at most `max_steps` policy steps (`stream`: the
+    episode's random stream, as the evaluator's episode of that index has it)."""
+    navigator.reset(stream=stream)
     records: list[dict] = []
     reached, sent = False, 0
     start = time.perf_counter()
-    last_pose = None
     try:
-        for step in range(max_steps + 1):  # the last observation only checks the proxy
+        for step in range(max_steps + 1):  # the last observation only checks arrival
             frame = robot.observe()
-            odometry, last_pose = step_odometry(last_pose, robot.pose)
+            odometry = getattr(robot, "odometry", None) if sent else None
             t0, c0 = time.perf_counter(), time.process_time()
             command, reached = navigator.act(frame, goal_image, odometry=odometry)
             latency, cpu = (time.perf_counter() - t0) * 1e3, (time.process_time() - c0) * 1e3
