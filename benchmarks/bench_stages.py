@@ -1,14 +1,14 @@
-"""Wall time of every pipeline stage, a no-op rerun, and the README's stage-timing table.
+"""Wall time of every pipeline stage, a no-op rerun, and the stage-timing table of docs/benchmarks.md.
 
     python benchmarks/bench_stages.py                 # dvc repro -f, then 3 no-op dvc repro
-    python benchmarks/bench_stages.py --readme        # ... and rewrite the README table
+    python benchmarks/bench_stages.py --docs          # ... and rewrite the table in docs/benchmarks.md
 
 Run from the repository root with the project's environment on PATH (`make install`). It
 forces the whole default pipeline (`dvc repro -f`), timestamps each "Running stage" line
 as DVC prints it (so a stage's time includes DVC's own hashing and caching of its outputs),
 then times `dvc repro` with nothing to do. The table is written to
-benchmarks/results/stages.md with the machine it ran on; `--readme` also replaces the block
-between the stage-timing markers in README.md.
+benchmarks/results/stages.md with the machine it ran on; `--docs` also replaces the block
+between the stage-timing markers in docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from machine import describe_machine, replace_block  # noqa: E402
 
 RESULTS = Path("benchmarks/results/stages.md")
 MARKER = "stage-timings"
+DOC = Path("docs/benchmarks.md")  # holds the stage-timing block
 RUNNING = re.compile(r"^Running stage '([^']+)'")
 
 
@@ -59,7 +60,8 @@ def table(stages: list[tuple[str, float]], total: float, noop: list[float]) -> s
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--readme", action="store_true", help="also rewrite the stage-timing block of README.md")
+    ap.add_argument("--docs", action="store_true", help=f"also rewrite the stage-timing block of {DOC}")
+    ap.add_argument("--readme", dest="docs", action="store_true", help=argparse.SUPPRESS)  # the old name of --docs
     ap.add_argument("--noop-repeats", type=int, default=3)
     args = ap.parse_args()
     stages, total = timed_repro(["-f"])
@@ -68,9 +70,9 @@ def main() -> None:
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(text)
     print("\n" + text)
-    if args.readme:
-        replace_block(Path("README.md"), MARKER, text)
-        print(f"README.md: {MARKER} block rewritten")
+    if args.docs:
+        replace_block(DOC, MARKER, text)
+        print(f"{DOC}: {MARKER} block rewritten")
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
     python benchmarks/goal_placement.py [--policy data/select/policy] [--params params.yaml] [--episodes N]
                                         [--place KEY=VALUE ...] [--out benchmarks/results/goal_placement.md]
-                                        [--readme README.md]
+                                        [--readme docs/studies.md]
 
 Run from a repository root after `dvc repro` (a map-mode artifact, data/map and the shards'
 poses); params.yaml gives the world and the evaluation's tasks. The artifact runs the tasks

@@ -1,6 +1,6 @@
 """Where the image ladder fails, measured: how well the features localize, and what that allows.
 
-    python benchmarks/localization_bound.py [--steps N] [--out benchmarks/results/localization.md] [--readme README.md]
+    python benchmarks/localization_bound.py [--steps N] [--out benchmarks/results/localization.md] [--readme docs/studies.md]
 
 Run from a repository root whose data/ holds simulator shards with poses and their
 embeddings (after `dvc repro filter-goals`); params.yaml gives the world, train and evaluate

@@ -1,7 +1,7 @@
 """Navigation on a pose-graph map: the learner on map poses, localized by retrieval at run time.
 
     python benchmarks/map_policy.py [--steps N] [--odometry-noise 0.05]
-                                    [--out benchmarks/results/map_policy.md] [--readme README.md]
+                                    [--out benchmarks/results/map_policy.md] [--readme docs/studies.md]
 
 Run from a repository root whose data/ holds simulator shards and their embeddings (after
 `dvc repro filter-goals`); params.yaml gives the world, train and evaluate settings.

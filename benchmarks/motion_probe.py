@@ -1,6 +1,6 @@
 """Do the features see the robot's own motion? An inverse-dynamics probe, measured, not assumed.
 
-    python benchmarks/motion_probe.py [--steps 3000] [--out benchmarks/results/motion.md] [--readme README.md]
+    python benchmarks/motion_probe.py [--steps 3000] [--out benchmarks/results/motion.md] [--readme docs/studies.md]
 
 Run from a repository root after `dvc repro` (data/traj with simulator shards, data/distance).
 For each per-frame feature f, an MLP (two 512-wide layers, dropout 0.2, AdamW) learns the

@@ -1,7 +1,7 @@
 """The ceiling of the evaluation's tasks: a privileged path follower on the true map and pose.
 
     python benchmarks/oracle.py [--worlds simple standard complex medium] [--compare plots/eval_episodes.csv ...]
-                                [--out benchmarks/results/oracle.md] [--readme README.md]
+                                [--out benchmarks/results/oracle.md] [--readme docs/studies.md]
 
 Runs `minav_core.expert.PathFollower` through the evaluator (`minav_core.evaluate`) on
 the episodes each world's `dvc repro` would evaluate (params.yaml with only world.name

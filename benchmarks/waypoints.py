@@ -2,7 +2,7 @@
 `map.lookahead` (and `map.link`) settings on the evaluation's episodes.
 
     python benchmarks/waypoints.py [--policy data/select/policy] [--lookahead 0 1 1.5 2]
-        [--link 0.3] [--eval-seeds 1000 2000] [--out benchmarks/results/waypoints.md] [--readme README.md]
+        [--link 0.3] [--eval-seeds 1000 2000] [--out benchmarks/results/waypoints.md] [--readme docs/studies.md]
 
 Run from a repository root after `dvc repro` in map mode (data/ with the shards, the goals and
 the selected artifact); params.yaml gives the world and the episodes, exactly as the evaluate

@@ -1,23 +1,24 @@
-"""Turn `dvc exp show --json` into the README's experiment table (generated, never typed).
+"""Turn `dvc exp show --json` into the experiment tables of docs/experiments.md (generated, never typed).
 
     python scripts/exp_table.py                    # runs `dvc exp show --json`, prints both tables
-    python scripts/exp_table.py --readme           # ... and rewrites the README's exp-table and ladder blocks
+    python scripts/exp_table.py --docs             # ... and rewrites the exp-table and ladder blocks of docs/experiments.md
     dvc exp show --json > exps.json && python scripts/exp_table.py --json exps.json
-    python scripts/exp_table.py --json benchmarks/results/exp_show_2026-12-17.json --readme --block exp-table-2026-12-17
+    python scripts/exp_table.py --json benchmarks/results/exp_show_2026-12-17.json --docs --block exp-table-2026-12-17
 
-refs/exps live in the checkout that ran them (a new clone has none), so a session's runs are kept
+refs/exps live in the checkout that ran them (a new clone has none), so a day's runs are kept
 as a saved `dvc exp show --json` under benchmarks/results/ and their table in a block of its own
 (`--block`: only that experiment table is rewritten, and the ladder only into a block named by
-`--ladder-block`), regenerable from the file.
+`--ladder-block`), regenerable from the file. `--out` names another markdown file with the blocks.
 
 The experiment table has one row per experiment, one for the workspace (the last `dvc repro`)
 and one for the baseline commit when its metrics are in git: the parameters each changed from
 the baseline (what `dvc exp run -S ...` set), then the evaluation metrics from metrics/eval.json
 (ground-truth success rate, STL, the random and BC baselines) and the FQE-selected step.
-The ladder table (the README's `ladder` block) places the runs that changed only the world, the
+The ladder table (the `ladder` block) places the runs that changed only the world, the
 rung (train.mode, train.reward) or the encoder in a grid of rungs x worlds, as the paper's table I.
 A directory encoder (the shipped sim_encoder) is named with the short hash DVC recorded for it as
 a dependency, so runs on different weights behind the same `encode.model` path are told apart.
+An absolute path among the changed parameters (a copy outside the repository) shows as its last part.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from machine import replace_block  # noqa: E402
 
+DOC = Path("docs/experiments.md")  # where --docs writes the blocks (see --out)
 MARKER = "exp-table"
 LADDER_MARKER = "ladder"
 WORLDS = ["simple", "standard", "complex", "medium", "large", "custom"]  # column order of the ladder
@@ -80,6 +82,8 @@ def _metrics(rev: dict) -> dict[str, dict]:
 
 
 def _short(value: Any) -> str:
+    if isinstance(value, str) and value.startswith("/"):
+        return f"…/{Path(value).name}"  # a machine's own path says nothing to another reader
     if isinstance(value, list) and all(isinstance(v, dict) and "name" in v for v in value):
         return f"{len(value)} shards, {sum(float(v.get('minutes', 0)) for v in value) / 60:g} h"
     return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
@@ -145,7 +149,7 @@ def encoder_name(params: dict[str, Any]) -> str:
 
 
 def rung_of(params: dict[str, Any]) -> str | None:
-    """The ladder rung a run's parameters make (see the README), or None. Runs of a trainer with
+    """The ladder rung a run's parameters make (see docs/studies.md), or None. Runs of a trainer with
     n-step targets (train.n_step > 1; commits before it have one-step targets) get rows of their own."""
     mode, reward = params.get("train.mode"), params.get("train.reward")
     n_step = int(params.get("train.n_step") or 1)
@@ -233,22 +237,24 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="a saved `dvc exp show --json` (default: run it)")
     ap.add_argument("--num", type=int, default=1,
                     help="experiments of the last NUM commits, for queues run on earlier commits (`dvc exp show -n`)")
-    ap.add_argument("--readme", action="store_true", help="rewrite the exp-table and ladder blocks of README.md")
+    ap.add_argument("--docs", action="store_true", help=f"rewrite the exp-table and ladder blocks of {DOC} (see --out)")
+    ap.add_argument("--readme", dest="docs", action="store_true", help=argparse.SUPPRESS)  # the old name of --docs
+    ap.add_argument("--out", type=Path, default=DOC, help=f"with --docs, the markdown file holding the blocks (default {DOC})")
     ap.add_argument("--block", default=MARKER,
-                    help=f"with --readme, the README block for the experiment table; a block other than {MARKER} "
-                         "(e.g. one session's saved runs) leaves the ladder block as it is (see --ladder-block)")
-    ap.add_argument("--ladder-block", help=f"with --readme, the README block for the ladder (default: {LADDER_MARKER} "
-                                           f"when --block is {MARKER}, else none), e.g. one session's ladder")
+                    help=f"with --docs, the block for the experiment table; a block other than {MARKER} "
+                         "(e.g. one day's saved runs) leaves the ladder block as it is (see --ladder-block)")
+    ap.add_argument("--ladder-block", help=f"with --docs, the block for the ladder (default: {LADDER_MARKER} "
+                                           f"when --block is {MARKER}, else none), e.g. one day's ladder")
     args = ap.parse_args()
     data = load_exp_show(args.json, args.num)
     table, ladder = markdown(rows_from_exp_show(data)), ladder_markdown(data)
     print(table, ladder, sep="\n")
-    if args.readme:
+    if args.docs:
         ladder_block = args.ladder_block or (LADDER_MARKER if args.block == MARKER else None)
         blocks = [(args.block, table)] + ([(ladder_block, ladder)] if ladder_block else [])
         for marker, text in blocks:
-            replace_block(Path("README.md"), marker, text)
-        print(f"README.md: {' and '.join(m for m, _ in blocks)} block(s) rewritten", file=sys.stderr)
+            replace_block(args.out, marker, text)
+        print(f"{args.out}: {' and '.join(m for m, _ in blocks)} block(s) rewritten", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
     python scripts/seed_pairs.py --by train.history --only 'ws-seed|h8r4|workspace'
     python scripts/seed_pairs.py --json benchmarks/results/exp_show_2026-12-20b.json --by train.history \
-        --readme seed-pairs-2026-12-20      # ... and rewrites that README block
+        --docs seed-pairs-2026-12-20        # ... and rewrites that block of docs/studies.md
 
 One seed moves a run here by over 20 points of success rate, so one run per choice says little.
 Runs are grouped into arms by the values of the `--by` parameters, and within an arm by
@@ -25,6 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from exp_table import load_exp_show, runs  # noqa: E402
 from machine import replace_block  # noqa: E402
+
+DOC = Path("docs/studies.md")  # holds the seed-pairs blocks
 
 
 def arms(data: list[dict], by: list[str], seed_key: str = "train.seed",
@@ -74,15 +76,16 @@ def main() -> None:
     ap.add_argument("--by", action="append", required=True, help="a parameter that tells the arms apart (repeatable)")
     ap.add_argument("--seed", default="train.seed", help="the parameter that pairs the runs")
     ap.add_argument("--only", help="keep only runs whose names match this regular expression")
-    ap.add_argument("--readme", metavar="BLOCK", help="also write the table into this README.md block")
+    ap.add_argument("--docs", metavar="BLOCK", help=f"also write the table into this block of {DOC}")
+    ap.add_argument("--readme", dest="docs", metavar="BLOCK", help=argparse.SUPPRESS)  # the old name of --docs
     args = ap.parse_args()
     table = arms(load_exp_show(args.json, args.num), args.by, args.seed, args.only)
     if not table:
         raise SystemExit("no evaluated runs matched")
     text = markdown(table, args.by)
     print(text)
-    if args.readme:
-        replace_block(Path("README.md"), args.readme, text)
+    if args.docs:
+        replace_block(DOC, args.docs, text)
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
-"""The generated README tables: scripts/exp_table.py on `dvc exp show --json`'s layout, and the
-marker-block rewrite both table scripts use."""
+"""The generated tables of docs/: scripts/exp_table.py on `dvc exp show --json`'s layout, and the
+marker-block rewrite the table scripts use."""
 
 from __future__ import annotations
 
@@ -163,22 +163,40 @@ def test_a_named_block_takes_the_table_and_leaves_the_ladder(tmp_path, monkeypat
                                                             EVAL, name="wide")]},
                              {"name": "maze", "revs": [_rev("e2", variant_world(BASE, "medium"), EVAL, name="maze")]}]
     (tmp_path / "exps.json").write_text(json.dumps([commit]))
-    readme = "\n".join(f"<!-- {m}:begin -->\nold {m}\n<!-- {m}:end -->" for m in ("exp-table", "ladder", "day")) + "\n"
-    (tmp_path / "README.md").write_text(readme)
+    blocks = "\n".join(f"<!-- {m}:begin -->\nold {m}\n<!-- {m}:end -->" for m in ("exp-table", "ladder", "day")) + "\n"
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "experiments.md").write_text(blocks)
+    (tmp_path / "README.md").write_text(blocks)  # the README is no longer written
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(sys, "argv", ["exp_table.py", "--json", "exps.json", "--readme", "--block", "day"])
+    monkeypatch.setattr(sys, "argv", ["exp_table.py", "--json", "exps.json", "--docs", "--block", "day"])
     exp_table.main()
-    doc = (tmp_path / "README.md").read_text()
+    doc = (tmp_path / "docs" / "experiments.md").read_text()
     assert "old exp-table" in doc and "old ladder" in doc and "old day" not in doc
     assert "| wide | train.steps=20 |" in doc
-    monkeypatch.setattr(sys, "argv", ["exp_table.py", "--json", "exps.json", "--readme", "--block", "day",
+    assert (tmp_path / "README.md").read_text() == blocks
+    monkeypatch.setattr(sys, "argv", ["exp_table.py", "--json", "exps.json", "--docs", "--block", "day",
                                       "--ladder-block", "day-ladder"])
-    with pytest.raises(SystemExit, match="day-ladder"):  # a ladder block the README lacks is named
+    with pytest.raises(SystemExit, match="day-ladder"):  # a ladder block the file lacks is named
         exp_table.main()
-    (tmp_path / "README.md").write_text(doc + "<!-- day-ladder:begin -->\nold\n<!-- day-ladder:end -->\n")
+    (tmp_path / "docs" / "experiments.md").write_text(doc + "<!-- day-ladder:begin -->\nold\n<!-- day-ladder:end -->\n")
     exp_table.main()
-    doc = (tmp_path / "README.md").read_text()
+    doc = (tmp_path / "docs" / "experiments.md").read_text()
     assert "old ladder" in doc and "| 50.0% / 25.0% |" in doc.split("day-ladder:begin")[1]  # the maze run's cell
+    # --out names another file; the default blocks (exp-table and ladder) are rewritten together
+    (tmp_path / "other.md").write_text(blocks)
+    monkeypatch.setattr(sys, "argv", ["exp_table.py", "--json", "exps.json", "--docs", "--out", "other.md"])
+    exp_table.main()
+    other = (tmp_path / "other.md").read_text()
+    assert "old exp-table" not in other and "old ladder" not in other and "old day" in other
+
+
+def test_a_path_outside_the_repository_shows_as_its_last_part():
+    base = {"world": {"name": "standard"}, "encode": {"model": "minav_core/assets/sim_encoder"}}
+    copy = {**base, "encode": {"model": "/some/machine/sim_encoder_v2"}}
+    commit = _rev("abc1234", base, None, name="main")
+    commit["experiments"] = [{"name": "copy", "revs": [_rev("e1", copy, EVAL, name="copy")]}]
+    rows = {r["experiment"]: r for r in exp_table.rows_from_exp_show([commit])}
+    assert rows["copy"]["changed"] == "encode.model=…/sim_encoder_v2"
 
 
 def test_seed_pairs_pairs_arms_seed_by_seed_and_refuses_a_seed_run_twice():
