@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
-# Queue the README's experiments (the ladder in four worlds, the noise ablation, the data
+# Queue the ladder's experiments (docs/experiments.md: the ladder in four worlds, the noise ablation, the data
 # budget, two tuning probes) on the current commit; then run them and write the tables:
 #
 #   scripts/queue_experiments.sh
 #   setsid nohup dvc queue start -j 2 &      # two workers; `dvc queue status` follows them
-#   python scripts/exp_table.py --readme     # once `dvc queue status` shows none left
+#   python scripts/exp_table.py --docs       # once `dvc queue status` shows none left
 #
 # Each experiment runs in its own temporary workspace; DVC's run cache restores every stage
 # whose inputs an earlier run (the workspace's `dvc repro` included) already had.
