@@ -1,4 +1,4 @@
-"""Shared by the table-writing scripts: the machine a figure was measured on, and README blocks."""
+"""Shared by the table-writing scripts: the machine a figure was measured on, and the marker blocks of docs/."""
 
 from __future__ import annotations
 
