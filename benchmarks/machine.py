@@ -28,7 +28,7 @@ def replace_block(path: Path, marker: str, text: str) -> None:
 
 def publish(lines: list[str], out: Path, readme: Path | None, marker: str) -> None:
     """Write a results file (a title line, a blank line, then the body), put its body in the
-    README's `marker` block when a README is given, and print it."""
+    `marker` block of that markdown file (`readme`, e.g. docs/studies.md) when one is given, and print it."""
     text = "\n".join(lines)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)

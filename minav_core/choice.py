@@ -9,19 +9,16 @@ features (`goal_speeds` = (vx_max, vy_max): map and state modes), toward the goa
 vx cos(b) + vy sin(b) with b the goal's bearing from the newest pose (the action's velocities
 as control.action_to_velocity maps them). The values are about gamma^(steps to the goal), so
 `tie` = 1 - gamma^k takes as equal the actions the critic expects to arrive within k steps of
-the best: a step's discount (1%) is about the critic's own spread over the candidates (the
-best beats the actor's action by a median 0.018), so the plain argmax picks among near-equals
-by noise, at a median a_x of 0.48 (0.37 m/s). The critic still decides which actions count:
-a fast one it values lower than the tolerance allows is never taken (README "The choice's
-tie-break": two robot-hours, three training seeds, 200 episodes each).
+the best: a step's discount is about the critic's own spread over the candidates, so the
+plain argmax would pick among near-equals by noise. The critic still decides which actions
+count: a fast one it values lower than the tolerance allows is never taken.
 
-Why: on image features the TD3+BC actor extracts little of what its critic knows (an actor
-trained against a privileged pose critic stays at the random level; README "Where it
-stands"). Maximising the critic over sampled actions at run time, with the actor's action
-always among them, doubles the default run's success rate (measured over 200 episodes: 20.5%
-against 9.0% for the actor alone, 12.5% for the actor plus Gaussian noise). The clipped
-double-Q minimum is the trainer's own pessimism against overestimated actions; uniform
-candidates are in the data's support, the collection's pink-uniform actions cover the box.
+Why the critic chooses: the TD3+BC actor extracts less of what its critic knows than the
+critic can use, and maximising the critic over sampled actions at run time, with the actor's
+action always among them, recovers it (docs/decisions.md, `train.candidates` and
+`train.choice_tie_steps`). The clipped double-Q minimum is the trainer's own pessimism against
+overestimated actions; uniform candidates are in the data's support, the collection's
+pink-uniform actions cover the box.
 
 The draws come from the policy's own seeded generator (`seed`, or (seed, stream) after
 `reset_generator(stream)`), so an evaluation with the same tasks and batches repeats exactly.
@@ -40,8 +37,7 @@ from minav_core.policy import ACTION_DIM, Actor
 POSE_DIM = 4  # policy.pose_features per frame
 
 # Candidate rows per critic pass: its activations stay in cache (the elementwise LayerNorm / ReLU
-# passes are memory-bound over all 25 x 257 rows at once: `python benchmarks/bench_eval.py --part
-# choice` on a 2-core Xeon, 108 ms in passes of 7 observations against 188 ms in one pass).
+# passes are memory-bound over all rows at once; `python benchmarks/bench_eval.py --part choice`).
 CANDIDATE_ROWS = 2048
 
 

@@ -108,7 +108,7 @@ class EncodeConfig(Section):
     grid: int = Field(4, ge=1, le=16)  # pooling grid for feature == grid
     input_height: int = Field(112, ge=16)  # model input, a multiple of the patch size
     input_width: int = Field(112, ge=16)
-    batch_size: int = Field(32, ge=1)  # frames per encoder pass: 32 ran 1.12x the images/s of 128 here, the same features
+    batch_size: int = Field(32, ge=1)  # frames per encoder pass
     ssd_crop: float = Field(0.5, gt=0, le=1)  # centre fraction of the patch grid used for SSD
     device: Literal["auto", "cpu", "cuda"] = "auto"
     precision: Literal["auto", "fp32", "bf16", "fp16"] = "auto"  # auto: bf16 on CUDA and CPUs with bf16 units (AMX, AVX512-BF16), else fp32
@@ -159,7 +159,7 @@ class TrainConfig(Section):
     threads: int = Field(1, ge=0)  # CPU threads (0 = torch default); 1: small GEMMs gain little, and spin-waits collapse on shared cores
     gamma: float = Field(0.99, gt=0, lt=1)
     n_step: int = Field(1, ge=1, le=32)  # TD over n recorded steps (reward: first arrival, discounted; bootstrap gamma^n)
-    tau: float = Field(0.02, gt=0, le=1)  # Polyak rate of target networks (0.02: sparse goal rewards propagate 4x faster than 0.005)
+    tau: float = Field(0.02, gt=0, le=1)  # Polyak rate of target networks
     policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
     noise_clip: float = Field(0.5, ge=0)
     policy_freq: int = Field(2, ge=1)  # actor and target update every this many critic steps

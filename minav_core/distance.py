@@ -1,8 +1,8 @@
 """The distance embedding: per-frame features in which Euclidean distance counts steps.
 
 Why. A critic on raw image features learns values within an episode but does not carry
-them to the same place seen in another episode (README "the ladder": Spearman of V against
-true distance 0.15 on image features, 0.90 on poses). A value that is a distance between
+them to the same place seen in another episode (docs/studies.md, "Why image features are
+hard for this learner"). A value that is a distance between
 two embedded frames generalizes by construction: two frames of one place from different
 episodes get close embeddings, hence the same value to every goal.
 

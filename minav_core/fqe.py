@@ -12,9 +12,8 @@ valid goal set G; the training reward r and terminal flag done (the
 `train.gamma`. The fixed point Q^pi does not depend on which goals the fit sees (any mixture
 that covers the scored pairs), but the fit does: with uniform goals in a large building a
 transition almost never reaches its goal, so the TD targets carry almost no reward and the
-values stay what the anchor and the network's extrapolation make them (the `complex`
-building: the fits' TD losses rose with training and the scores ranked the checkpoints
-against their success rates). Future goals put reward into every batch. The action at s' is
+values stay what the anchor and the network's extrapolation make them. Future goals put reward
+into every batch (docs/decisions.md, `fqe.future_goals`). The action at s' is
 the evaluated policy's, never the dataset's: Q_w^pi estimates the return of following pi,
 not of the behaviour policy. w' is a Polyak copy of w (rate `fqe.tau`). The critic is the
 trainer's fused `TwinCritic` with `fqe.members` members: independent fits side by side in
@@ -48,13 +47,9 @@ Checkpoints that carry the distance embedding (`distance.py`) are split from it:
 critic is fitted on embedded features, as the trainer's was. A checkpoint whose actions its
 own critic chooses among candidates (`choice.py`, train.candidates > 0) is scored by its
 actor: FQE targets for the chosen policy need the checkpoint critic on every candidate at
-every s' (257 critic rows per target: about 0.5 s per batch of 128 on this CPU, where a
-whole FQE step takes 4 ms), while the actor's costs one forward. The ranking is of
-checkpoints, not of the choice rule, and fqe.measure_sr reports how well it ranks the
-shipped policies' true success rates (measured: the actors' own success rates rank the
-choice's at 0.85, and fits whose targets follow the choice among 16 candidates, ten times the
-cost, ranked training seed 1's checkpoints at 0.62 against 0.56: README "Why FQE ranks
-training seed 1's checkpoints at 0.56"). Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
+every s', while the actor's costs one forward. The ranking is of checkpoints, not of the
+choice rule, and fqe.measure_sr reports how well it ranks the shipped policies' true success
+rates (docs/decisions.md, "fqe"). Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
 """
 
 from __future__ import annotations

@@ -14,8 +14,7 @@ frames, the one whose embedding cosine plus `goal_thumbnail_weight` times thumbn
 > 0 the goal's position is the mean of the candidates lying within that radius of the best
 one's map position, weighted by softmax(score / `goal_average_temperature`), and its heading
 the best one's: neighbouring recorded views of one place score alike, and their weighted mean
-lies nearer the goal than any one of them (goals held out in `standard`: median error 0.26 ->
-0.22 m).
+lies nearer the goal than any one of them.
 """
 
 from __future__ import annotations

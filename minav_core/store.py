@@ -20,7 +20,7 @@ import numpy as np
 import zarr
 from zarr.codecs import ZstdCodec
 
-# zstd level 1: the same size on disk as the default level here, at about 25% less CPU per frame
+# zstd level 1: about the default level's size on disk, at less CPU per frame (docs/decisions.md)
 FRAME_CODEC = ZstdCodec(level=1)
 
 

@@ -66,9 +66,8 @@ def bf16_native(device: torch.device) -> bool:
 
 
 def resolve_bf16(precision: str, device: torch.device) -> bool:
-    """precision 'bf16' where it runs at all; 'auto' only where it is native. Emulated bf16 on an
-    AVX-512 CPU without bf16 units made the distance stage 3x slower than fp32 (135 against 45 ms
-    a step, 2026-12-17)."""
+    """precision 'bf16' where it runs at all; 'auto' only where it is native: emulated bf16 on an
+    AVX-512 CPU without bf16 units runs slower than fp32 (docs/benchmarks.md)."""
     if precision == "bf16" and not bf16_supported(device):
         raise ValueError(f"train.precision=bf16 but this {device.type} cannot run bf16")
     return precision == "bf16" or (precision == "auto" and bf16_native(device))

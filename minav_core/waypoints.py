@@ -1,6 +1,6 @@
 """Waypoints on the map: the policy is asked to reach a point a few metres along the map's path
 to its goal, not the goal itself (a policy trained on recorded hindsight goals reaches near
-goals far more often than far ones: 89% under 2 m, 34% at 6-8 m in `standard`).
+goals far more often than far ones: docs/decisions.md, `map.lookahead`).
 
 The path graph's nodes are the map's frames; an edge joins two frames whose map positions lie
 within `link` metres, at the cost of that distance (recorded steps are under 0.25 m apart, so

@@ -61,5 +61,5 @@ def spatial_std(patches: torch.Tensor, crop: float) -> torch.Tensor:
     h, w = patches.shape[-2:]
     crop_grid = patches[:, :, crop_window(h, crop), crop_window(w, crop)]  # crop first: fewer to normalize
     p = F.normalize(crop_grid.permute(0, 2, 3, 1).flatten(1, 2).float(), dim=2)  # [B, positions, C]
-    # population std over positions, two-pass (torch's own std kernel is ~15x slower on CPU here)
+    # population std over positions, two-pass (torch's own std kernel is much slower on CPU)
     return (p - p.mean(dim=1, keepdim=True)).square().mean(dim=1).sqrt().mean(dim=1)

@@ -10,9 +10,7 @@ true shortest path (up to the sampling of segments every half spacing). It is lo
 2.7% along straight runs (the worst direction lies between a knight move and a diagonal; 8
 neighbours alone would be up to 8.2%), plus a few centimetres at each end and at each corner it
 bends around, whose grid points lie off the corner: against exact detours around one obstacle
-(tests/test_sim.py) 0.04-0.19 m (median 0.10 m, 3%) long at the default cell size. The
-reference it replaced (cell centre to cell centre on the 8-connected map) was a median 25% long
-over the `standard` evaluation's tasks.
+(tests/test_sim.py) 0.04-0.19 m (median 0.10 m, 3%) long at the default cell size.
 """
 
 from __future__ import annotations
