@@ -10,6 +10,9 @@
                         centred embeddings, float16), "map.poses" [N, 3] (their map poses) and,
                         where the map has them, "map.thumbs" [N, T] (their thumbnails, float16)
 
+A shipped artifact (fqe-select's data/select/policy) also carries its encoder's files in
+`encoder/` (minav_core/artifact.py); config.json's "encoder" records their sha256.
+
 Everything needed to rebuild and run the policy without the training code: deployment imports
 only this module, `minav_core.policy`, `critic` and `choice`. A directory with a critic loads
 as a `choice.CriticChoice` (the critic picks the action among the actor's and random
@@ -30,7 +33,7 @@ from safetensors.torch import load_file, save_file
 from minav_core.choice import CriticChoice
 from minav_core.critic import TwinCritic
 from minav_core.policy import Actor, ActorSpec
-from minav_core.store import atomic_dir
+from minav_core.atomic import atomic_dir
 
 FORMAT = "minav-policy/1"
 CONFIG, WEIGHTS = "config.json", "model.safetensors"
@@ -79,8 +82,13 @@ def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict)
     with atomic_dir(directory) as tmp:
         tmp.mkdir(parents=True, exist_ok=True)
         save_file(tensors, str(tmp / WEIGHTS), metadata={"format": FORMAT})
-        (tmp / CONFIG).write_text(json.dumps(config, indent=2, sort_keys=True, default=_json_default) + "\n")
+        write_config(tmp, config)
     return directory
+
+
+def write_config(directory: str | Path, config: dict) -> None:
+    """Write a policy directory's config.json (sorted keys, numpy and torch scalars as numbers)."""
+    (Path(directory) / CONFIG).write_text(json.dumps(config, indent=2, sort_keys=True, default=_json_default) + "\n")
 
 
 def read_config(directory: str | Path) -> dict:

@@ -21,9 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 import torch
-from scipy.sparse.linalg import spsolve
 
 from minav_core.config import MapConfig
 
@@ -273,6 +271,8 @@ def graph_residuals(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray,
 
 def graph_jacobian(n: int, t: np.ndarray, ci: np.ndarray, cj: np.ndarray, partials, closure_scale: np.ndarray):
     """The sparse Jacobian [3M + 3C, 3N] of the whitened residuals (closure rows scaled by closure_scale [C])."""
+    import scipy.sparse as sp  # the map's solver only: the run time (localize.py) needs no scipy
+
     c, s, fwd, side = partials
     sx, sy, syaw = ODOMETRY_SIGMA
     one = np.ones(len(t))
@@ -294,6 +294,9 @@ def gauss_newton(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj
     the sparse normal equations, the Cauchy loss as iteratively reweighted least squares (weight
     1 / (1 + r^2)) and Levenberg-Marquardt damping; a tiny ridge keeps them solvable along the
     map's free rigid motion and for any group that no link joins."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
     def loss(odo, closure):
         return float((odo ** 2).sum() + np.log1p((closure ** 2).sum(1)).sum())
 

@@ -9,8 +9,6 @@ with one line naming the file and what was expected.
 from __future__ import annotations
 
 import contextlib
-import os
-import shutil
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,29 +18,14 @@ import numpy as np
 import zarr
 from zarr.codecs import ZstdCodec
 
+from minav_core.atomic import atomic_dir  # noqa: F401  (re-exported: store.atomic_dir)
+
 # zstd level 1: the same size on disk as the default level here, at about 25% less CPU per frame
 FRAME_CODEC = ZstdCodec(level=1)
 
 
 class StoreError(ValueError):
     """A shard that is missing, truncated or laid out wrongly."""
-
-
-@contextlib.contextmanager
-def atomic_dir(final: str | Path) -> Iterator[Path]:
-    """Yield a temporary directory that becomes `final` only if the block completes."""
-    final = Path(final)
-    tmp = final.with_name(final.name + ".tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if final.exists():
-        shutil.rmtree(final)
-    os.replace(tmp, final)
 
 
 def _time_chunked(group: zarr.Group, name: str, shape: tuple, dtype, chunk_rows: int) -> zarr.Array:

@@ -18,11 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import cKDTree
 
 from minav_core.config import MapConfig
+
+NEEDS_SCIPY = "a map-mode policy's waypoints need scipy (its path graph): pip install 'minav[map-mode]'"
 
 
 @dataclass
@@ -36,6 +35,11 @@ class Waypoints:
     """The path graph of a map's frames (poses [N, 3]) and each robot's waypoint on it."""
 
     def __init__(self, poses: torch.Tensor, cfg: MapConfig = MapConfig()):
+        try:  # imported here: a robot-side install runs image-mode policies without scipy
+            from scipy.sparse import coo_matrix
+            from scipy.spatial import cKDTree
+        except ImportError:
+            raise ImportError(NEEDS_SCIPY) from None
         self.xy, self.cfg = poses[:, :2].double().cpu().numpy(), cfg
         self.tree = cKDTree(self.xy)
         pairs = self.tree.query_pairs(cfg.link, output_type="ndarray")
@@ -45,6 +49,8 @@ class Waypoints:
 
     def route(self, goal: torch.Tensor) -> Route:
         """The paths of every frame to a goal's map pose [3]."""
+        from scipy.sparse.csgraph import dijkstra  # present: __init__ imported scipy
+
         node = int(self.tree.query(goal[:2].double().cpu().numpy())[1])
         length, nxt = dijkstra(self.graph, directed=False, indices=node, return_predecessors=True)
         return Route(goal.double().cpu(), length, nxt)

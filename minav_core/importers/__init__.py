@@ -9,20 +9,33 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import importlib
+
 from minav_core.config import Params
 from minav_core.importers.errors import (BadCommandsError, EmptySourceError, IngestError, MissingTopicError,
                                          NoOverlapError, UnreadableImageError)
-from minav_core.importers.folder import import_folder, is_folder_log
-from minav_core.importers.rosbag import import_rosbag, is_bag
-from minav_core.importers.shard import ImportedLog, write_imported_shard
+
+# Imported on first use: the drivers read `importers.images` on a robot-side install, which has
+# neither pandas (folder) nor the pipeline's storage (shard) nor rosbags.
+_LAZY = {"import_folder": "folder", "is_folder_log": "folder", "import_rosbag": "rosbag", "is_bag": "rosbag",
+         "ImportedLog": "shard", "write_imported_shard": "shard"}
 
 __all__ = ["BadCommandsError", "EmptySourceError", "ImportedLog", "IngestError", "MissingTopicError",
            "NoOverlapError", "UnreadableImageError", "import_folder", "import_rosbag", "import_source",
            "write_imported_shard"]
 
 
-def import_source(source: str | Path, params: Params) -> ImportedLog:
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+
+
+def import_source(source: str | Path, params: Params) -> "ImportedLog":
     """A ROS 2 bag directory (metadata.yaml), a ROS 1 .bag file, or a folder with the commands CSV."""
+    from minav_core.importers.folder import import_folder, is_folder_log
+    from minav_core.importers.rosbag import import_rosbag, is_bag
+
     path = Path(source)
     if not path.exists():
         raise IngestError(f"{path}: not found (expected a ROS bag or a folder of frames + {params.ingest.commands_csv})")
