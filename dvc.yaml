@@ -204,6 +204,9 @@ stages:
       - collect.shards
       - ingest.shards
       - train
+      - robot               # the artifact carries the robot, the camera and the frame fit it runs with
+      - camera
+      - ingest.fit
       - map.top_k
       - map.gate
       - map.gain
@@ -252,6 +255,9 @@ stages:
       - minav_core/posegraph.py
       - minav_core/navmetrics.py
       - minav_core/sim
+      - minav_core/artifact.py
+      - minav_core/encoders
+      - minav_core/assets/sim_encoder  # shipped inside the artifact (encoder/) when encode.model names it
       - stages/fqe_select.py
     params:
       - collect.shards
@@ -299,6 +305,7 @@ stages:
       - minav_core/critic.py
       - minav_core/choice.py
       - minav_core/encoders
+      - minav_core/artifact.py
       - minav_core/goals.py
       - minav_core/relabel.py
       - minav_core/sim
@@ -326,7 +333,7 @@ artifacts:
   minav-policy:
     path: data/select/policy
     type: model
-    desc: FQE-selected MINav navigation policy (config.json + model.safetensors)
+    desc: FQE-selected MINav navigation policy (config.json + model.safetensors, its encoder in encoder/)
     labels:
       - image-goal-navigation
       - td3bc

@@ -36,30 +36,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from minav_core.artifact import artifact_encoder, check_encoder, encoder_config  # noqa: F401  (encoder_config: re-exported)
 from minav_core.checkpoint import CheckpointError, load_policy
-from minav_core.config import EncodeConfig, MapConfig
-from minav_core.encoders import FrameEncoder, load_encoder
+from minav_core.config import MapConfig
+from minav_core.encoders import FrameEncoder
 from minav_core.goals import apply_center
 from minav_core.localize import MapLocalizer
 from minav_core.policy import pose_features
 from minav_core.thumbnails import thumbnails
 from minav_core.waypoints import Route, Waypoints
-
-
-def encoder_config(info: dict, *, model: str | None = None, device: str = "auto",
-                   precision: str | None = None, batch_size: int = 128) -> EncodeConfig:
-    """The EncodeConfig that rebuilds the encoder described by an info dict (`FrameEncoder.info`).
-
-    `model` overrides where the weights are (a local copy of a directory-based encoder);
-    precision defaults to the one the embeddings were made with."""
-    try:
-        return EncodeConfig(model=model or info["id"], revision=info.get("revision") if model is None else None,
-                            feature=info["feature"], grid=info.get("grid", 4), input_height=info["input_height"],
-                            input_width=info["input_width"], ssd_crop=info.get("ssd_crop", 0.5),
-                            seed=info.get("seed", 0), device=device, batch_size=batch_size,
-                            precision=precision or info.get("precision", "auto"))
-    except KeyError as exc:
-        raise CheckpointError(f"encoder info lacks {exc.args[0]!r} (id, feature, input_height, input_width needed)") from None
 
 
 def embed_frames(encoder: FrameEncoder, frames: np.ndarray, center: torch.Tensor | None,
@@ -98,9 +83,11 @@ class PolicyRuntime:
             raise CheckpointError(f"{self.policy_dir}: a map-mode policy needs its map, state_norm and localizer in the artifact")
         self.encoder, self._waypoints = encoder, None
         sees_images = self.mode in ("image", "map")
-        if encoder is None and sees_images and load_image_encoder:
-            info = self.meta.get("encoder") or {}
-            self.encoder = load_encoder(encoder_config(info, model=encoder_model, device=device))
+        info = self.meta.get("encoder") or {}
+        if encoder is None and sees_images and load_image_encoder:  # its own encoder/ folder when shipped
+            self.encoder = artifact_encoder(self.policy_dir, info, model=encoder_model, device=device)
+        elif encoder is not None and sees_images:
+            check_encoder(self.policy_dir, info, encoder)
         if self.encoder is not None and sees_images:
             dim = self.encoder.info["dim"]
             want = int(self.meta["feature_dim"]) if self.mode == "image" else int(self.map["bank"].shape[1])

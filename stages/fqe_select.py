@@ -3,7 +3,8 @@
 Reads data/train/checkpoints/step_*/ (in step order), the offline data (trajectory and
 embedding shards, data/goals/) and params.fqe; the score is defined in minav_core/fqe.py
 (mean FQE value over episode-start states x uniform goals). Writes
-- data/select/policy/       the highest-scoring checkpoint, copied byte for byte (atomically)
+- data/select/policy/       the highest-scoring checkpoint, its weights copied byte for byte,
+                            with its encoder's files in encoder/ (atomically; `ship`)
 - plots/fqe_scores.csv      step, fqe_score, fqe_loss, rank (+ success_rate, stl, spl, ...
                             when fqe.measure_sr)
 - plots/fqe_scores.png      FQE score per step, the selected one marked
@@ -70,11 +71,14 @@ def select_best(steps: list[int], scores: list[float]) -> int:
 
 
 def ship(src: Path, dst: Path = SELECTED) -> Path:
-    """Copy the selected checkpoint to `dst` atomically (the previous artifact survives a kill)."""
-    from minav_core.store import atomic_dir
+    """Copy the selected checkpoint to `dst` with its encoder's files in `encoder/` (a directory or
+    hub encoder; minav_core/artifact.py), atomically (the previous artifact survives a kill)."""
+    from minav_core.artifact import bundle_encoder
+    from minav_core.atomic import atomic_dir
 
     with atomic_dir(dst) as tmp:
         shutil.copytree(src, tmp, dirs_exist_ok=True)
+        bundle_encoder(src, tmp)
     return dst
 
 

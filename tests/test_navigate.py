@@ -160,11 +160,12 @@ def test_navigate_stage_rejects_a_bad_goal_in_one_line(artifact, tmp_path, monke
 ROOT = Path(__file__).resolve().parents[1]
 # The policy `dvc repro` ships on the default params.yaml (standard world, the sim encoder, the
 # distance embedding, 256 wide; SR 25.0% over the evaluation's 200 tasks, 2026-12-17), copied from data/select/policy.
-# Regenerate after a change to the defaults: dvc repro && cp -r data/select/policy tests/assets/default_policy
+# Regenerate after a change to the defaults: dvc repro && rm -r tests/assets/default_policy &&
+# cp -r data/select/policy tests/assets/default_policy (with its encoder/: the sim encoder's own git blobs)
 DEFAULT_POLICY = ROOT / "tests/assets/default_policy"
 
 
-def test_trained_policy_reaches_an_evaluation_goal(monkeypatch):
+def test_trained_policy_reaches_an_evaluation_goal():
     """The default pipeline's shipped policy, run by the deployment loop from the evaluation's
     starts (nearest first), stops (on the similarity proxy) within the ground-truth success
     radius of a goal. MINAV_TRAINED_POLICY / MINAV_TRAINED_PARAMS point it at another artifact and its params."""
@@ -173,7 +174,6 @@ def test_trained_policy_reaches_an_evaluation_goal(monkeypatch):
     from minav_core.relabel import pose_reached
     import torch
 
-    monkeypatch.chdir(ROOT)  # the artifact names its encoder by the repository path
     params = load_params(os.environ.get("MINAV_TRAINED_PARAMS", str(ROOT / "params.yaml")))
     evaluator = Evaluator(params)
     tasks, cfg = evaluator.tasks, params.evaluate

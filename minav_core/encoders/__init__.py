@@ -1,7 +1,8 @@
 """Frozen frame encoders: `load_encoder(cfg)` -> `FrameEncoder` (see docs/interfaces.md).
 
 Ids: `random-cnn` and `thumbnail` are built in (no download); anything else is a hub id or a
-local directory loaded through `transformers.AutoModel.from_pretrained`.
+local directory loaded through `transformers.AutoModel.from_pretrained`. The encoder's `info`
+carries its sha256 (encoders/digest.py): of its files, or of a built-in's rebuilt weights.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 from minav_core.config import EncodeConfig
 from minav_core.encoders.base import BackboneOutput, EncoderError, FrameEncoder
 from minav_core.encoders.builtin import BUILTIN_ENCODERS
+from minav_core.encoders.digest import combined_digest, file_digests, module_digest
 from minav_core.encoders.runtime import resolve_device, resolve_precision
 
 __all__ = ["BUILTIN_ENCODERS", "BackboneOutput", "EncoderError", "FrameEncoder", "load_encoder"]
@@ -20,13 +22,16 @@ def load_encoder(cfg: EncodeConfig) -> FrameEncoder:
     precision = resolve_precision(cfg.precision, device)
     if cfg.model in BUILTIN_ENCODERS:
         backbone = BUILTIN_ENCODERS[cfg.model](seed=cfg.seed)
-        info = {"id": cfg.model, "revision": backbone.revision, "seed": cfg.seed, "kind": "builtin"}
+        recipe = {"id": cfg.model, "revision": backbone.revision, "seed": cfg.seed}
+        info = {**recipe, "kind": "builtin", "sha256": module_digest(recipe, backbone)}
     else:
         from minav_core.encoders.hf import load_transformers_backbone
 
-        backbone, revision = load_transformers_backbone(cfg)
+        backbone, revision, directory = load_transformers_backbone(cfg)
+        files = file_digests(directory)
         info = {"id": cfg.model, "revision": revision, "kind": "transformers",
-                "model_type": getattr(backbone.model.config, "model_type", None)}
+                "model_type": getattr(backbone.model.config, "model_type", None),
+                "files": files, "sha256": combined_digest(files)}
     ph, pw = backbone.patch_size
     for key, size, patch in (("input_height", cfg.input_height, ph), ("input_width", cfg.input_width, pw)):
         if size % patch:

@@ -15,6 +15,7 @@ from torch import nn
 from minav_core.config import EncodeConfig
 from minav_core.encoders.base import BackboneOutput, EncoderError
 
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]  # the folder that holds the minav_core package
 HOW_TO_GET = ("download a DINOv3 checkpoint (e.g. facebook/dinov3-vits16-pretrain-lvd1689m; the hub asks you to "
               "accept its licence first) to a local directory and set encode.model to that directory, or set "
               "encode.model: random-cnn")
@@ -58,13 +59,46 @@ def _looks_like_path(model: str) -> bool:
     return model.startswith((".", "/", "~")) or model.count("/") > 1 or "\\" in model
 
 
-def load_transformers_backbone(cfg: EncodeConfig) -> tuple[TransformersBackbone, str | None]:
-    """The frozen model in fp32 and eval mode, with its revision (hub commit when known)."""
+def _in_package(model: str) -> bool:
+    """A name under minav_core/ (the shipped simulator encoder) means the installed package's copy."""
+    return Path(model).parts[:1] == ("minav_core",)
+
+
+def local_model_dir(model: str) -> Path | None:
+    """The directory `model` names: as given (from the working directory), or for a name under
+    minav_core/ the installed package's copy, wherever it runs from; None when there is none."""
+    local = Path(model).expanduser()
+    if local.is_dir():
+        return local
+    shipped = PACKAGE_ROOT / model
+    return shipped if _in_package(model) and shipped.is_dir() else None
+
+
+def hub_snapshot_dir(model: str, revision: str | None) -> Path | None:
+    """The local cache's folder of a hub model at `revision` (None: not cached)."""
+    from huggingface_hub import try_to_load_from_cache
+
+    found = try_to_load_from_cache(model, "config.json", revision=revision)
+    return Path(found).parent if isinstance(found, str) else None
+
+
+def model_dir(model: str, revision: str | None) -> Path | None:
+    """Where the files of a directory or hub encoder are on this machine (None: nowhere)."""
+    local = local_model_dir(model)
+    return local if local is not None or _looks_like_path(model) else hub_snapshot_dir(model, revision)
+
+
+def load_transformers_backbone(cfg: EncodeConfig) -> tuple[TransformersBackbone, str | None, Path]:
+    """The frozen model in fp32 and eval mode, with its revision (hub commit when known) and the
+    directory its files were read from (for their hashes)."""
     from transformers import AutoModel
 
-    local = Path(cfg.model).expanduser()
-    if local.is_dir():
+    local = local_model_dir(cfg.model)
+    if local is not None:
         source, kwargs = str(local), {"local_files_only": True}
+    elif _in_package(cfg.model):
+        raise EncoderError(f"encode.model: '{cfg.model}' is the package's shipped encoder, but neither ./{cfg.model} "
+                           f"nor {PACKAGE_ROOT / cfg.model} exists; reinstall minav")
     elif _looks_like_path(cfg.model):
         raise EncoderError(f"encode.model: directory '{cfg.model}' not found; {HOW_TO_GET}")
     else:
@@ -77,4 +111,10 @@ def load_transformers_backbone(cfg: EncodeConfig) -> tuple[TransformersBackbone,
                            f"{HOW_TO_GET}") from None
     model = model.float().eval().requires_grad_(False)
     revision = getattr(model.config, "_commit_hash", None) or cfg.revision
-    return TransformersBackbone(model), revision
+    files = local if local is not None else hub_snapshot_dir(cfg.model, revision)
+    if files is None:
+        raise EncoderError(f"encode.model: loaded '{cfg.model}' but found no local copy of its files to hash "
+                           "(download it to a directory and set encode.model to that directory)")
+    if local is None:  # the hub commit: the cache names its snapshot folders by it
+        revision = files.name
+    return TransformersBackbone(model), revision, files
