@@ -1,4 +1,5 @@
 # Two set-up commands: `make repro` (install + dvc repro on the defaults), `make test`.
+# A robot needs only the base install: pip install . (docs/shipping.md).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -12,7 +13,7 @@ $(STAMP): pyproject.toml
 	bash scripts/sysdeps.sh
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[dev,ship]"
+	$(BIN)/python -m pip install -q -e ".[pipeline,dev,ship]"
 	touch $@
 
 install: $(STAMP)

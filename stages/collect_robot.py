@@ -46,7 +46,7 @@ def main(name: Annotated[str, typer.Argument(help="shard name: data/traj/<name>.
     else:
         from minav_core.drivers.ros2 import connect_ros2
 
-        bot, connection = connect_ros2(p)
+        bot, connection = connect_ros2(p.ros2, p.robot, p.camera, p.ingest.fit)
         close, description = connection.close, bot.description
     out = traj_path(name)
     started = time.perf_counter()

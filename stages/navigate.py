@@ -1,7 +1,11 @@
 """`minav navigate`: run a shipped policy on a robot until the goal image looks reached.
 
-    minav navigate --policy data/select/policy --goal goal.png --robot ros2 --max-steps 80
+    minav navigate --policy robot_policy --goal goal.png --robot ros2 --robot-config robot.yaml --max-steps 80
     minav navigate --policy data/select/policy --robot sim --eval-task 0     # the evaluation's task 0
+
+With --robot ros2 nothing of the pipeline is read: the robot (velocity ranges, rate, smoothing,
+guard), the camera image size and the frame fit come from the artifact's config.json, the
+topics and any guard change from the robot file (minav_core/drivers/settings.py).
 
 With --robot sim the simulator of params.yaml stands in for the robot: it starts at --start
 "x,y,yaw" or at evaluation task --eval-task's start (tasks as `minav evaluate` draws them),
@@ -42,7 +46,8 @@ def _parse_pose(text: str) -> list[float]:
     return pose
 
 
-def _load_goal(path: Path, params) -> "np.ndarray":  # noqa: F821
+def _load_goal(path: Path, camera, fit: str) -> "np.ndarray":  # noqa: F821
+    """The goal image file, fitted to the camera image the policy was trained on."""
     from minav_core.importers.images import encoded_image_to_rgb, fit_frame
 
     if not path.is_file():
@@ -51,64 +56,82 @@ def _load_goal(path: Path, params) -> "np.ndarray":  # noqa: F821
         rgb = encoded_image_to_rgb(path.read_bytes())
     except ValueError as exc:
         raise NavigateError(f"--goal {path}: {exc}") from None
-    return fit_frame(rgb, params.camera.width, params.camera.height, params.ingest.fit)
+    return fit_frame(rgb, camera.width, camera.height, fit)
+
+
+def _sim(params: Path, policy: Path, navigator, goal: Path | None, start: str, eval_task: int):
+    """The simulator of params.yaml as the robot -> (params, robot, close, where, goal image, goal pose or None)."""
+    import numpy as np
+
+    from minav_core.evaluate import make_tasks
+    from minav_core.sim.robot import SimRobot
+    from minav_core.sim.world import World
+
+    p = params_of(params)
+    if abs(navigator.control_hz - p.robot.control_hz) > 1e-9:
+        raise NavigateError(f"{policy}: trained at {navigator.control_hz:g} Hz, robot.control_hz is {p.robot.control_hz:g}")
+    world = World.from_config(p.world)
+    tasks = make_tasks(world, p)
+    if eval_task >= len(tasks):
+        raise NavigateError(f"--eval-task {eval_task}: the evaluation has {len(tasks)} tasks (evaluate.goals x starts)")
+    bot = SimRobot(world, p.robot, p.camera)
+    bot.reset(np.asarray(_parse_pose(start)) if start else tasks.start_pose[eval_task])
+    goal_pose = None
+    if goal is None:
+        goal_pose = tasks.goal_pose[eval_task]
+        goal_image = bot.batch.render_at(goal_pose[None])[0]
+    else:
+        goal_image = _load_goal(goal, p.camera, p.ingest.fit)
+    return p, bot, bot.close, f"sim {p.world.name}, start {np.round(bot.pose, 2).tolist()}", goal_image, goal_pose
+
+
+def _ros2(policy: Path, navigator, goal: Path | None, robot_config: Path | None):
+    """The live robot on ROS 2: robot, camera and fit from the artifact, topics and guard from the
+    robot file (no params.yaml) -> (robot, close, where, goal image)."""
+    from minav_core.drivers.ros2 import connect_ros2
+    from minav_core.drivers.settings import RobotFile, artifact_robot, load_robot_file
+
+    if goal is None:
+        raise NavigateError("--goal is required with --robot ros2")
+    drive = RobotFile() if robot_config is None else load_robot_file(robot_config)
+    run = artifact_robot(policy, navigator.runtime.meta, drive.guard)
+    goal_image = _load_goal(goal, run.camera, run.fit)
+    bot, connection = connect_ros2(drive.ros2, run.robot, run.camera, run.fit)
+    return bot, connection.close, bot.description, goal_image
 
 
 @stage
 def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (config.json + model.safetensors)")],
          goal: Annotated[Path | None, typer.Option(help="goal image (PNG/JPEG); sim: default the task's goal view")] = None,
-         robot: Annotated[RobotKind, typer.Option(help="sim: the simulator of params.yaml; ros2: live topics (params ros2)")] = RobotKind.sim,
+         robot: Annotated[RobotKind, typer.Option(help="sim: the simulator of params.yaml; ros2: live topics (--robot-config)")] = RobotKind.sim,
          max_steps: Annotated[int, typer.Option(min=1, help="policy steps before giving up")] = 80,
          start: Annotated[str, typer.Option(help="sim: start pose x,y,yaw (default: the task's start)")] = "",
          eval_task: Annotated[int, typer.Option(min=0, help="sim: index into the evaluation's tasks (goal x start)")] = 0,
          log: Annotated[Path, typer.Option(help="JSON lines, one per step")] = Path("logs/navigate.jsonl"),
          device: Annotated[str, typer.Option(help="torch device for encoder and actor")] = "cpu",
          threads: Annotated[int, typer.Option(min=0, help="torch CPU threads (0: torch's default)")] = 0,
-         params: Path = Path("params.yaml")) -> None:
+         robot_config: Annotated[Path | None, typer.Option(help="ros2: robot file (YAML: ros2 topics, guard; "
+                                                                 "minav_core/drivers/settings.py); default: "
+                                                                 "the default topics and the artifact's guard")] = None,
+         params: Annotated[Path, typer.Option(help="sim: the pipeline's params (world, tasks); ros2 reads none")] = Path("params.yaml")) -> None:
     import numpy as np
     import torch
 
     from minav_core.deploy import Navigator
     from minav_core.drivers.navigate import navigate
 
-    p = params_of(params)
     if threads:
         torch.set_num_threads(threads)
     navigator = Navigator(policy, device=device)
-    if abs(navigator.control_hz - p.robot.control_hz) > 1e-9:
-        raise NavigateError(f"{policy}: trained at {navigator.control_hz:g} Hz, robot.control_hz is {p.robot.control_hz:g}")
-
+    hz = navigator.control_hz
     goal_pose = None
     if robot is RobotKind.sim:
-        from minav_core.evaluate import make_tasks
-        from minav_core.sim.robot import SimRobot
-        from minav_core.sim.world import World
-
-        world = World.from_config(p.world)
-        tasks = make_tasks(world, p)
-        if eval_task >= len(tasks):
-            raise NavigateError(f"--eval-task {eval_task}: the evaluation has {len(tasks)} tasks (evaluate.goals x starts)")
-        bot = SimRobot(world, p.robot, p.camera)
-        bot.reset(np.asarray(_parse_pose(start)) if start else tasks.start_pose[eval_task])
-        if goal is None:
-            goal_pose = tasks.goal_pose[eval_task]
-            goal_image = bot.batch.render_at(goal_pose[None])[0]
-        else:
-            goal_image = _load_goal(goal, p)
-        close = bot.close
-        where = f"sim {p.world.name}, start {np.round(bot.pose, 2).tolist()}"
+        p, bot, close, where, goal_image, goal_pose = _sim(params, policy, navigator, goal, start, eval_task)
     else:
-        if goal is None:
-            raise NavigateError("--goal is required with --robot ros2")
-        from minav_core.drivers.ros2 import connect_ros2
-
-        goal_image = _load_goal(goal, p)
-        bot, connection = connect_ros2(p)
-        close = connection.close
-        where = bot.description
+        bot, close, where, goal_image = _ros2(policy, navigator, goal, robot_config)
 
     log.parent.mkdir(parents=True, exist_ok=True)
-    print(f"navigate: {policy} on {where}, up to {max_steps} steps at {p.robot.control_hz:g} Hz -> {log}")
+    print(f"navigate: {policy} on {where}, up to {max_steps} steps at {hz:g} Hz -> {log}")
     with log.open("w") as out:
         def on_step(record: dict) -> None:
             out.write(json.dumps(record) + "\n")
@@ -133,7 +156,7 @@ def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (c
     lat, cpu = result.latency_ms, result.cpu_ms
     print(f"navigate: {outcome}. Latency per step (encode + policy): median {np.median(lat):.1f} ms, "
           f"p90 {np.percentile(lat, 90):.1f} ms wall-clock, median {np.median(cpu):.1f} ms CPU time, over {lat.size} "
-          f"steps on {cpu_model()} ({device}, {torch.get_num_threads()} threads); period {1e3 / p.robot.control_hz:.0f} ms")
+          f"steps on {cpu_model()} ({device}, {torch.get_num_threads()} threads); period {1e3 / hz:.0f} ms")
 
 
 if __name__ == "__main__":

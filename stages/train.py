@@ -38,8 +38,10 @@ def checkpoint_dir(step: int, checkpoints: Path = CHECKPOINTS) -> Path:
 
 
 def policy_meta(params, data) -> dict:
-    """What deployment needs beside the weights (see docs/interfaces.md)."""
-    cfg, robot = params.train, params.robot
+    """What deployment needs beside the weights (see docs/interfaces.md): the robot's ranges, rates,
+    smoothing and guard, the camera image the frames were fitted to and how, as on a robot without
+    params.yaml (minav_core/drivers/settings.py)."""
+    cfg = params.train
     return {
         "mode": data.mode,
         "reward": cfg.reward,
@@ -47,7 +49,9 @@ def policy_meta(params, data) -> dict:
         "thresholds": {"reward": data.reward_threshold, "success": data.success_threshold,
                        "similarity_frames": cfg.similarity_frames,
                        "gt_distance": cfg.gt_distance, "gt_heading_deg": cfg.gt_heading_deg},
-        "robot": {k: getattr(robot, k) for k in ("vx_max", "vy_max", "w_max", "control_hz", "smooth_hz")},
+        "robot": params.robot.model_dump(),
+        "camera": params.camera.model_dump(),
+        "fit": params.ingest.fit,
         "world": params.world.name,
         "state_norm": data.state_norm,
         "center": None if data.center is None else data.center.cpu(),

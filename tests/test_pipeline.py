@@ -71,6 +71,32 @@ def test_full_repro_then_noop(repo):
     assert _ran_stages(_run(repo, "dvc", "repro")) == set()
 
 
+MAP_NAVIGATOR = """
+import json, numpy as np
+from minav_core.deploy import Navigator
+nav = Navigator("robot_policy")
+frames = np.random.default_rng(0).integers(0, 256, (3, 32, 32, 3), dtype=np.uint8)
+steps = [nav.act(f, frames[0], odometry=None if i == 0 else (0.1, 0.0, 0.0)) for i, f in enumerate(frames)]
+print(json.dumps({"mode": nav.runtime.mode, "encoder": nav.runtime.encoder.info["id"], "commands": [c.tolist() for c, _ in steps]}))
+"""
+
+
+def test_the_shipped_artifact_runs_outside_the_repository(repo, tmp_path):
+    """The pipeline's own artifact (map mode, the built-in random-cnn: rebuilt from its recorded
+    seed and checked by its sha256) fetched into an empty folder runs there on a robot-side
+    install with the map-mode extra (scipy), without params.yaml."""
+    from tests._robot_side import robot_side
+
+    config = json.loads((repo / "data/select/policy/config.json").read_text())
+    assert {"robot", "camera", "fit"} <= set(config) and config["encoder"]["sha256"]
+    assert not (repo / "data/select/policy/encoder").exists()  # a built-in has no files to carry
+    shutil.copytree(repo / "data/select/policy", tmp_path / "robot_policy")
+    out = robot_side(["-c", MAP_NAVIGATOR], cwd=tmp_path, allow=("scipy",))
+    assert out.returncode == 0, out.stderr[-3000:]
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    assert result["mode"] == "map" and result["encoder"] == "random-cnn" and len(result["commands"]) == 3
+
+
 def test_adding_a_shard_runs_only_that_shard(repo):
     params = yaml.safe_load((repo / "params.yaml").read_text())
     params["collect"]["shards"].append({"name": "s1", "seed": 1, "minutes": 0.5})

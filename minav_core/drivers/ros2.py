@@ -15,9 +15,9 @@ from typing import Callable
 
 import numpy as np
 
-from minav_core.config import Params, Ros2Config, RobotConfig
+from minav_core.config import CameraConfig, Ros2Config, RobotConfig
 from minav_core.drivers.base import Clock, DriverError, MonotonicClock
-from minav_core.importers.images import image_message_to_rgb
+from minav_core.importers.images import FitMode, image_message_to_rgb
 
 
 # ---------------------------------------------------------------- pure message handling
@@ -102,7 +102,7 @@ class Ros2Io:
 class Ros2Connection:
     """An rclpy node with the image and scan subscriptions and the Twist publisher, spinning in a thread."""
 
-    def __init__(self, params: Params):
+    def __init__(self, cfg: Ros2Config, robot_cfg: RobotConfig):
         try:
             import rclpy
             from geometry_msgs.msg import Twist
@@ -111,13 +111,12 @@ class Ros2Connection:
             from sensor_msgs.msg import CompressedImage, Image, LaserScan
         except ImportError as exc:
             raise DriverError(f"--robot ros2 needs a sourced ROS 2 installation with rclpy ({exc})") from None
-        cfg = params.ros2
         if not rclpy.ok():
             rclpy.init()
         self._rclpy = rclpy
         self.node = rclpy.create_node(cfg.node_name)
         publisher = self.node.create_publisher(Twist, cfg.command_topic, 10)
-        self.io = Ros2Io(cfg, params.robot, lambda vx, vy, wz: publisher.publish(fill_twist(Twist(), vx, vy, wz)))
+        self.io = Ros2Io(cfg, robot_cfg, lambda vx, vy, wz: publisher.publish(fill_twist(Twist(), vx, vy, wz)))
         image_type = Image if cfg.image_type == "raw" else CompressedImage
         self.node.create_subscription(image_type, cfg.image_topic, self.io.on_image, qos_profile_sensor_data)
         self.node.create_subscription(LaserScan, cfg.scan_topic, self.io.on_scan, qos_profile_sensor_data)
@@ -134,13 +133,13 @@ class Ros2Connection:
             self._rclpy.shutdown()
 
 
-def connect_ros2(params: Params):
-    """-> (DriverRobot on the live topics, the connection to close afterwards)."""
+def connect_ros2(cfg: Ros2Config, robot_cfg: RobotConfig, camera_cfg: CameraConfig, fit: FitMode = "center_crop"):
+    """-> (DriverRobot on the live topics, the connection to close afterwards). The pipeline passes
+    params.yaml's sections; `minav navigate` the artifact's robot and camera and a robot file's topics."""
     from minav_core.drivers.robot import DriverRobot
 
-    conn = Ros2Connection(params)
-    cfg = params.ros2
-    robot = DriverRobot(conn.io, conn.io, conn.io, params.robot, params.camera, fit=params.ingest.fit,
+    conn = Ros2Connection(cfg, robot_cfg)
+    robot = DriverRobot(conn.io, conn.io, conn.io, robot_cfg, camera_cfg, fit=fit,
                         sensor_timeout=cfg.sensor_timeout,
                         description=f"ros2 ({cfg.image_topic}, {cfg.scan_topic} -> {cfg.command_topic})")
     return robot, conn
