@@ -8,7 +8,8 @@
 - an encoder other than the recorded one (weights, config, seed, another copy) is refused in
   one line naming what was expected and what was found, and a missing or damaged encoder folder
   is named file by file;
-- a hub encoder ships from the local hub cache and then runs without it.
+- a hub encoder ships from the local hub cache and then runs without it; the package's own
+  encoder, named by its package path, resolves from any folder.
 """
 
 from __future__ import annotations
@@ -142,6 +143,15 @@ def test_the_artifact_gives_the_driver_its_robot_camera_and_fit(shipped):
     with pytest.raises(CheckpointError) as err:
         artifact_robot(shipped, {k: v for k, v in meta.items() if k != "camera"})
     assert _one_line(err).startswith(f"{shipped / 'config.json'}: camera: Field required")
+
+
+def test_the_package_encoder_resolves_from_any_folder(shipped, tmp_path, monkeypatch):
+    """A checkpoint names the shipped simulator encoder by its package path: outside the repository
+    that is the installed package's copy (the files the artifact carries)."""
+    monkeypatch.chdir(tmp_path)
+    info = read_config(shipped)["encoder"]
+    encoder = load_encoder(EncodeConfig(model=info["id"], feature="cls", input_height=128, input_width=128, device="cpu"))
+    assert encoder.info["files"] == info["files"] and encoder.info["sha256"] == info["sha256"]
 
 
 def _resave(path, change):
