@@ -3,7 +3,8 @@
 Reads data/train/checkpoints/step_*/ (in step order), the offline data (trajectory and
 embedding shards, data/goals/) and params.fqe; the score is defined in minav_core/fqe.py
 (mean FQE value over episode-start states x uniform goals). Writes
-- data/select/policy/       the highest-scoring checkpoint, copied byte for byte (atomically)
+- data/select/policy/       the highest-scoring checkpoint, its weights copied byte for byte,
+                            with its encoder's files in encoder/ (atomically; `ship`)
 - plots/fqe_scores.csv      step, fqe_score, fqe_loss, rank (+ success_rate, stl, spl, ...
                             when fqe.measure_sr)
 - plots/fqe_scores.png      FQE score per step, the selected one marked
@@ -77,17 +78,17 @@ def arrival_meta(p, mode: str) -> dict:
 
 
 def ship(src: Path, arrival: dict, dst: Path = SELECTED) -> Path:
-    """Copy the selected checkpoint to `dst` with its arrival rule in config.json, atomically
-    (the previous artifact survives a kill)."""
-    import json
-
-    from minav_core.checkpoint import CONFIG, read_config
-    from minav_core.store import atomic_dir
+    """Copy the selected checkpoint to `dst` with its arrival rule in config.json and its
+    encoder's files in `encoder/` (a directory or hub encoder; minav_core/artifact.py),
+    atomically (the previous artifact survives a kill)."""
+    from minav_core.artifact import bundle_encoder
+    from minav_core.atomic import atomic_dir
+    from minav_core.checkpoint import read_config, write_config
 
     with atomic_dir(dst) as tmp:
         shutil.copytree(src, tmp, dirs_exist_ok=True)
-        config = read_config(tmp) | {"arrival": arrival}
-        (tmp / CONFIG).write_text(json.dumps(config, indent=2, sort_keys=True) + "\n")
+        bundle_encoder(src, tmp)  # rewrites config.json from src's: the arrival rule goes in after
+        write_config(tmp, read_config(tmp) | {"arrival": arrival})
     return dst
 
 
