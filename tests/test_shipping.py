@@ -35,6 +35,8 @@ from tests._robot_side import ROOT, robot_side
 DEFAULT_POLICY = ROOT / "tests/assets/default_policy"
 
 
+SIMILARITY = {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0}  # an image-mode artifact's arrival rule
+
 def _checkpoint(directory, source=DEFAULT_POLICY):
     """The default policy as train writes its checkpoints: config.json + model.safetensors, no encoder/."""
     directory.mkdir(parents=True)
@@ -49,7 +51,7 @@ def _checkpoint(directory, source=DEFAULT_POLICY):
 def shipped(tmp_path_factory):
     """The default policy shipped by fqe-select's own code, then fetched into an empty folder."""
     repo = tmp_path_factory.mktemp("repo")
-    artifact = ship(_checkpoint(repo / "data/train/checkpoints/step_007000"), repo / "data/select/policy")
+    artifact = ship(_checkpoint(repo / "data/train/checkpoints/step_007000"), SIMILARITY, repo / "data/select/policy")
     robot = tmp_path_factory.mktemp("robot")
     shutil.copytree(artifact, robot / "robot_policy")  # what `dvc artifacts get ... -o robot_policy/` writes
     return robot / "robot_policy"
@@ -218,7 +220,7 @@ def test_a_builtin_encoder_is_rebuilt_from_its_recipe_and_checked(tmp_path):
     actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0,
                             layer_norm=False, last_init=0.5))
     meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
-    policy = ship(save_policy(tmp_path / "ckpt", actor, meta), tmp_path / "policy")
+    policy = ship(save_policy(tmp_path / "ckpt", actor, meta), SIMILARITY, tmp_path / "policy")
     assert not (policy / "encoder").exists()
     assert Navigator(policy).runtime.encoder.info["sha256"] == encoder.info["sha256"]
     config = read_config(policy)
@@ -236,7 +238,7 @@ def test_shipping_refuses_an_encoder_that_changed_since_training(tmp_path):
     config["encoder"]["files"] = {**config["encoder"]["files"], "model.safetensors": "0" * 64}
     write_config(ckpt, config)
     with pytest.raises(CheckpointError) as err:
-        ship(ckpt, tmp_path / "policy")
+        ship(ckpt, SIMILARITY, tmp_path / "policy")
     message = _one_line(err)
     named, _, rest = message.partition(": sha256 ")
     assert Path(named).resolve() == ROOT / "minav_core/assets/sim_encoder/model.safetensors"
@@ -258,7 +260,7 @@ import numpy as np
 encoder = load_encoder(EncodeConfig(model="minav-test/tiny-vit", feature="cls", input_height=32, input_width=32, device="cpu"))
 actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0, layer_norm=False, last_init=0.5))
 meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
-policy = ship(save_policy(Path("ckpt"), actor, meta), Path("policy"))
+policy = ship(save_policy(Path("ckpt"), actor, meta), {"rule": "similarity"}, Path("policy"))
 shutil.rmtree(sys.argv[1])  # the hub cache is gone: the artifact's own copy must do
 frame = np.zeros((32, 32, 3), np.uint8)
 nav = Navigator(policy)
