@@ -2,8 +2,10 @@
 
 A shard is written under `<name>.tmp` beside its final path and renamed when complete,
 so a killed run never leaves a half shard under the final name; the rerun removes the
-stale temporary and starts afresh. Readers validate the layout and raise `StoreError`
-with one line naming the file and what was expected.
+stale temporary and starts afresh. Every writer seals its store last, and every open checks
+that seal and that each chunk is present (`shard_check`), so a lost chunk is named, not read
+as zeros. Readers validate the layout and raise `StoreError` with one line naming the file and
+what was expected.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from typing import Iterator
 import numpy as np
 import zarr
 from zarr.codecs import ZstdCodec
+
+from minav_core import shard_check
 
 # zstd level 1: the same size on disk as the default level here, at about 25% less CPU per frame
 FRAME_CODEC = ZstdCodec(level=1)
@@ -47,7 +51,9 @@ def atomic_dir(final: str | Path) -> Iterator[Path]:
 
 def _time_chunked(group: zarr.Group, name: str, shape: tuple, dtype, chunk_rows: int) -> zarr.Array:
     chunks = (max(1, min(chunk_rows, shape[0])),) + tuple(shape[1:])
-    return group.create_array(name, shape=shape, dtype=dtype, chunks=chunks, compressors=FRAME_CODEC)
+    # every chunk is written, all-zero ones too, so that a missing chunk file means a lost one
+    return group.create_array(name, shape=shape, dtype=dtype, chunks=chunks, compressors=FRAME_CODEC,
+                              config={"write_empty_chunks": True})
 
 
 def write_arrays(group: zarr.Group, arrays: dict[str, np.ndarray], chunk_rows: int) -> None:
@@ -100,9 +106,13 @@ def _open_group(path: Path) -> zarr.Group:
     if not path.exists():
         raise StoreError(f"{path}: shard not found")
     try:
-        return zarr.open_group(str(path), mode="r", zarr_format=3)
+        group = zarr.open_group(str(path), mode="r", zarr_format=3)
     except Exception as exc:  # zarr raises several types for a broken store
         raise StoreError(f"{path}: not a readable Zarr v3 group ({type(exc).__name__}: {exc})") from None
+    why = shard_check.problem(group, path)  # the writer's mark, shapes, dtypes, every chunk present
+    if why:
+        raise StoreError(f"{path}: {why}")
+    return group
 
 
 def _require(group: zarr.Group, path: Path, name: str, dtype: str, ndim: int) -> zarr.Array:
@@ -154,6 +164,7 @@ def write_trajectory_shard(path: str | Path, frames: np.ndarray, actions: np.nda
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         write_arrays(group, arrays, chunk_rows)
         group.attrs.update(attrs)
+        shard_check.seal(group)
     return path
 
 
@@ -179,6 +190,7 @@ class TrajectoryStream:
             raise StoreError(f"{self.path}: {written} frames streamed, {self.n} announced")
         write_arrays(self.group, arrays, self._chunk_rows)
         self.group.attrs.update(attrs)
+        shard_check.seal(self.group)
 
 
 @contextlib.contextmanager
@@ -214,7 +226,7 @@ def open_trajectory_shard(path: str | Path) -> TrajectoryShard:
     ends = _read(_require(group, path, "episode_ends", "int64", 1), path, "episode_ends")
     pose = _read(_require(group, path, "pose", "float32", 2), path, "pose") if "pose" in group else None
     _check_trajectory(path, frames.shape, actions, ends, pose)
-    return TrajectoryShard(path, frames, actions, ends, pose, dict(group.attrs))
+    return TrajectoryShard(path, frames, actions, ends, pose, shard_check.user_attrs(group))
 
 
 def read_frames(shard: TrajectoryShard, start: int, stop: int) -> np.ndarray:
@@ -253,6 +265,7 @@ def write_embedding_shard(path: str | Path, embeddings: np.ndarray, ssd: np.ndar
         group = zarr.open_group(str(tmp), mode="w", zarr_format=3)
         write_arrays(group, {"embeddings": emb, "ssd": ssd}, chunk_rows)
         group.attrs.update(attrs)
+        shard_check.seal(group)
     return path
 
 
@@ -263,4 +276,4 @@ def open_embedding_shard(path: str | Path) -> EmbeddingShard:
     ssd = _read(_require(group, path, "ssd", "float32", 1), path, "ssd")
     if ssd.shape[0] != emb.shape[0]:
         raise StoreError(f"{path}: ssd has {ssd.shape[0]} rows, embeddings {emb.shape[0]}")
-    return EmbeddingShard(path, emb, ssd, dict(group.attrs))
+    return EmbeddingShard(path, emb, ssd, shard_check.user_attrs(group))

@@ -88,3 +88,53 @@ def test_streamed_shard_matches_and_appears_only_when_finished(tmp_path):
             out.frames.append(frames[:6])
             out.finish(actions[:6], np.array([6]), pose[:6], {})
     assert not (tmp_path / "short.zarr").exists() and not (tmp_path / "short.zarr.tmp").exists()
+
+
+def _chunk(path, name):
+    """One chunk file of array `name` in the store at `path` (its last, so not the first)."""
+    return sorted(p for p in (path / name).rglob("*") if p.is_file() and p.name != "zarr.json")[-1]
+
+
+@pytest.mark.parametrize("name", ["frames", "actions", "episode_ends", "pose"])
+def test_a_deleted_trajectory_chunk_names_the_store_and_chunk(tmp_path, name):
+    frames, actions, ends, pose = _traj()
+    path = store.write_trajectory_shard(tmp_path / "s.zarr", frames, actions, ends, pose, {}, chunk_rows=3)
+    chunk = _chunk(path, name)
+    chunk.unlink()
+    with pytest.raises(store.StoreError) as info:
+        store.open_trajectory_shard(path)
+    message = str(info.value)
+    assert "\n" not in message and str(path) in message and f"array '{name}' is missing chunk" in message
+    assert chunk.relative_to(path / name).as_posix() in message
+
+
+@pytest.mark.parametrize("name", ["embeddings", "ssd"])
+def test_a_deleted_embedding_chunk_names_the_store_and_chunk(tmp_path, name):
+    path = store.write_embedding_shard(tmp_path / "e.zarr", np.eye(10, 4), np.ones(10), {}, chunk_rows=3)
+    _chunk(path, name).unlink()
+    with pytest.raises(store.StoreError, match=f"e.zarr: array '{name}' is missing chunk"):
+        store.open_embedding_shard(path)
+
+
+def test_zero_chunks_are_stored_and_a_missing_optional_array_is_named(tmp_path):
+    """All-zero chunks are written (else a lost one could not be told from one never written), and
+    the optional pose array, once written, is required by the writer's mark."""
+    n = 9
+    path = store.write_trajectory_shard(tmp_path / "s.zarr", np.zeros((n, 4, 5, 3), np.uint8), np.zeros((n, 3)),
+                                        np.array([n]), np.zeros((n, 3)), {"k": 1}, chunk_rows=3)
+    shard = store.open_trajectory_shard(path)
+    assert shard.attrs == {"k": 1} and not shard.frames[...].any()
+    shutil.rmtree(path / "pose")
+    with pytest.raises(store.StoreError, match="missing array 'pose'"):
+        store.open_trajectory_shard(path)
+
+
+def test_a_store_without_the_writers_mark_is_refused(tmp_path):
+    import zarr
+
+    frames, actions, ends, pose = _traj()
+    path = store.write_trajectory_shard(tmp_path / "s.zarr", frames, actions, ends, pose, {}, chunk_rows=3)
+    group = zarr.open_group(str(path), mode="r+", zarr_format=3)
+    del group.attrs["minav_complete"]
+    with pytest.raises(store.StoreError, match="s.zarr: no completion mark"):
+        store.open_trajectory_shard(path)
