@@ -346,10 +346,21 @@ class Params(Section):
 def _format_error(path: Path, err: ValidationError) -> str:
     first = err.errors()[0]
     key = ".".join(str(p) for p in first["loc"]) or "<root>"
-    msg = first["msg"]
+    msg = first["msg"].removeprefix("Value error, ")  # pydantic's prefix to a validator's own message
     if first["type"] == "extra_forbidden":
         msg = "unknown key (typo?)"
     return f"{path}: {key}: {msg}"
+
+
+def _yaml_where(exc: yaml.YAMLError) -> str:
+    """' at line L, column C: problem (context)' of a YAML error, 1-based, on one line."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    where = "" if mark is None else f" at line {mark.line + 1}, column {mark.column + 1}"
+    context, start = getattr(exc, "context", None), getattr(exc, "context_mark", None)
+    if context and start is not None:
+        problem += f" ({context} from line {start.line + 1}, column {start.column + 1})"
+    return f"{where}: {problem}"
 
 
 def load_model(path: str | Path, model: type[BaseModel], what: str):
@@ -360,7 +371,7 @@ def load_model(path: str | Path, model: type[BaseModel], what: str):
     except FileNotFoundError:
         raise ParamsError(f"{path}: not found (expected {what})") from None
     except yaml.YAMLError as exc:
-        raise ParamsError(f"{path}: not valid YAML: {str(exc).splitlines()[0]}") from None
+        raise ParamsError(f"{path}: not valid YAML{_yaml_where(exc)}") from None
     if not isinstance(raw, dict):
         raise ParamsError(f"{path}: expected a mapping of sections at the top level")
     try:

@@ -45,7 +45,7 @@ def test_bad_value_names_the_key(tmp_path, mutate, key):
     with pytest.raises(ParamsError) as info:
         load_params(path)
     message = str(info.value)
-    assert "\n" not in message
+    assert "\n" not in message and "Value error" not in message  # pydantic's prefix is dropped
     assert str(path) in message and key in message
 
 
@@ -54,5 +54,6 @@ def test_missing_and_malformed_files(tmp_path):
         load_params(tmp_path / "nope.yaml")
     bad = tmp_path / "bad.yaml"
     bad.write_text("train: [unclosed\n")
-    with pytest.raises(ParamsError, match="not valid YAML"):
+    with pytest.raises(ParamsError, match="not valid YAML at line 2, column 1: expected ',' or ']'") as info:
         load_params(bad)
+    assert "from line 1, column 8" in str(info.value) and "\n" not in str(info.value)

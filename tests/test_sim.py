@@ -51,6 +51,8 @@ def test_builtin_sizes_match_the_paper_and_ogbench():
     (["###", "#.", "###"], "rectangular"),
     (["###", "#x#", "###"], "character"),
     (["###", "#o#", "###"], "no free"),
+    (["#####", "#...#", "#....", "#####"], "row 2, column 4 is '.' on the map's border"),
+    (["#.#"], "border"),
 ])
 def test_bad_custom_maps_name_the_key(rows, what, tmp_path):
     with pytest.raises(ValueError, match="world.custom_map") as err:
@@ -69,7 +71,7 @@ def test_custom_map_is_used():
     world = World.from_config(WorldConfig(name="custom", custom_map=["#####", "#..o#", "#####"], cell_size=2.0))
     assert world.extent == (0.0, 10.0, 0.0, 6.0)
     assert world.free_mask.sum() == 2
-    assert parse_map(["#.#"]).shape == (1, 3)
+    assert parse_map(["###", "#.#", "###"]).shape == (3, 3)
 
 
 # ---------------------------------------------------------------- geometry

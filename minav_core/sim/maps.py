@@ -93,7 +93,8 @@ def parse_map(rows: list[str], key: str = "world.custom_map") -> np.ndarray:
     """Validate map rows and return them as a [rows, cols] array of single characters.
 
     Raises ValueError with one line naming `key` when the map is empty, ragged, uses an
-    unknown character or has no free cell.
+    unknown character, has no free cell or is not closed by walls ('#' all around its border:
+    the robot would drive out of it).
     """
     if not rows:
         raise ValueError(f"{key}: expected a list of map rows, got none")
@@ -109,6 +110,13 @@ def parse_map(rows: list[str], key: str = "world.custom_map") -> np.ndarray:
     grid = np.array([list(r) for r in rows], dtype="<U1")
     if not np.any(grid == FREE):
         raise ValueError(f"{key}: the map has no free '.' cell")
+    border = np.ones(grid.shape, bool)
+    border[1:-1, 1:-1] = False
+    open_rows, open_cols = np.nonzero(border & (grid != WALL))
+    if open_rows.size:
+        r, c = int(open_rows[0]), int(open_cols[0])
+        raise ValueError(f"{key}: row {r}, column {c} is '{grid[r, c]}' on the map's border; surround the map "
+                         f"with walls '#' (the robot would drive out of it)")
     return grid
 
 
