@@ -14,19 +14,29 @@ from typing import Callable, Iterator
 
 from minav_core.config import Params, ParamsError, load_params
 
-# Errors that mean "bad input": reported as one line and exit code 1, no traceback.
-USER_ERRORS: tuple[type[BaseException], ...] = (ParamsError, FileNotFoundError, ValueError)
+# Errors that mean "bad input" (or an unusable path): reported as one line and exit code 1, no traceback.
+USER_ERRORS: tuple[type[BaseException], ...] = (ParamsError, OSError, ValueError)
+
+
+def one_line(exc: BaseException) -> str:
+    """The error as one line; an OSError from the system names its path ("data/x: Permission denied")."""
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    return " ".join(str(exc).split())
 
 
 def stage(fn: Callable) -> Callable:
-    """Run a stage body; turn bad-input errors into one line on stderr and exit 1."""
+    """Run a stage body; turn bad-input errors into one line on stderr and exit 1. Under DVC the
+    stage's process dies with the `dvc` process that started it (no orphan writing on)."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        if os.environ.get("DVC_STAGE"):  # set by DVC for every stage command it runs
+            die_with_parent(os.getppid())
         try:
             return fn(*args, **kwargs)
         except USER_ERRORS as exc:
-            print(f"error: {exc}", file=sys.stderr)
+            print(f"error: {one_line(exc)}", file=sys.stderr)
             raise SystemExit(1) from None
 
     return wrapper
@@ -49,15 +59,16 @@ def usable_cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def _die_with(parent: int) -> None:
-    """Worker initializer: on Linux, the kernel kills this worker when the stage's process dies
-    (PR_SET_PDEATHSIG), so a kill -9 of the stage leaves no worker writing on into a rerun's outputs."""
+def die_with_parent(parent: int) -> None:
+    """On Linux, have the kernel kill this process when its parent (pid `parent`) dies
+    (PR_SET_PDEATHSIG): a stage dies with its `dvc`, a worker with its stage, so a kill -9 leaves
+    nothing writing on into a rerun's outputs."""
     if sys.platform.startswith("linux"):
         import ctypes
         import signal
 
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
-    if os.getppid() != parent:  # the stage died before the line above took effect
+    if os.getppid() != parent or parent == 1:  # the parent died before the line above took effect
         os._exit(1)
 
 
@@ -67,7 +78,7 @@ def worker_pool(processes: int) -> Iterator[ProcessPoolExecutor]:
     stage; on an error in the stage's own work the workers are killed at once instead of awaited.
     Each task limits its own threads (limit_threads): a worker per core, one thread each."""
     pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_die_with, initargs=(os.getpid(),))
+                               initializer=die_with_parent, initargs=(os.getpid(),))
     try:
         yield pool
     except BaseException:

@@ -1,0 +1,76 @@
+"""stages.common.stage: bad input and unusable paths are one line and exit 1; under DVC a
+stage's process dies with the `dvc` process that started it."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from stages.common import stage
+from tests.test_workers import _alive
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("exc, line", [
+    (PermissionError(13, "Permission denied", "data/emb/s0.zarr.tmp"), "error: data/emb/s0.zarr.tmp: Permission denied"),
+    (IsADirectoryError(21, "Is a directory", "metrics/eval.json"), "error: metrics/eval.json: Is a directory"),
+    (ValueError("train.device: 'cuda' was asked for\n  but none"), "error: train.device: 'cuda' was asked for but none"),
+])
+def test_errors_are_one_line_naming_the_path(capsys, exc, line):
+    @stage
+    def body():
+        raise exc
+
+    with pytest.raises(SystemExit) as info:
+        body()
+    assert info.value.code == 1
+    assert capsys.readouterr().err == line + "\n"
+
+
+# a parent standing in for `dvc`: it starts the stage (with DVC's DVC_STAGE set) and sleeps
+PARENT = textwrap.dedent("""
+    import os, subprocess, sys, time
+    child = subprocess.Popen([sys.executable, "-c", sys.argv[1], sys.argv[2]], env={**os.environ, "DVC_STAGE": "x"})
+    time.sleep(120)
+""")
+STAGE = textwrap.dedent("""
+    import os, sys, time
+    from pathlib import Path
+    from stages.common import stage
+
+    @stage
+    def main():
+        Path(sys.argv[1]).write_text(str(os.getpid()))
+        time.sleep(120)
+
+    main()
+""")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_a_stage_dies_with_the_dvc_that_started_it(tmp_path):
+    pid_file = tmp_path / "stage.pid"
+    parent = subprocess.Popen([sys.executable, "-c", PARENT, STAGE, str(pid_file)], cwd=ROOT,
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})
+    deadline = time.time() + 120
+    while not pid_file.exists() or not pid_file.read_text():
+        assert time.time() < deadline and parent.poll() is None, "the stage never started"
+        time.sleep(0.1)
+    child = int(pid_file.read_text())
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.time() + 30
+    while _alive(child) and time.time() < deadline:
+        time.sleep(0.1)
+    alive = _alive(child)
+    if alive:
+        os.kill(child, signal.SIGKILL)
+    assert not alive, "a stage outlived the dvc process that started it"
