@@ -1,14 +1,33 @@
 # MINav pipeline. `dvc repro` runs it on params.yaml; `dvc exp run -S key=value` compares.
+# Commands run Python through stages/python: the interpreter of the dvc that runs them.
 stages:
+  check-params:
+    # the whole params.yaml (every section and key) validated before anything else runs: every
+    # stage depends on its output, so a typo stops `dvc repro` with one line and DVC deletes no
+    # stage's outputs; the output is the same while the params validate, so it reruns nothing
+    cmd: stages/python -m stages.cli check-params
+    deps:
+      - params.yaml
+      - minav_core/config.py
+      - minav_core/sim/maps.py
+      - stages/check_params.py
+    outs:
+      - data/params_valid.json:
+          cache: false
+          persist: true  # a failed check leaves it (and so everything downstream) as it was
+
   collect:
     foreach: ${collect.shards}
     do:
       # seed and minutes in the command: changing one shard's entry reruns only that shard
-      cmd: python -m stages.cli collect ${item.name} --seed ${item.seed} --minutes ${item.minutes}
+      cmd: stages/python -m stages.cli collect ${item.name} --seed ${item.seed} --minutes ${item.minutes}
       deps:
+        - data/params_valid.json
         - minav_core/sim
         - minav_core/noise.py
         - minav_core/collect.py
+        - minav_core/store.py
+        - minav_core/shard_check.py
         - stages/collect.py
       params:
         - world
@@ -28,10 +47,13 @@ stages:
     # real-robot logs (ROS bags or frame folders) -> the same trajectory shards, without pose
     foreach: ${ingest.shards}
     do:
-      cmd: python -m stages.cli ingest ${item.source} --name ${item.name}
+      cmd: stages/python -m stages.cli ingest ${item.source} --name ${item.name}
       deps:
+        - data/params_valid.json
         - ${item.source}
         - minav_core/importers
+        - minav_core/store.py
+        - minav_core/shard_check.py
         - stages/ingest.py
       params:
         - camera.width
@@ -50,11 +72,13 @@ stages:
         - ingest.frames_dir
         - ingest.commands_csv
       outs:
-        - data/traj/${item.name}.zarr
+        - data/traj/${item.name}.zarr:
+            persist: true  # written atomically by the importer: a failed re-import keeps the last shard
 
   coverage:
-    cmd: python -m stages.cli coverage
+    cmd: stages/python -m stages.cli coverage
     deps:
+      - data/params_valid.json
       - data/traj
       - minav_core/coverage.py
       - minav_core/sim/draw.py
@@ -72,11 +96,14 @@ stages:
   encode:
     foreach: ${collect.shards}
     do:
-      cmd: python -m stages.cli encode ${item.name}
+      cmd: stages/python -m stages.cli encode ${item.name}
       deps:
+        - data/params_valid.json
         - data/traj/${item.name}.zarr
         - minav_core/encoders
         - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
+        - minav_core/store.py
+        - minav_core/shard_check.py
         - stages/encode.py
       params:
         - encode
@@ -87,11 +114,14 @@ stages:
     # the encode stage for imported shards (DVC cannot iterate over two lists in one stage)
     foreach: ${ingest.shards}
     do:
-      cmd: python -m stages.cli encode ${item.name}
+      cmd: stages/python -m stages.cli encode ${item.name}
       deps:
+        - data/params_valid.json
         - data/traj/${item.name}.zarr
         - minav_core/encoders
         - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
+        - minav_core/store.py
+        - minav_core/shard_check.py
         - stages/encode.py
       params:
         - encode
@@ -99,8 +129,9 @@ stages:
         - data/emb/${item.name}.zarr
 
   filter-goals:
-    cmd: python -m stages.cli filter-goals
+    cmd: stages/python -m stages.cli filter-goals
     deps:
+      - data/params_valid.json
       - data/emb
       - data/traj
       - minav_core/goals.py
@@ -124,8 +155,9 @@ stages:
 
   distance:
     # the distance embedding of frames (label-free): train reads features through it
-    cmd: python -m stages.cli distance
+    cmd: stages/python -m stages.cli distance
     deps:
+      - data/params_valid.json
       - data/emb
       - data/traj
       - data/goals
@@ -152,8 +184,9 @@ stages:
 
   map:
     # the pose-graph map of the recorded frames (odometry + visual loop closures): train.mode map
-    cmd: python -m stages.cli map
+    cmd: stages/python -m stages.cli map
     deps:
+      - data/params_valid.json
       - data/emb
       - data/traj
       - data/goals
@@ -184,8 +217,9 @@ stages:
   train:
     # the policy, and beside it (a process of its own) the behaviour-cloning baseline of the
     # evaluation table: same data, actor and goals, RL term off
-    cmd: python -m stages.cli train --with-bc
+    cmd: stages/python -m stages.cli train --with-bc
     deps:
+      - data/params_valid.json
       - data/emb
       - data/traj
       - data/goals
@@ -228,8 +262,9 @@ stages:
           cache: false
 
   fqe-select:
-    cmd: python -m stages.cli fqe-select
+    cmd: stages/python -m stages.cli fqe-select
     deps:
+      - data/params_valid.json
       - data/train/checkpoints
       - data/emb
       - data/traj
@@ -282,8 +317,9 @@ stages:
           cache: false
 
   evaluate:
-    cmd: python -m stages.cli evaluate
+    cmd: stages/python -m stages.cli evaluate
     deps:
+      - data/params_valid.json
       - data/select/policy
       - data/train_bc/checkpoints
       - data/goals

@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import typer
 
-from stages import collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_select, ingest, navigate, train
+from stages import check_params, collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_select, ingest, navigate, train
 from stages import map as map_stage
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="MINav: image-goal navigation from autonomous exploration, as a DVC pipeline.")
 
+app.command("check-params", help="Validate the whole params.yaml (every section and key) -> data/params_valid.json.")(check_params.main)
 app.command("collect", help="Collect one exploration shard in the simulator -> data/traj/<shard>.zarr.")(collect.main)
 app.command("coverage", help="Coverage entropies and trajectory plot over all shards -> metrics/collect.json.")(coverage.main)
 app.command("encode", help="Encode one trajectory shard with the frozen encoder -> data/emb/<shard>.zarr.")(encode.main)

@@ -8,12 +8,10 @@ during encode or train is followed by a rerun whose outputs equal those of an un
 
 from __future__ import annotations
 
+import json
 import os
-import shutil
 import signal
 import subprocess
-import sys
-import json
 import time
 from pathlib import Path
 
@@ -21,45 +19,20 @@ import pandas as pd
 import pytest
 import yaml
 
-from tests.pipeline_params import ROOT, tiny_params
+from tests.dvc_repo import env as _env, make_repo, ran_stages as _ran_stages, run
+from tests.pipeline_params import tiny_params
 
-COPY = ["dvc.yaml", "minav_core", "stages"]
 KILL_WAIT_S = 300  # the most a kill test waits for its stage to start writing (a loaded 2-core CPU is slow)
 
 
-def _env() -> dict:
-    env = dict(os.environ)
-    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env['PATH']}"
-    env["MUJOCO_GL"] = "egl"
-    return env
-
-
 def _run(repo: Path, *args: str) -> str:
-    out = subprocess.run(args, cwd=repo, env=_env(), capture_output=True, text=True)
-    assert out.returncode == 0, f"{args} failed:\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}"
+    out = run(repo, *args)
     return out.stdout + out.stderr
 
 
 @pytest.fixture(scope="module")
 def repo(tmp_path_factory) -> Path:
-    repo = tmp_path_factory.mktemp("pipeline")
-    for name in COPY:
-        src = ROOT / name
-        if src.is_dir():
-            shutil.copytree(src, repo / name, ignore=shutil.ignore_patterns("__pycache__"))
-        else:
-            shutil.copy(src, repo / name)
-    (repo / "params.yaml").write_text(yaml.safe_dump(tiny_params(), sort_keys=False))
-    _run(repo, "git", "init", "-q")
-    _run(repo, "dvc", "init", "-q")
-    _run(repo, "dvc", "config", "core.analytics", "false")
-    _run(repo, "git", "add", "-A")
-    _run(repo, "git", "-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "tiny pipeline")
-    return repo
-
-
-def _ran_stages(log: str) -> set[str]:
-    return {line.split("'")[1] for line in log.splitlines() if line.startswith("Running stage '")}
+    return make_repo(tmp_path_factory.mktemp("pipeline"), tiny_params())
 
 
 def test_full_repro_then_noop(repo):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -28,6 +29,7 @@ def test_every_stage_command_imports_the_copy_it_runs_in(tmp_path):
     (tmp_path / "stages").mkdir()
     (tmp_path / "stages/__init__.py").write_text("")
     (tmp_path / "stages/cli.py").write_text("import sys\nprint('the copy', *sys.argv[1:])\n")
+    shutil.copy2(ROOT / "stages/python", tmp_path / "stages/python")  # the commands' interpreter finder
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
     commands = _commands()
     assert {"collect", "encode", "train", "fqe-select", "evaluate"} <= set(commands)
