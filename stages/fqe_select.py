@@ -44,7 +44,9 @@ class SelectError(ValueError):
 
 
 def checkpoint_dirs(root: Path = CHECKPOINTS) -> list[tuple[int, Path]]:
-    """(step, directory) of every step_* checkpoint, in step order."""
+    """(step, directory) of every step_* checkpoint of a finished train run, in step order."""
+    from minav_core.checkpoint_set import require_complete
+
     if not root.is_dir():
         raise SelectError(f"{root}: checkpoint directory not found (run train first)")
     found = []
@@ -56,6 +58,7 @@ def checkpoint_dirs(root: Path = CHECKPOINTS) -> list[tuple[int, Path]]:
             found.append((int(m.group(1)), d))
     if not found:
         raise SelectError(f"{root}: no step_* checkpoints (run train first)")
+    require_complete(root, [d.name for _, d in found])  # a killed train's checkpoints are not its run's
     return sorted(found)
 
 

@@ -3,8 +3,8 @@
 Reads data/emb, data/traj, data/goals and data/distance (image features are embedded by the
 distance embedding, and every checkpoint carries it in front of the actor); writes
 data/train/checkpoints/step_XXXXXX/ (minav-policy directories, every train.save_every steps
-and at the end), training curves under dvclive/train and metrics/train.json. The behaviour-
-cloning baseline (--bc, or beside the policy with --with-bc, the pipeline's stage) writes the
+and at the end; last, complete.json lists them: the set is the finished run's), training
+curves under dvclive/train and metrics/train.json. The behaviour-cloning baseline (--bc, or beside the policy with --with-bc, the pipeline's stage) writes the
 same under data/train_bc/, dvclive/train_bc and metrics/train_bc.json; side by side it runs in
 a spawned single-threaded process on the second core, and both runs give the weights they give
 alone (everything in them is seeded).
@@ -88,6 +88,7 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
     from tqdm import tqdm
 
     from minav_core.checkpoint import save_policy
+    from minav_core.checkpoint_set import mark_complete
     from minav_core.choice import CriticChoice
     from minav_core.dataset import load_offline_data
     from minav_core.distance import embed_features, load_embedding
@@ -147,6 +148,7 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
             print(f"error: {exc}; last good checkpoint: {last}", file=sys.stderr)
             raise SystemExit(1) from None
     seconds = time.perf_counter() - t0
+    mark_complete(checkpoints, saved)  # last in the checkpoints directory: the set is the finished run's
     live.end()
 
     metrics = {

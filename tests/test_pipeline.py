@@ -12,6 +12,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -137,6 +138,8 @@ def test_kill_during_train_then_rerun_matches(repo):
     assert first.exists() and not (repo / "data/train/checkpoints/step_000600").exists(), (
         f"train was not killed mid-run ({time.time() - started:.0f} s, exit code before the kill {exited}):\n"
         + proc.stdout.read()[-3000:])
+    select = run(repo, sys.executable, "-m", "stages.cli", "fqe-select", check=False)  # by hand, on the killed run's set
+    assert select.returncode == 1 and "unfinished checkpoint set" in select.stderr, select.stderr
     _run(repo, "dvc", "repro")
     assert _deterministic(repo / "metrics/train.json") == reference["train"]
     assert _deterministic(repo / "metrics/eval.json") == reference["eval"]

@@ -18,6 +18,7 @@ import torch
 import yaml
 
 from minav_core.checkpoint import CheckpointError, load_policy, save_policy
+from minav_core.checkpoint_set import MARKER, mark_complete
 from minav_core.config import EncodeConfig
 from minav_core.deploy import Navigator, PolicyRuntime
 from minav_core.encoders import load_encoder
@@ -50,9 +51,9 @@ def corridor(tmp_path, monkeypatch):
     raw = yaml.safe_load(params.read_text())
     raw["fqe"] = {"steps": 30, "batch_size": 32, "hidden": 16, "layers": 1, "start_states": 6, "eval_goals": 8}
     params.write_text(yaml.safe_dump(raw))
-    for i, step in enumerate(STEPS):
-        save_policy(tmp_path / f"data/train/checkpoints/step_{step:06d}", _actor(len(CENTRES), seed=i),
-                    _meta(step, len(CENTRES), {"id": "corridor-bumps"}))
+    saved = [save_policy(tmp_path / f"data/train/checkpoints/step_{step:06d}", _actor(len(CENTRES), seed=i),
+                         _meta(step, len(CENTRES), {"id": "corridor-bumps"})) for i, step in enumerate(STEPS)]
+    mark_complete(tmp_path / "data/train/checkpoints", saved)  # as a finished train run does
     monkeypatch.chdir(tmp_path)
     # one process: spawning workers costs more than these tiny fits (the next test shares them out)
     monkeypatch.setattr(fqe_select, "usable_cores", lambda: 1)
@@ -139,6 +140,35 @@ def test_missing_checkpoints_are_named(corridor, capsys):
     with pytest.raises(SystemExit):
         fqe_select.main(corridor / "params.yaml")
     assert "data/train/checkpoints" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage, expected", [
+    ("unmark", "data/train/checkpoints: unfinished checkpoint set (no complete.json"),
+    ("remove", "missing: step_000030; not recorded: none"),
+    ("add", "missing: none; not recorded: step_000040"),
+])
+def test_an_unfinished_or_changed_checkpoint_set_is_refused(corridor, capsys, damage, expected):
+    """A train run killed after some checkpoints left no marker: fqe-select (and evaluate's
+    checkpoints directory) refuse the set instead of shipping the best of a part."""
+    from stages.evaluate import resolve_policy
+
+    root = corridor / "data/train/checkpoints"
+    if damage == "unmark":
+        (root / MARKER).unlink()
+    elif damage == "remove":
+        import shutil
+
+        shutil.rmtree(root / "step_000030")
+    else:
+        save_policy(root / "step_000040", _actor(len(CENTRES), seed=9), _meta(40, len(CENTRES), {"id": "corridor-bumps"}))
+    with pytest.raises(SystemExit) as exc:
+        fqe_select.main(corridor / "params.yaml")
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expected in err, err
+    assert not (corridor / "data/select/policy").exists()
+    with pytest.raises(ValueError, match="checkpoint"):
+        resolve_policy(root)
 
 
 @pytest.mark.parametrize("similarity_frames", [None, 1])

@@ -224,7 +224,7 @@ def test_train_stage_writes_checkpoints_curves_and_metrics(tmp_path, monkeypatch
     distance.main(tmp_path / "params.yaml")
     stage.main(tmp_path / "params.yaml")
     ckpts = sorted(d.name for d in (tmp_path / "data/train/checkpoints").iterdir())
-    assert ckpts == ["step_000010", "step_000020"]
+    assert ckpts == ["complete.json", "step_000010", "step_000020"]  # the finished run's set, marked complete
     metrics = json.loads((tmp_path / "metrics/train.json").read_text())
     assert metrics["steps"] == 20 and metrics["steps_per_s"] > 0 and 0 <= metrics["saturated_fraction"] <= 1
     assert all(isinstance(v, (int, float)) for v in metrics.values())
@@ -250,7 +250,7 @@ def test_bc_baseline_trains_the_actor_alone_into_its_own_run(tmp_path, monkeypat
     stage.main(tmp_path / "params.yaml", bc=True)
     actor = load_policy(tmp_path / "data/train_bc/checkpoints/step_000010")[0]
     assert isinstance(actor, Actor) and actor.spec.embedding == 0  # no critic to choose with
-    assert [d.name for d in (tmp_path / "data/train_bc/checkpoints").iterdir()] == ["step_000010"]
+    assert sorted(d.name for d in (tmp_path / "data/train_bc/checkpoints").iterdir()) == ["complete.json", "step_000010"]
     assert not (tmp_path / "data/train").exists()
     metrics = json.loads((tmp_path / "metrics/train_bc.json").read_text())
     assert metrics["critic_loss"] == 0 and metrics["bc_mse"] > 0
