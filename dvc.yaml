@@ -101,6 +101,7 @@ stages:
         - data/params_valid.json
         - data/traj/${item.name}.zarr
         - minav_core/encoders
+        - minav_core/device.py
         - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
         - minav_core/store.py
         - minav_core/shard_check.py
@@ -119,6 +120,7 @@ stages:
         - data/params_valid.json
         - data/traj/${item.name}.zarr
         - minav_core/encoders
+        - minav_core/device.py
         - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
         - minav_core/store.py
         - minav_core/shard_check.py
@@ -135,6 +137,7 @@ stages:
       - data/emb
       - data/traj
       - minav_core/goals.py
+      - minav_core/shard_dims.py
       - stages/filter_goals.py
     params:
       - collect.shards
@@ -163,6 +166,7 @@ stages:
       - data/goals
       - minav_core/dataset.py
       - minav_core/distance.py
+      - minav_core/device.py
       - minav_core/policy.py
       - stages/distance.py
     params:
@@ -233,6 +237,8 @@ stages:
       - minav_core/checkpoint.py
       - minav_core/critic.py
       - minav_core/choice.py
+      - minav_core/device.py
+      - minav_core/checkpoint_set.py
       - stages/train.py
     params:
       - collect.shards
@@ -271,6 +277,8 @@ stages:
       - data/goals
       - data/map
       - minav_core/fqe.py
+      - minav_core/device.py
+      - minav_core/checkpoint_set.py
       - minav_core/distance.py
       - minav_core/dataset.py
       - minav_core/relabel.py

@@ -140,9 +140,10 @@ def bench_fqe(params) -> None:
     from minav_core.checkpoint import save_policy
     from minav_core.dataset import load_offline_data
     from minav_core.relabel import HindsightSampler
-    from minav_core.td3bc import TD3BC, resolve_device, train_loop
+    from minav_core.device import resolve_device
+    from minav_core.td3bc import TD3BC, train_loop
 
-    device = resolve_device(params.train.device)
+    device = resolve_device(params.train.device, "train.device")
     data = load_offline_data(params).to(device)
     cfg = params.train
     with tempfile.TemporaryDirectory() as tmp:

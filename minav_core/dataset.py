@@ -21,6 +21,7 @@ import numpy as np
 import torch
 
 from minav_core import store
+from minav_core.shard_dims import require_one_dim
 from minav_core.config import Params
 from minav_core.policy import embedding_features, pose_features
 
@@ -167,9 +168,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
             emb = store.open_embedding_shard(root / "data/emb" / f"{name}.zarr")
             if len(emb) != n:
                 raise DatasetError(f"{emb.path}: {len(emb)} embeddings for {n} trajectory frames (re-run encode)")
-            if embs and emb.embeddings.shape[1] != embs[0].shape[1]:
-                raise DatasetError(f"{emb.path}: embedding dim {emb.embeddings.shape[1]}, other shards {embs[0].shape[1]}")
-            embs.append(emb.embeddings)
+            embs.append(emb)
             encoder_attrs = encoder_attrs or dict(emb.attrs)
         s, e = episode_bounds(traj.episode_ends, offset)
         actions.append(traj.actions)
@@ -183,7 +182,8 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
     pose = np.concatenate(poses) if all(p is not None for p in poses) else None
     center_t, state_norm, bank, mapped, thumbs = None, None, None, None, None
     if cfg.mode in ("image", "map"):
-        emb = np.concatenate(embs)
+        require_one_dim(embs)
+        emb = np.concatenate([e.embeddings for e in embs])
         if center.shape != (emb.shape[1],):
             raise DatasetError(f"{root / 'data/goals/goals.npz'}: center has shape {list(center.shape)}, embeddings dim {emb.shape[1]}")
         center_t = torch.from_numpy(center) if np.any(center != 0) else None

@@ -73,10 +73,11 @@ from minav_core.choice import CriticChoice
 from minav_core.config import Params
 from minav_core.critic import TwinCritic
 from minav_core.dataset import OfflineData
+from minav_core.device import resolve_device
 from minav_core.distance import embed_features
 from minav_core.policy import FrameEmbedding, split_embedding
 from minav_core.relabel import HindsightSampler, stack_indices
-from minav_core.td3bc import resolve_bf16, resolve_device
+from minav_core.td3bc import resolve_bf16
 
 
 class Transitions(Protocol):
@@ -286,7 +287,7 @@ def score_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
                       only: Sequence[int] | None = None) -> FQEResult:
     """Anchored FQE score of every checkpoint directory (see the module docstring), or of the
     indices `only` (scores and losses in that order)."""
-    device = resolve_device(params.train.device)
+    device = resolve_device(params.train.device, "train.device")
     data = data.to(device)
     embedding, actors = shared_embedding(load_checkpoints(dirs, data, params, device), dirs)
     feat = data.feat if embedding is None else embed_features(embedding, data.feat)

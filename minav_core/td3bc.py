@@ -47,12 +47,6 @@ class TrainingDiverged(RuntimeError):
 
 
 # ---------------------------------------------------------------- helpers
-def resolve_device(choice: str) -> torch.device:
-    if choice == "cuda" or (choice == "auto" and torch.cuda.is_available()):
-        return torch.device("cuda")
-    return torch.device("cpu")
-
-
 def bf16_supported(device: torch.device) -> bool:
     """bf16 autocast runs here (on AVX-512 CPUs without bf16 units it is emulated: slow)."""
     if device.type == "cuda":

@@ -22,7 +22,7 @@ def main(params: Path = Path("params.yaml")) -> None:
 
     from minav_core.dataset import load_offline_data
     from minav_core.distance import fit_embedding, save_embedding
-    from minav_core.td3bc import resolve_device
+    from minav_core.device import resolve_device
 
     p = params_of(params)
     cfg = p.distance
@@ -32,7 +32,7 @@ def main(params: Path = Path("params.yaml")) -> None:
         write_metrics(METRICS, {"dim": 0})
         print(f"distance: off ({'distance.dim is 0' if cfg.dim == 0 else f'train.mode is {p.train.mode}'})", file=sys.stderr)
         return
-    data = load_offline_data(p).to(resolve_device(p.train.device))
+    data = load_offline_data(p).to(resolve_device(p.train.device, "train.device"))
     with tqdm(total=cfg.steps, desc="distance", unit="step", file=sys.stderr, mininterval=1.0) as bar:
         fit = fit_embedding(data, cfg, p.train, progress=bar.update)
     stats = {"dim": cfg.dim, "steps": cfg.steps, **{k: v for k, v in fit.stats.items() if v is not None}}

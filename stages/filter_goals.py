@@ -22,20 +22,21 @@ SHEET_FRAMES = 8  # frames per row of the contact sheet
 def _load_shards(names: list[str]):
     """Embedding and trajectory shards, checked against each other and for one common encoder."""
     from minav_core import store
+    from minav_core.shard_dims import require_one_dim
 
-    embs, trajs = [], []
-    for name in names:
-        emb, traj = store.open_embedding_shard(emb_path(name)), store.open_trajectory_shard(traj_path(name))
+    embs, trajs = [store.open_embedding_shard(emb_path(name)) for name in names], []
+    for name, emb in zip(names, embs):
+        traj = store.open_trajectory_shard(traj_path(name))
         if len(emb) != len(traj):
             raise ValueError(f"{emb.path}: {len(emb)} embeddings but {traj.path} has {len(traj)} frames; "
                              f"re-run encode for shard '{name}'")
-        if embs and emb.attrs.get("encoder") != embs[0].attrs.get("encoder"):
+        if emb.attrs.get("encoder") != embs[0].attrs.get("encoder"):
             mine, first = emb.attrs.get("encoder") or {}, embs[0].attrs.get("encoder") or {}
             keys = sorted(k for k in mine.keys() | first.keys() if mine.get(k) != first.get(k))
             raise ValueError(f"{emb.path}: encoder differs from {embs[0].path} in {', '.join(keys)}; "
                              "re-encode all shards with the same encode params")
-        embs.append(emb)
         trajs.append(traj)
+    require_one_dim(embs)  # one encoder's attrs can still come with different dims: before any concatenation
     return embs, trajs
 
 

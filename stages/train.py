@@ -94,14 +94,15 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
     from minav_core.distance import embed_features, load_embedding
     from minav_core.policy import with_embedding
     from minav_core.relabel import HindsightSampler
-    from minav_core.td3bc import TD3BC, TrainingDiverged, resolve_device, train_loop
+    from minav_core.device import resolve_device
+    from minav_core.td3bc import TD3BC, TrainingDiverged, train_loop
 
     p = params_of(params)
     # behaviour cloning imitates each recorded a_t: one-step transitions whatever train.n_step
     cfg = p.train.model_copy(update={"actor_loss": "normalized", "alpha": 0.0, "n_step": 1}) if bc else p.train
     checkpoints, curves, metrics_path = RUNS["bc" if bc else "td3bc"]
     name = "train-bc" if bc else "train"
-    device = resolve_device(cfg.device)
+    device = resolve_device(cfg.device, "train.device")
     if device.type == "cpu" and cfg.threads:
         torch.set_num_threads(cfg.threads)
     data = load_offline_data(p).to(device)

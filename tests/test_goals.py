@@ -181,3 +181,19 @@ def test_filter_goals_rejects_shards_from_different_encoders(tmp_path, monkeypat
     with pytest.raises(SystemExit):
         filter_goals.main(tmp_path / "params.yaml")
     assert "encoder differs from data/emb/a.zarr in precision" in capsys.readouterr().err
+
+
+def test_filter_goals_names_shards_of_different_embedding_dims(tmp_path, monkeypatch, capsys):
+    from stages import filter_goals
+
+    monkeypatch.chdir(tmp_path)
+    _write_shard(tmp_path, "a", 40, np.full(40, 0.05, np.float32), 0)
+    _write_shard(tmp_path, "b", 40, np.full(40, 0.05, np.float32), 1)
+    store.write_embedding_shard(tmp_path / "data/emb/b.zarr", np.eye(40, 8, dtype=np.float32), np.ones(40, np.float32),
+                                {"encoder": {"id": "synthetic"}, "id": "synthetic"})  # the same encoder attrs
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump({"collect": {"shards": [
+        {"name": "a", "seed": 0, "minutes": 1}, {"name": "b", "seed": 1, "minutes": 1}]}}))
+    with pytest.raises(SystemExit):
+        filter_goals.main(tmp_path / "params.yaml")
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "256-d: data/emb/a.zarr; 8-d: data/emb/b.zarr" in err, err

@@ -9,14 +9,15 @@ from __future__ import annotations
 from minav_core.config import EncodeConfig
 from minav_core.encoders.base import BackboneOutput, EncoderError, FrameEncoder
 from minav_core.encoders.builtin import BUILTIN_ENCODERS
-from minav_core.encoders.runtime import resolve_device, resolve_precision
+from minav_core.device import resolve_device
+from minav_core.encoders.runtime import resolve_precision
 
 __all__ = ["BUILTIN_ENCODERS", "BackboneOutput", "EncoderError", "FrameEncoder", "load_encoder"]
 
 
 def load_encoder(cfg: EncodeConfig) -> FrameEncoder:
     """Build the configured encoder on its device; EncoderError (one line) when it cannot be used."""
-    device = resolve_device(cfg.device)
+    device = resolve_device(cfg.device, "encode.device")
     precision = resolve_precision(cfg.precision, device)
     if cfg.model in BUILTIN_ENCODERS:
         backbone = BUILTIN_ENCODERS[cfg.model](seed=cfg.seed)

@@ -8,15 +8,6 @@ from pathlib import Path
 import torch
 
 
-def resolve_device(name: str) -> torch.device:
-    """'auto' -> CUDA when present, else CPU; 'cuda' without a GPU is a one-line error."""
-    if name == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    if name == "cuda" and not torch.cuda.is_available():
-        raise ValueError("encode.device: 'cuda' was asked for but torch sees no CUDA device (use 'auto' or 'cpu')")
-    return torch.device(name)
-
-
 def cpu_supports_bf16() -> bool:
     """True on CPUs with native bf16 matrix units (AMX-BF16 or AVX512-BF16)."""
     try:
