@@ -134,6 +134,25 @@ def test_unreadable_model_dir_and_offline_hub_id_give_the_promised_error(tmp_pat
         load_encoder(EncodeConfig(model="facebook/dinov3-vits16-pretrain-lvd1689m", device="cpu"))
 
 
+def test_a_hub_id_with_the_hub_unreachable_fails_at_once_in_one_line(tmp_path):
+    """Not cached and no answer from the hub: one line at once, not the hub client's retry warnings."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    code = ("from minav_core.config import EncodeConfig\nfrom minav_core.encoders import load_encoder\n"
+            "load_encoder(EncodeConfig(model='facebook/dinov2-small', device='cpu'))\n")
+    env = {k: v for k, v in os.environ.items() if k != "HF_HUB_OFFLINE"}
+    env |= {"HF_HOME": str(tmp_path / "hf-home"), "HF_ENDPOINT": "http://127.0.0.1:9"}  # port 9: nobody answers
+    start = time.time()
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode != 0 and "Retrying" not in out.stderr, out.stderr
+    last = out.stderr.strip().splitlines()[-1]
+    assert "not in the local Hugging Face cache, and http://127.0.0.1:9 is unreachable" in last, out.stderr
+    assert time.time() - start < 60  # the import of transformers, not 27 s of retries on top
+
+
 def test_bad_input_size_and_feature_are_clear_errors(tiny_dinov3_dir):
     with pytest.raises(EncoderError, match="encode.input_height: 36 is not a multiple of the patch size 8"):
         load_encoder(EncodeConfig(model=str(tiny_dinov3_dir), input_height=36, input_width=32, device="cpu"))

@@ -1,13 +1,17 @@
 """Vision transformers through `transformers.AutoModel` (DINOv3, DINOv2, and their relatives).
 
 Offline-first: a local directory is loaded with `local_files_only=True` and never touches the
-network; a hub id honours HF_HUB_OFFLINE (then only the local cache is read).
+network; a hub id honours HF_HUB_OFFLINE (then only the local cache is read), and when the hub
+does not answer within seconds only the local cache is read too: an id that is not there fails
+at once with one line instead of after the hub client's retries.
 """
 
 from __future__ import annotations
 
 import os
+import socket
 from pathlib import Path
+from urllib.parse import urlparse
 
 import torch
 from torch import nn
@@ -53,6 +57,19 @@ def _hub_offline() -> bool:
     return os.environ.get("HF_HUB_OFFLINE", "").strip().lower() in {"1", "true", "yes", "on"}
 
 
+def _hub_unreachable(timeout: float = 3.0) -> str | None:
+    """Why the hub's host (HF_ENDPOINT) takes no connection within `timeout` seconds, or None when it does."""
+    from huggingface_hub import constants
+
+    url = urlparse(constants.ENDPOINT)
+    port = url.port or (443 if url.scheme == "https" else 80)
+    try:
+        with socket.create_connection((url.hostname or "", port), timeout=timeout):
+            return None
+    except OSError as exc:
+        return f"{constants.ENDPOINT} is unreachable ({exc.strerror or type(exc).__name__})"
+
+
 def _looks_like_path(model: str) -> bool:
     """Hub ids are 'name' or 'org/name'; anything else with a path shape is meant as a directory."""
     return model.startswith((".", "/", "~")) or model.count("/") > 1 or "\\" in model
@@ -63,16 +80,20 @@ def load_transformers_backbone(cfg: EncodeConfig) -> tuple[TransformersBackbone,
     from transformers import AutoModel
 
     local = Path(cfg.model).expanduser()
+    unreachable = None  # why the hub cannot be asked, for a hub id while it does not answer
     if local.is_dir():
         source, kwargs = str(local), {"local_files_only": True}
     elif _looks_like_path(cfg.model):
         raise EncoderError(f"encode.model: directory '{cfg.model}' not found; {HOW_TO_GET}")
     else:
-        source, kwargs = cfg.model, {"revision": cfg.revision, "local_files_only": _hub_offline()}
+        unreachable = None if _hub_offline() else _hub_unreachable()  # then only the cache is read
+        source, kwargs = cfg.model, {"revision": cfg.revision, "local_files_only": _hub_offline() or bool(unreachable)}
     try:
         model = AutoModel.from_pretrained(source, **kwargs)
     except Exception as exc:  # OSError, ValueError, safetensors and json errors: all mean "cannot load"
         reason = " ".join(str(exc).split()).split(". ")[0][:200]  # the first sentence, one line
+        if unreachable and isinstance(exc, OSError):  # what transformers raises for files it cannot find
+            reason = f"not in the local Hugging Face cache, and {unreachable}"
         raise EncoderError(f"encode.model: cannot load '{cfg.model}' ({type(exc).__name__}: {reason}); "
                            f"{HOW_TO_GET}") from None
     model = model.float().eval().requires_grad_(False)
