@@ -42,6 +42,22 @@ def stage(fn: Callable) -> Callable:
     return wrapper
 
 
+def require_writable(*outputs: str | Path) -> None:
+    """Fail at a stage's start, not after its computing, when an output cannot be written: a file is
+    created and removed in the nearest existing folder of each output (an OSError names that folder)."""
+    import tempfile
+
+    for output in outputs:
+        folder = Path(output).parent
+        while not folder.exists() and folder != folder.parent:
+            folder = folder.parent
+        try:
+            with tempfile.TemporaryFile(dir=folder):
+                pass
+        except OSError as exc:
+            raise OSError(exc.errno, f"not writable ({exc.strerror})", str(folder)) from None
+
+
 def params_of(path: Path) -> Params:
     return load_params(path)
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stages.common import params_of, stage, traj_path, write_metrics
+from stages.common import params_of, require_writable, stage, traj_path, write_metrics
 
 METRICS = Path("metrics/collect.json")
 PLOT = Path("plots/collect_trajectories.png")
@@ -21,6 +21,7 @@ def main(params: Path = Path("params.yaml")) -> None:
     from minav_core.store import StoreError, open_trajectory_shard
 
     p = params_of(params)
+    require_writable(METRICS, PLOT)
     poses, actions, ends, offset = [], [], [], 0
     for name in [s.name for s in p.collect.shards]:  # simulated shards: the pose is known
         shard = open_trajectory_shard(traj_path(name))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from stages.common import DISTANCE_DIR, limit_threads, params_of, stage, write_metrics
+from stages.common import DISTANCE_DIR, limit_threads, params_of, require_writable, stage, write_metrics
 
 METRICS = Path("metrics/distance.json")
 
@@ -26,6 +26,7 @@ def main(params: Path = Path("params.yaml")) -> None:
 
     p = params_of(params)
     cfg = p.distance
+    require_writable(DISTANCE_DIR, METRICS)
     limit_threads(p)
     if cfg.dim == 0 or p.train.mode != "image":
         save_embedding(DISTANCE_DIR, None, {})

@@ -9,7 +9,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from stages.common import emb_path, limit_threads, params_of, shard_names, stage, traj_path
+from stages.common import emb_path, limit_threads, params_of, require_writable, shard_names, stage, traj_path
 
 
 def _prepared_batches(traj, encoder, batch: int):
@@ -63,6 +63,7 @@ def main(shard: str, params: Path = Path("params.yaml")) -> None:
     limit_threads(p)
     if shard not in shard_names(p):
         raise ValueError(f"{params}: shard '{shard}' is not listed in collect.shards or ingest.shards ({', '.join(shard_names(p))})")
+    require_writable(emb_path(shard))
     traj = store.open_trajectory_shard(traj_path(shard))
     encoder = load_encoder(p.encode)
     n, dim, batch = len(traj), encoder.info["dim"], p.encode.batch_size

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from stages.common import emb_path, params_of, shard_names, stage, traj_path, write_metrics
+from stages.common import emb_path, params_of, require_writable, shard_names, stage, traj_path, write_metrics
 
 GOALS_DIR = Path("data/goals")
 METRICS = Path("metrics/goals.json")
@@ -48,6 +48,7 @@ def main(params: Path = Path("params.yaml")) -> None:
 
     p = params_of(params)
     cfg = p.filter_goals
+    require_writable(GOALS_DIR, METRICS, HIST_PLOT, EXTREMES_PLOT)
     embs, trajs = _load_shards(shard_names(p))
     emb = np.concatenate([e.embeddings for e in embs])
     ssd = np.concatenate([e.ssd for e in embs])

@@ -27,7 +27,7 @@ from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Callable
 
-from stages.common import limit_threads, params_of, stage, usable_cores, worker_pool, write_metrics
+from stages.common import limit_threads, params_of, require_writable, stage, usable_cores, worker_pool, write_metrics
 
 CHECKPOINTS = Path("data/train/checkpoints")
 SELECTED = Path("data/select/policy")
@@ -152,6 +152,7 @@ def main(params: Path = Path("params.yaml")) -> None:
     from rich.progress import Progress
 
     p = params_of(params)
+    require_writable(SELECTED, METRICS, TABLE, SCORE_PLOT, SR_PLOT)
     found = checkpoint_dirs()
     steps, dirs = [s for s, _ in found], [d for _, d in found]
     with Progress(transient=True) as bar:

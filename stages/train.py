@@ -24,7 +24,7 @@ from typing import Annotated
 
 import typer
 
-from stages.common import DISTANCE_DIR, params_of, stage, usable_cores, worker_pool, write_metrics
+from stages.common import DISTANCE_DIR, params_of, require_writable, stage, usable_cores, worker_pool, write_metrics
 
 RUNS = {  # run name -> (checkpoints, curves, metrics)
     "td3bc": (Path("data/train/checkpoints"), Path("dvclive/train"), Path("metrics/train.json")),
@@ -101,6 +101,7 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
     # behaviour cloning imitates each recorded a_t: one-step transitions whatever train.n_step
     cfg = p.train.model_copy(update={"actor_loss": "normalized", "alpha": 0.0, "n_step": 1}) if bc else p.train
     checkpoints, curves, metrics_path = RUNS["bc" if bc else "td3bc"]
+    require_writable(checkpoints, curves, metrics_path)
     name = "train-bc" if bc else "train"
     device = resolve_device(cfg.device, "train.device")
     if device.type == "cpu" and cfg.threads:

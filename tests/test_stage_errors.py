@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 from stages.common import stage
 from tests.test_workers import _alive
@@ -74,3 +75,45 @@ def test_a_stage_dies_with_the_dvc_that_started_it(tmp_path):
     if alive:
         os.kill(child, signal.SIGKILL)
     assert not alive, "a stage outlived the dvc process that started it"
+
+
+def _filter_goals_inputs(root: Path) -> Path:
+    """Two shards' trajectory and embedding stores and params for filter-goals."""
+    from tests.test_goals import _write_shard
+
+    import numpy as np
+
+    for k, name in enumerate(["a", "b"]):
+        _write_shard(root, name, 40, np.full(40, 0.05, np.float32), k)
+    params = root / "params.yaml"
+    params.write_text(yaml.safe_dump({"collect": {"shards": [
+        {"name": "a", "seed": 0, "minutes": 1}, {"name": "b", "seed": 1, "minutes": 1}]}}))
+    return params
+
+
+def test_an_unwritable_output_folder_fails_before_the_computing(tmp_path, monkeypatch, capsys):
+    from stages import filter_goals
+
+    params = _filter_goals_inputs(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    Path("metrics").write_text("a file where the metrics folder goes")
+    with pytest.raises(SystemExit) as info:
+        filter_goals.main(params)
+    assert info.value.code == 1
+    assert capsys.readouterr().err == "error: metrics: not writable (Not a directory)\n"
+    assert not Path("data/goals").exists()  # nothing computed and written before the failure
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_data_folder_is_named(tmp_path, monkeypatch, capsys):
+    from stages import filter_goals
+
+    params = _filter_goals_inputs(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    os.chmod("data", 0o555)
+    try:
+        with pytest.raises(SystemExit):
+            filter_goals.main(params)
+    finally:
+        os.chmod("data", 0o755)
+    assert capsys.readouterr().err == "error: data: not writable (Permission denied)\n"
