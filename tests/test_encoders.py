@@ -218,3 +218,19 @@ def test_encode_stage_rejects_an_unknown_shard(tmp_path, monkeypatch, capsys):
     with pytest.raises(SystemExit):
         encode.main("zz", tmp_path / "params.yaml")
     assert "shard 'zz' is not listed in collect.shards" in capsys.readouterr().err
+
+
+def test_encode_stage_refuses_a_shard_with_a_deleted_frames_chunk(tmp_path, monkeypatch, capsys):
+    """A lost chunk of frames is named in one line and nothing is encoded (it read as black frames)."""
+    from stages import encode
+
+    monkeypatch.chdir(tmp_path)
+    _write_traj(tmp_path, "a", _frames(40, 32, 32))
+    _write_params(tmp_path, ["a"])
+    (tmp_path / "data/traj/a.zarr/frames/c/1/0/0/0").unlink()
+    with pytest.raises(SystemExit) as info:
+        encode.main("a", tmp_path / "params.yaml")
+    assert info.value.code == 1
+    assert capsys.readouterr().err == ("error: data/traj/a.zarr: array 'frames' is missing chunk c/1/0/0/0 "
+                                       "(1 of 3 chunks missing)\n")
+    assert not (tmp_path / "data/emb/a.zarr").exists()
