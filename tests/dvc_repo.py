@@ -52,3 +52,16 @@ def make_repo(repo: Path, params: dict) -> Path:
 
 def ran_stages(log: str) -> set[str]:
     return {line.split("'")[1] for line in log.splitlines() if line.startswith("Running stage '")}
+
+
+def alive_in_group(pgid: int) -> list[int]:
+    """Processes (not zombies) of process group `pgid`, from /proc (Linux)."""
+    alive = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            alive.append(int(stat.parent.name))
+    return alive

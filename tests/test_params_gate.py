@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from tests.dvc_repo import env, make_repo, ran_stages, run, write_params
+from tests.dvc_repo import alive_in_group, env, make_repo, ran_stages, run, write_params
 from tests.pipeline_params import tiny_params
 
 VENV_DVC = Path(sys.executable).parent / "dvc"
@@ -120,19 +120,6 @@ def test_a_failed_reimport_keeps_the_previous_shard(repo):
         write_params(repo, tiny_params())
 
 
-def _alive_in_group(pgid: int) -> list[int]:
-    """Processes (not zombies) of process group `pgid`, from /proc."""
-    alive = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[2]) == pgid and fields[0] != "Z":
-            alive.append(int(stat.parent.name))
-    return alive
-
-
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG and /proc are Linux's")
 def test_killing_dvc_repro_kills_its_stage_and_the_rerun_cleans_up(repo):
     params = tiny_params()
@@ -148,9 +135,9 @@ def test_killing_dvc_repro_kills_its_stage_and_the_rerun_cleans_up(repo):
         os.kill(proc.pid, signal.SIGKILL)  # dvc alone: its stage is left to die by itself
         proc.wait()
         deadline = time.time() + 30
-        while _alive_in_group(proc.pid) and time.time() < deadline:
+        while alive_in_group(proc.pid) and time.time() < deadline:
             time.sleep(0.2)
-        left = _alive_in_group(proc.pid)
+        left = alive_in_group(proc.pid)
         if left:
             os.killpg(proc.pid, signal.SIGKILL)
         assert not left, "the stage outlived the dvc repro that started it"

@@ -4,20 +4,15 @@ stage's process dies with the `dvc` process that started it."""
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
 import yaml
 
 from stages.common import stage
-from tests.test_workers import _alive
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.test_workers import survives_its_parent
 
 
 @pytest.mark.parametrize("exc, line", [
@@ -36,12 +31,6 @@ def test_errors_are_one_line_naming_the_path(capsys, exc, line):
     assert capsys.readouterr().err == line + "\n"
 
 
-# a parent standing in for `dvc`: it starts the stage (with DVC's DVC_STAGE set) and sleeps
-PARENT = textwrap.dedent("""
-    import os, subprocess, sys, time
-    child = subprocess.Popen([sys.executable, "-c", sys.argv[1], sys.argv[2]], env={**os.environ, "DVC_STAGE": "x"})
-    time.sleep(120)
-""")
 STAGE = textwrap.dedent("""
     import os, sys, time
     from pathlib import Path
@@ -54,27 +43,17 @@ STAGE = textwrap.dedent("""
 
     main()
 """)
+# a parent standing in for `dvc`: it starts the stage (with DVC's DVC_STAGE set) and sleeps
+DVC = textwrap.dedent(f"""
+    import os, subprocess, sys, time
+    subprocess.Popen([sys.executable, "-c", {STAGE!r}, sys.argv[1]], env={{**os.environ, "DVC_STAGE": "x"}})
+    time.sleep(120)
+""")
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
 def test_a_stage_dies_with_the_dvc_that_started_it(tmp_path):
-    pid_file = tmp_path / "stage.pid"
-    parent = subprocess.Popen([sys.executable, "-c", PARENT, STAGE, str(pid_file)], cwd=ROOT,
-                              env={**os.environ, "PYTHONPATH": str(ROOT)})
-    deadline = time.time() + 120
-    while not pid_file.exists() or not pid_file.read_text():
-        assert time.time() < deadline and parent.poll() is None, "the stage never started"
-        time.sleep(0.1)
-    child = int(pid_file.read_text())
-    os.kill(parent.pid, signal.SIGKILL)
-    parent.wait()
-    deadline = time.time() + 30
-    while _alive(child) and time.time() < deadline:
-        time.sleep(0.1)
-    alive = _alive(child)
-    if alive:
-        os.kill(child, signal.SIGKILL)
-    assert not alive, "a stage outlived the dvc process that started it"
+    assert not survives_its_parent(DVC, tmp_path / "stage.pid"), "a stage outlived the dvc process that started it"
 
 
 def _filter_goals_inputs(root: Path) -> Path:

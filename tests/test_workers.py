@@ -39,23 +39,28 @@ def _alive(pid: int) -> bool:
     return Path(f"/proc/{pid}/stat").exists() and Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
-def test_workers_die_with_a_killed_stage(tmp_path):
-    pid_file = tmp_path / "worker.pid"
-    stage = subprocess.Popen([sys.executable, "-c", STAGE, str(pid_file)], cwd=ROOT,
-                             env={**os.environ, "PYTHONPATH": str(ROOT)})
+def survives_its_parent(code: str, pid_file: Path) -> bool:
+    """Run `code` (argv[1]: `pid_file`) in a child process; once the process it starts has written
+    its pid to `pid_file`, kill the child: whether that process is still alive 30 s later."""
+    parent = subprocess.Popen([sys.executable, "-c", code, str(pid_file)], cwd=ROOT,
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})
     deadline = time.time() + 120
     while not pid_file.exists() or not pid_file.read_text():
-        assert time.time() < deadline and stage.poll() is None, "the worker never started"
+        assert time.time() < deadline and parent.poll() is None, "the process under test never started"
         time.sleep(0.1)
-    worker = int(pid_file.read_text())
-    assert _alive(worker)
-    os.kill(stage.pid, signal.SIGKILL)
-    stage.wait()
+    child = int(pid_file.read_text())
+    assert _alive(child)
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
     deadline = time.time() + 30
-    while _alive(worker) and time.time() < deadline:
+    while _alive(child) and time.time() < deadline:
         time.sleep(0.1)
-    alive = _alive(worker)
+    alive = _alive(child)
     if alive:
-        os.kill(worker, signal.SIGKILL)
-    assert not alive, "a worker outlived its killed stage"
+        os.kill(child, signal.SIGKILL)
+    return alive
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG is Linux's")
+def test_workers_die_with_a_killed_stage(tmp_path):
+    assert not survives_its_parent(STAGE, tmp_path / "worker.pid"), "a worker outlived its killed stage"
