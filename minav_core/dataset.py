@@ -21,9 +21,9 @@ import numpy as np
 import torch
 
 from minav_core import store
-from minav_core.shard_dims import require_one_dim
 from minav_core.config import Params
 from minav_core.policy import embedding_features, pose_features
+from minav_core.shard_dims import require_one_dim
 
 # Hold features as float16 above this many bytes in float32 (they are gathered per batch
 # and cast to float32 there, so the loss of precision is in storage only).

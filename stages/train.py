@@ -4,8 +4,9 @@ Reads data/emb, data/traj, data/goals and data/distance (image features are embe
 distance embedding, and every checkpoint carries it in front of the actor); writes
 data/train/checkpoints/step_XXXXXX/ (minav-policy directories, every train.save_every steps
 and at the end; last, complete.json lists them: the set is the finished run's), training
-curves under dvclive/train and metrics/train.json. The behaviour-cloning baseline (--bc, or beside the policy with --with-bc, the pipeline's stage) writes the
-same under data/train_bc/, dvclive/train_bc and metrics/train_bc.json; side by side it runs in
+curves under dvclive/train and metrics/train.json. The behaviour-cloning baseline (--bc, or
+beside the policy with --with-bc, the pipeline's stage) writes the same under data/train_bc/,
+dvclive/train_bc and metrics/train_bc.json; side by side it runs in
 a spawned single-threaded process on the second core, and both runs give the weights they give
 alone (everything in them is seeded).
 
@@ -91,10 +92,10 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
     from minav_core.checkpoint_set import mark_complete
     from minav_core.choice import CriticChoice
     from minav_core.dataset import load_offline_data
+    from minav_core.device import resolve_device
     from minav_core.distance import embed_features, load_embedding
     from minav_core.policy import with_embedding
     from minav_core.relabel import HindsightSampler
-    from minav_core.device import resolve_device
     from minav_core.td3bc import TD3BC, TrainingDiverged, train_loop
 
     p = params_of(params)
