@@ -28,7 +28,7 @@ from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Callable
 
-from stages.common import limit_threads, params_of, stage, usable_cores, worker_pool, write_metrics
+from stages.common import limit_threads, params_of, require_writable, stage, usable_cores, worker_pool, write_metrics
 
 CHECKPOINTS = Path("data/train/checkpoints")
 SELECTED = Path("data/select/policy")
@@ -45,7 +45,9 @@ class SelectError(ValueError):
 
 
 def checkpoint_dirs(root: Path = CHECKPOINTS) -> list[tuple[int, Path]]:
-    """(step, directory) of every step_* checkpoint, in step order."""
+    """(step, directory) of every step_* checkpoint of a finished train run, in step order."""
+    from minav_core.checkpoint_set import require_complete
+
     if not root.is_dir():
         raise SelectError(f"{root}: checkpoint directory not found (run train first)")
     found = []
@@ -57,6 +59,7 @@ def checkpoint_dirs(root: Path = CHECKPOINTS) -> list[tuple[int, Path]]:
             found.append((int(m.group(1)), d))
     if not found:
         raise SelectError(f"{root}: no step_* checkpoints (run train first)")
+    require_complete(root, [d.name for _, d in found])  # a killed train's checkpoints are not its run's
     return sorted(found)
 
 
@@ -149,6 +152,7 @@ def main(params: Path = Path("params.yaml")) -> None:
     from rich.progress import Progress
 
     p = params_of(params)
+    require_writable(SELECTED, METRICS, TABLE, SCORE_PLOT, SR_PLOT)
     found = checkpoint_dirs()
     steps, dirs = [s for s, _ in found], [d for _, d in found]
     with Progress(transient=True) as bar:

@@ -3,9 +3,10 @@
 Reads data/emb, data/traj, data/goals and data/distance (image features are embedded by the
 distance embedding, and every checkpoint carries it in front of the actor); writes
 data/train/checkpoints/step_XXXXXX/ (minav-policy directories, every train.save_every steps
-and at the end), training curves under dvclive/train and metrics/train.json. The behaviour-
-cloning baseline (--bc, or beside the policy with --with-bc, the pipeline's stage) writes the
-same under data/train_bc/, dvclive/train_bc and metrics/train_bc.json; side by side it runs in
+and at the end; last, complete.json lists them: the set is the finished run's), training
+curves under dvclive/train and metrics/train.json. The behaviour-cloning baseline (--bc, or
+beside the policy with --with-bc, the pipeline's stage) writes the same under data/train_bc/,
+dvclive/train_bc and metrics/train_bc.json; side by side it runs in
 a spawned single-threaded process on the second core, and both runs give the weights they give
 alone (everything in them is seeded).
 
@@ -24,7 +25,7 @@ from typing import Annotated
 
 import typer
 
-from stages.common import DISTANCE_DIR, params_of, stage, usable_cores, worker_pool, write_metrics
+from stages.common import DISTANCE_DIR, params_of, require_writable, stage, usable_cores, worker_pool, write_metrics
 
 RUNS = {  # run name -> (checkpoints, curves, metrics)
     "td3bc": (Path("data/train/checkpoints"), Path("dvclive/train"), Path("metrics/train.json")),
@@ -92,19 +93,22 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
     from tqdm import tqdm
 
     from minav_core.checkpoint import save_policy
+    from minav_core.checkpoint_set import mark_complete
     from minav_core.choice import CriticChoice
     from minav_core.dataset import load_offline_data
+    from minav_core.device import resolve_device
     from minav_core.distance import embed_features, load_embedding
     from minav_core.policy import with_embedding
     from minav_core.relabel import HindsightSampler
-    from minav_core.td3bc import TD3BC, TrainingDiverged, resolve_device, train_loop
+    from minav_core.td3bc import TD3BC, TrainingDiverged, train_loop
 
     p = params_of(params)
     # behaviour cloning imitates each recorded a_t: one-step transitions whatever train.n_step
     cfg = p.train.model_copy(update={"actor_loss": "normalized", "alpha": 0.0, "n_step": 1}) if bc else p.train
     checkpoints, curves, metrics_path = RUNS["bc" if bc else "td3bc"]
+    require_writable(checkpoints, curves, metrics_path)
     name = "train-bc" if bc else "train"
-    device = resolve_device(cfg.device)
+    device = resolve_device(cfg.device, "train.device")
     if device.type == "cpu" and cfg.threads:
         torch.set_num_threads(cfg.threads)
     data = load_offline_data(p).to(device)
@@ -151,6 +155,7 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
             print(f"error: {exc}; last good checkpoint: {last}", file=sys.stderr)
             raise SystemExit(1) from None
     seconds = time.perf_counter() - t0
+    mark_complete(checkpoints, saved)  # last in the checkpoints directory: the set is the finished run's
     live.end()
 
     metrics = {
