@@ -145,6 +145,10 @@ class PolicySpec:
     controller: str = "learned"
     arrival: dict | None = None
 
+    def key(self) -> tuple:
+        """A hashable identity (the arrival rule is a dict)."""
+        return self.name, str(self.artifact), self.controller, tuple(sorted((self.arrival or {}).items()))
+
 
 class NavigatorPolicy:
     """An artifact run exactly as on a robot (deploy.BatchNavigator), batched over a chunk."""

@@ -65,7 +65,7 @@ def _run_chunk(params: Path, seed: int, spec, chunk: int, episodes: int | None):
         limit_threads(p)
         _PROCESS_CACHE[(params, seed)] = Evaluator(p, seed)
     evaluator = _PROCESS_CACHE[(params, seed)]
-    key = (params, seed, spec)
+    key = (params, seed, spec.key())
     if key not in _PROCESS_CACHE:
         _PROCESS_CACHE[key] = evaluator.prepared(spec)
     return spec.name, evaluator.chunks(_PROCESS_CACHE[key], [chunk], episodes=episodes)[0]

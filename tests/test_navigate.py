@@ -175,7 +175,7 @@ def test_evaluate_stage_chunks_side_by_side_give_the_episodes_of_one_process(art
 
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 2, "batch": 2})))
-    runs = [PolicySpec("choice", choice_artifact), PolicySpec("actor", artifact)]
+    runs = [PolicySpec("choice", choice_artifact), PolicySpec("actor", artifact, arrival=SIMILARITY_ARRIVAL)]
     done = []
     alone, side_by_side = run_policies(path, runs, processes=1), run_policies(path, runs, processes=2, done=done.append)
     assert list(side_by_side) == ["choice", "actor"] and sorted(done) == ["actor", "actor", "choice", "choice"]

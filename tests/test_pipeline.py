@@ -9,6 +9,7 @@ during encode or train is followed by a rerun whose outputs equal those of an un
 from __future__ import annotations
 
 import json
+import shutil
 import os
 import signal
 import subprocess
