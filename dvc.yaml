@@ -72,6 +72,10 @@ stages:
         - ingest.fit
         - ingest.frames_dir
         - ingest.commands_csv
+        - ingest.odometry_topic
+        - ingest.odometry_frame
+        - ingest.base_frame
+        - ingest.odometry_csv
       outs:
         - data/traj/${item.name}.zarr:
             persist: true  # written atomically by the importer: a failed re-import keeps the last shard

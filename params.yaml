@@ -207,6 +207,10 @@ ingest:                 # real-robot logs imported as trajectory shards (see REA
   fit: center_crop      # center_crop | stretch: how frames reach camera width x height
   frames_dir: frames    # folder import: <timestamp_ns>.png/.jpg
   commands_csv: commands.csv  # folder import: t (s) or t_ns, vx, vy, wz
+  odometry_topic: /odom # nav_msgs/Odometry; a bag without it: /tf transforms ...
+  odometry_frame: odom  # ... from this frame ...
+  base_frame: base_link # ... to this one
+  odometry_csv: odometry.csv  # folder import, optional: t (s) or t_ns, x, y (m), yaw (rad)
 
 ros2:                   # live ROS 2 topics for collect-robot and navigate --robot ros2
   image_topic: /camera/image_raw
@@ -216,4 +220,5 @@ ros2:                   # live ROS 2 topics for collect-robot and navigate --rob
   scan_yaw_deg: 0.0     # scanner zero angle from the robot's forward axis
   scan_x_offset: 0.0    # scanner ahead of the body centre, metres
   sensor_timeout: 1.0   # seconds: older frames or scans stop the robot
+  odometry_topic: /odom # nav_msgs/Odometry (null: none; map-mode policies need it)
   node_name: minav

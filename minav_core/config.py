@@ -330,6 +330,10 @@ class IngestConfig(Section):
     fit: Literal["center_crop", "stretch"] = "center_crop"  # how frames reach camera.width x height
     frames_dir: str = "frames"  # folder import: sub-folder of <timestamp_ns>.png/.jpg frames
     commands_csv: str = "commands.csv"  # folder import: CSV with t (s) or t_ns, vx, vy, wz (m/s, rad/s)
+    odometry_topic: str = "/odom"  # bag topic of nav_msgs/Odometry (absent: the /tf transforms below)
+    odometry_frame: str = "odom"  # /tf fallback: transforms from this frame ...
+    base_frame: str = "base_link"  # ... to this one are the robot's odometry poses
+    odometry_csv: str | None = "odometry.csv"  # folder import: CSV with t (s) or t_ns, x, y (m), yaw (rad); optional
 
     @model_validator(mode="after")
     def _unique_names(self) -> "IngestConfig":
@@ -346,7 +350,8 @@ class Ros2Config(Section):
     scan_topic: str = "/scan"  # sensor_msgs/LaserScan feeding the collision guard (never the policy)
     scan_yaw_deg: float = Field(0.0, ge=-180, le=180)  # yaw of the scanner's zero angle from the robot's forward axis
     scan_x_offset: float = 0.0  # scanner position ahead of the body centre, metres
-    sensor_timeout: float = Field(1.0, gt=0)  # seconds: an older frame or scan counts as missing; the driver stops
+    sensor_timeout: float = Field(1.0, gt=0)  # seconds: an older frame, scan or odometry counts as missing; the driver stops
+    odometry_topic: str | None = "/odom"  # nav_msgs/Odometry the driver reads (null: none; map-mode policies refuse to run)
     node_name: str = Field("minav", pattern=r"^[A-Za-z][A-Za-z0-9_]*$")  # rclpy node name
 
 

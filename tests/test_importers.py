@@ -74,10 +74,12 @@ def _twist(v, stamped: bool = False, t_ns: int = 0):
 
 
 def _write_bag(path: Path, images: list[tuple[int, object]], commands: list[tuple[int, object]],
-               image_topic="/camera/image_raw", command_topic="/cmd_vel") -> Path:
+               image_topic="/camera/image_raw", command_topic="/cmd_vel",
+               more: dict[str, list[tuple[int, object]]] | None = None) -> Path:
+    """A ROS 2 bag of the image and command messages [(receive time ns, message)], and `more` topics."""
     with Writer(path, version=9) as writer:
         streams = []
-        for topic, msgs in ((image_topic, images), (command_topic, commands)):
+        for topic, msgs in ((image_topic, images), (command_topic, commands), *(more or {}).items()):
             msgtype = msgs[0][1].__msgtype__ if msgs else "sensor_msgs/msg/Image"
             streams.append((writer.add_connection(topic, msgtype, typestore=TS), msgs))
         for conn, msgs in streams:

@@ -6,6 +6,8 @@ usable when a frame lies within `tolerance` of it and the command stream has no 
 longer than `max_gap` across the tick's period. The action of a tick is the time average
 of the zero-order-held command over [tick, tick + period): exact for commands published
 at the policy rate, the mean executed velocity for a faster (smoothed) command stream.
+Where the log has odometry, a tick also needs odometry samples around its frame's time
+with no silence longer than `max_gap` between them (importers/odometry.py).
 Consecutive usable ticks form episodes; runs shorter than `min_steps` are dropped.
 All of it is index arithmetic over sorted timestamps (no per-sample loops).
 """
@@ -13,10 +15,14 @@ All of it is index arithmetic over sorted timestamps (no per-sample loops).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from minav_core.importers.errors import NoOverlapError
+
+if TYPE_CHECKING:
+    from minav_core.importers.odometry import OdometryTrack
 
 NS = 1_000_000_000
 
@@ -25,11 +31,13 @@ NS = 1_000_000_000
 class Alignment:
     tick_ns: np.ndarray  # int64 [N] policy tick times, nanoseconds (source clock)
     frame_index: np.ndarray  # int64 [N] index into the frame timestamps, strictly increasing
+    frame_ns: np.ndarray  # int64 [N] those frames' timestamps
     velocity: np.ndarray  # float64 [N, 3] held-command average over each tick's period
     episode_ends: np.ndarray  # int64 [E] cumulative
     ticks_total: int  # ticks laid over the common time span
     ticks_without_frame: int  # of those, ticks with no frame within tolerance
     ticks_stale_command: int  # of those, ticks whose period crosses a command gap > max_gap
+    ticks_without_odometry: int = 0  # of those, ticks whose frame time the odometry does not cover
 
 
 def _nearest(sorted_t: np.ndarray, query: np.ndarray) -> np.ndarray:
@@ -47,7 +55,7 @@ def _held_integral(cmd_t: np.ndarray, cmd_v: np.ndarray, cum: np.ndarray, s: np.
 
 def align_streams(frame_ns: np.ndarray, cmd_ns: np.ndarray, cmd_vel: np.ndarray, *, rate_hz: float,
                   tolerance_s: float, max_gap_s: float, min_steps: int,
-                  frames_label: str, commands_label: str) -> Alignment:
+                  frames_label: str, commands_label: str, odometry: OdometryTrack | None = None) -> Alignment:
     """frame_ns int64 [F] and cmd_ns int64 [M] sorted; cmd_vel [M, 3]. Raises NoOverlapError."""
     period = 1.0 / rate_hz
     if tolerance_s >= period / 2:
@@ -79,7 +87,10 @@ def align_streams(frame_ns: np.ndarray, cmd_ns: np.ndarray, cmd_vel: np.ndarray,
     last_gap = np.clip(np.searchsorted(ct + hold, ticks + period - 1e-6, side="left") - 1, 0, len(long_gap) - 1)
     fresh = long_before[last_gap + 1] - long_before[first_gap] == 0
 
-    usable = has_frame & fresh
+    frame_at = np.asarray(frame_ns, np.int64)[frame_index]
+    has_odometry = np.ones(n_ticks, bool) if odometry is None else odometry.spans(frame_at, frame_at, max_gap_s)
+
+    usable = has_frame & fresh & has_odometry
     edges = np.diff(np.concatenate([[0], usable.astype(np.int8), [0]]))
     run_start, run_stop = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     keep_run = run_stop - run_start >= min_steps
@@ -90,7 +101,9 @@ def align_streams(frame_ns: np.ndarray, cmd_ns: np.ndarray, cmd_vel: np.ndarray,
         raise NoOverlapError(
             f"{frames_label} and {commands_label}: no {min_steps} consecutive policy ticks with a frame within "
             f"{tolerance_s:g} s and commands without gaps over {max_gap_s:g} s "
-            f"({np.mean(~has_frame):.0%} of {n_ticks} ticks lack a frame, {np.mean(~fresh):.0%} have stale commands)")
+            f"({np.mean(~has_frame):.0%} of {n_ticks} ticks lack a frame, {np.mean(~fresh):.0%} have stale commands"
+            + (f", {np.mean(~has_odometry):.0%} lack odometry from {odometry.source}" if odometry is not None else "")
+            + ")")
 
     cum = np.concatenate([np.zeros((1, 3)), np.cumsum(cv[:-1] * np.diff(ct)[:, None], axis=0)])
     t0 = ticks[kept]
@@ -99,9 +112,11 @@ def align_streams(frame_ns: np.ndarray, cmd_ns: np.ndarray, cmd_vel: np.ndarray,
     return Alignment(
         tick_ns=origin + np.round(t0 * NS).astype(np.int64),
         frame_index=frame_index[kept].astype(np.int64),
+        frame_ns=frame_at[kept],
         velocity=velocity,
         episode_ends=episode_ends,
         ticks_total=n_ticks,
         ticks_without_frame=int(np.sum(~has_frame)),
         ticks_stale_command=int(np.sum(~fresh)),
+        ticks_without_odometry=int(np.sum(~has_odometry)),
     )

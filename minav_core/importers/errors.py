@@ -24,4 +24,4 @@ class UnreadableImageError(IngestError):
 
 
 class BadCommandsError(IngestError):
-    """A commands CSV with missing columns or non-numeric values."""
+    """A commands (or odometry) CSV with missing columns or non-numeric values."""

@@ -2,6 +2,8 @@
 
 The CSV has a time column, `t` (seconds) or `t_ns` (integer nanoseconds, the frames'
 clock), and `vx`, `vy` (m/s), `wz` (rad/s). Only frames that land on a policy tick are read.
+An optional odometry CSV (`ingest.odometry_csv`) has the same time column and the robot's
+odometry poses `x`, `y` (m), `yaw` (rad); without it the folder imports without odometry.
 """
 
 from __future__ import annotations
@@ -16,10 +18,12 @@ from minav_core.config import Params
 from minav_core.importers.align import NS, align_streams
 from minav_core.importers.errors import BadCommandsError, EmptySourceError, IngestError, UnreadableImageError
 from minav_core.importers.images import encoded_image_to_rgb, fit_frame
-from minav_core.importers.shard import ImportedLog
+from minav_core.importers.odometry import OdometryTrack
+from minav_core.importers.shard import ImportedLog, imported_log
 
 FRAME_SUFFIXES = (".png", ".jpg", ".jpeg")
 VELOCITY_COLUMNS = ("vx", "vy", "wz")
+POSE_COLUMNS = ("x", "y", "yaw")
 
 
 def is_folder_log(path: Path, params: Params) -> bool:
@@ -41,20 +45,21 @@ def list_frames(frames_dir: Path) -> tuple[np.ndarray, list[Path]]:
     return stamps[order], [files[i] for i in order]
 
 
-def read_commands_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """-> (times int64 [M] ns, velocities float64 [M, 3]), sorted by time."""
+def read_timed_csv(path: Path, columns: tuple[str, ...], what: str) -> tuple[np.ndarray, np.ndarray]:
+    """A CSV of a time column (t in seconds or t_ns) and `columns` -> (times int64 [M] ns,
+    values float64 [M, len(columns)]), sorted by time; `what` names its rows in errors."""
     try:
         table = pd.read_csv(path)
     except Exception as exc:  # empty file, broken quoting, binary data
         raise BadCommandsError(f"{path}: not a readable CSV ({type(exc).__name__}: {exc})") from None
     time_cols = [c for c in ("t", "t_ns") if c in table.columns]
-    missing = [c for c in VELOCITY_COLUMNS if c not in table.columns]
+    missing = [c for c in columns if c not in table.columns]
     if len(time_cols) != 1 or missing:
-        raise BadCommandsError(f"{path}: expected columns t (seconds) or t_ns, and vx, vy, wz; "
+        raise BadCommandsError(f"{path}: expected columns t (seconds) or t_ns, and {', '.join(columns)}; "
                                f"got {', '.join(map(str, table.columns)) or 'none'}")
     if table.empty:
-        raise EmptySourceError(f"{path}: no command rows")
-    cols = [time_cols[0], *VELOCITY_COLUMNS]
+        raise EmptySourceError(f"{path}: no {what} rows")
+    cols = [time_cols[0], *columns]
     values = table[cols].apply(pd.to_numeric, errors="coerce")
     bad_rows = np.flatnonzero(values.isna().any(axis=1).to_numpy())
     if bad_rows.size:
@@ -62,7 +67,20 @@ def read_commands_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     t = values[time_cols[0]].to_numpy()
     times = np.round(t * NS).astype(np.int64) if time_cols[0] == "t" else t.astype(np.int64)
     order = np.argsort(times, kind="stable")
-    return times[order], values[list(VELOCITY_COLUMNS)].to_numpy(np.float64)[order]
+    return times[order], values[list(columns)].to_numpy(np.float64)[order]
+
+
+def read_commands_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """-> (times int64 [M] ns, velocities float64 [M, 3]), sorted by time."""
+    return read_timed_csv(path, VELOCITY_COLUMNS, "command")
+
+
+def read_odometry_csv(path: Path) -> OdometryTrack | None:
+    """The odometry CSV's poses (t or t_ns, x, y, yaw), or None where the folder has no such file."""
+    if not path.is_file():
+        return None
+    times, poses = read_timed_csv(path, POSE_COLUMNS, "odometry")
+    return OdometryTrack.from_samples(times, poses, str(path))
 
 
 def import_folder(path: str | Path, params: Params) -> ImportedLog:
@@ -71,10 +89,12 @@ def import_folder(path: str | Path, params: Params) -> ImportedLog:
     frames_dir, csv_path = path / cfg.frames_dir, path / cfg.commands_csv
     frame_ns, files = list_frames(frames_dir)
     cmd_ns, cmd_vel = read_commands_csv(csv_path)
+    odometry_path = path / cfg.odometry_csv if cfg.odometry_csv else None
+    odometry = None if odometry_path is None else read_odometry_csv(odometry_path)
     alignment = align_streams(
         frame_ns, cmd_ns, cmd_vel, rate_hz=params.robot.control_hz, tolerance_s=cfg.match_tolerance,
         max_gap_s=cfg.max_gap, min_steps=cfg.min_episode_steps,
-        frames_label=f"{frames_dir}", commands_label=f"{csv_path}")
+        frames_label=f"{frames_dir}", commands_label=f"{csv_path}", odometry=odometry)
     frames = np.empty((len(alignment.frame_index), cam.height, cam.width, 3), dtype=np.uint8)
     for row, i in enumerate(tqdm(alignment.frame_index, desc=f"read {frames_dir}", unit="frame", leave=False)):
         try:
@@ -84,4 +104,5 @@ def import_folder(path: str | Path, params: Params) -> ImportedLog:
         frames[row] = fit_frame(rgb, cam.width, cam.height, cfg.fit)
     source = {"kind": "folder", "path": str(path), "frames_dir": cfg.frames_dir, "commands_csv": cfg.commands_csv,
               "time": "file-name timestamps and the CSV time column"}
-    return ImportedLog(frames=frames, alignment=alignment, source=source)
+    where = f"{odometry_path}: not found (ingest.odometry_csv)" if odometry_path else f"{path}: ingest.odometry_csv is null"
+    return imported_log(frames, alignment, source, odometry, params, where)

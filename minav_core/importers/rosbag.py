@@ -1,9 +1,11 @@
 """Import a ROS bag (ROS 2 directory or ROS 1 .bag) through the pure-Python `rosbags` reader.
 
-One image topic (sensor_msgs/Image or sensor_msgs/CompressedImage) and one command topic
-(geometry_msgs/Twist or TwistStamped), both timed by the bag's receive timestamps. Pass 1
-reads the commands and the frame timestamps; only the frames that land on a policy tick
-are decoded in pass 2.
+One image topic (sensor_msgs/Image or sensor_msgs/CompressedImage), one command topic
+(geometry_msgs/Twist or TwistStamped) and the robot's odometry (nav_msgs/Odometry on
+`ingest.odometry_topic`, or where the bag has none, the odometry_frame -> base_frame
+transforms on /tf), all timed by the bag's receive timestamps. Pass 1 reads the commands,
+the odometry and the frame timestamps; only the frames that land on a policy tick are
+decoded in pass 2. A bag without odometry imports without it (map mode cannot use it).
 """
 
 from __future__ import annotations
@@ -20,10 +22,13 @@ from minav_core.importers.align import align_streams
 from minav_core.importers.commands import twist_to_velocity
 from minav_core.importers.errors import EmptySourceError, IngestError, MissingTopicError, UnreadableImageError
 from minav_core.importers.images import fit_frame, image_message_to_rgb
-from minav_core.importers.shard import ImportedLog
+from minav_core.importers.odometry import OdometryTrack, odometry_message_pose, transform_pose
+from minav_core.importers.shard import ImportedLog, imported_log
 
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 COMMAND_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
+ODOMETRY_TYPES = ("nav_msgs/msg/Odometry",)
+TF_TOPIC, TF_TYPES = "/tf", ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 
 
 def is_bag(path: Path) -> bool:
@@ -67,6 +72,42 @@ def _read_commands(reader, conns, path: Path, topic: str) -> tuple[np.ndarray, n
     return np.asarray(times, np.int64), np.asarray(vels, np.float64)
 
 
+def _odometry_messages(reader, conns) -> tuple[list[int], list[tuple[float, float, float]]]:
+    """Receive times and poses of the nav_msgs/Odometry messages on conns."""
+    times, poses = [], []
+    for conn, t, raw in reader.messages(connections=conns):
+        times.append(t)
+        poses.append(odometry_message_pose(reader.deserialize(raw, conn.msgtype)))
+    return times, poses
+
+
+def _tf_messages(reader, conns, parent: str, child: str) -> tuple[list[int], list[tuple[float, float, float]]]:
+    """Receive times and poses of the parent -> child transforms on /tf (frame ids without a leading '/')."""
+    times, poses = [], []
+    for conn, t, raw in reader.messages(connections=conns):
+        for tf in reader.deserialize(raw, conn.msgtype).transforms:
+            if tf.header.frame_id.lstrip("/") == parent and tf.child_frame_id.lstrip("/") == child:
+                times.append(t)
+                poses.append(transform_pose(tf.transform))
+    return times, poses
+
+
+def _read_odometry(reader, path: Path, params: Params) -> OdometryTrack | None:
+    """The odometry topic's poses, else the /tf fallback's, else None (the bag has neither)."""
+    cfg = params.ingest
+    if any(c.topic == cfg.odometry_topic for c in reader.connections):
+        conns = _connections(reader, path, cfg.odometry_topic, ODOMETRY_TYPES, "ingest.odometry_topic")
+        times, poses = _odometry_messages(reader, conns)
+        source = f"topic '{cfg.odometry_topic}' ({conns[0].msgtype})"
+        if times:
+            return OdometryTrack.from_samples(times, poses, source)
+    tf = [c for c in reader.connections if c.topic == TF_TOPIC and c.msgtype in TF_TYPES]
+    times, poses = _tf_messages(reader, tf, cfg.odometry_frame, cfg.base_frame) if tf else ([], [])
+    if times:
+        return OdometryTrack.from_samples(times, poses, f"{TF_TOPIC} {cfg.odometry_frame} -> {cfg.base_frame}")
+    return None
+
+
 def _frame_times(reader, conns, path: Path, topic: str) -> np.ndarray:
     times = np.fromiter((t for _, t, _ in reader.messages(connections=conns)), dtype=np.int64)
     if times.size == 0:
@@ -106,13 +147,17 @@ def import_rosbag(path: str | Path, params: Params) -> ImportedLog:
         img_conns = _connections(reader, path, cfg.image_topic, IMAGE_TYPES, "ingest.image_topic")
         cmd_conns = _connections(reader, path, cfg.command_topic, COMMAND_TYPES, "ingest.command_topic")
         cmd_ns, cmd_vel = _read_commands(reader, cmd_conns, path, cfg.command_topic)
+        odometry = _read_odometry(reader, path, params)
         frame_ns = _frame_times(reader, img_conns, path, cfg.image_topic)
         alignment = align_streams(
             frame_ns, cmd_ns, cmd_vel, rate_hz=params.robot.control_hz, tolerance_s=cfg.match_tolerance,
             max_gap_s=cfg.max_gap, min_steps=cfg.min_episode_steps,
-            frames_label=f"{path}: topic '{cfg.image_topic}'", commands_label=f"topic '{cfg.command_topic}'")
+            frames_label=f"{path}: topic '{cfg.image_topic}'", commands_label=f"topic '{cfg.command_topic}'",
+            odometry=odometry)
         frames = _decode_frames(reader, img_conns, alignment.frame_index, params, path, cfg.image_topic)
         source = {"kind": "rosbag", "path": str(path), "image_topic": cfg.image_topic,
                   "image_type": img_conns[0].msgtype, "command_topic": cfg.command_topic,
                   "command_type": cmd_conns[0].msgtype, "time": "bag receive timestamps"}
-    return ImportedLog(frames=frames, alignment=alignment, source=source)
+    where = (f"{path}: no messages on '{cfg.odometry_topic}' (ingest.odometry_topic) nor {cfg.odometry_frame} -> "
+             f"{cfg.base_frame} transforms on {TF_TOPIC}")
+    return imported_log(frames, alignment, source, odometry, params, where)

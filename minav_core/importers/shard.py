@@ -1,4 +1,4 @@
-"""Turn an aligned log into a trajectory shard (frames, normalized actions, episodes, no pose)."""
+"""Turn an aligned log into a trajectory shard (frames, normalized actions, episodes, odometry, no pose)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from minav_core import store
 from minav_core.config import Params
 from minav_core.importers.align import Alignment
 from minav_core.importers.commands import out_of_range_fraction
+from minav_core.importers.odometry import OdometryTrack, frame_odometry, no_odometry_warning
 from minav_core.control import velocity_to_action
 
 
@@ -20,6 +21,21 @@ class ImportedLog:
     frames: np.ndarray  # uint8 [N, H, W, 3], fitted to the camera size
     alignment: Alignment  # tick times, held velocities, episode ends
     source: dict = field(default_factory=dict)  # where it came from: kind, path, topics or files
+    odometry: np.ndarray | None = None  # float32 [N, 3] row t: the motion from frame t to t + 1; None: none recorded
+    continuous: bool = False  # the odometry runs unbroken across every episode end: one drive
+    warnings: list[str] = field(default_factory=list)  # one line each, for the stage to print
+
+
+def imported_log(frames: np.ndarray, alignment: Alignment, source: dict, track: OdometryTrack | None,
+                 params: Params, where: str) -> ImportedLog:
+    """The log with its odometry rows (importers/odometry.py) where `track` is given, else with
+    the warning that map mode cannot use it; `where` names the source in that warning."""
+    if track is None:
+        return ImportedLog(frames, alignment, source | {"odometry": None}, warnings=[no_odometry_warning(where)])
+    a = alignment
+    rows, continuous = frame_odometry(track, a.frame_ns, a.tick_ns, a.episode_ends, 1.0 / params.robot.control_hz,
+                                      params.ingest.max_gap)
+    return ImportedLog(frames, alignment, source | {"odometry": track.source}, rows, continuous)
 
 
 def _package_version() -> str:
@@ -47,6 +63,9 @@ def shard_attrs(log: ImportedLog, params: Params, clipped_fraction: float) -> di
         "ticks_total": a.ticks_total,
         "ticks_without_frame": a.ticks_without_frame,
         "ticks_stale_command": a.ticks_stale_command,
+        "ticks_without_odometry": a.ticks_without_odometry,
+        # one drive: the map chains the odometry across the episode ends (dataset.py track_end)
+        "episode_start": "continue" if log.continuous else "separate",
         "clipped_fraction": clipped_fraction,
         "noise": None,  # recorded data: whatever drove the robot is unknown to the importer
         "package_version": _package_version(),
@@ -60,6 +79,7 @@ def write_imported_shard(out: str | Path, log: ImportedLog, params: Params) -> d
     clipped = out_of_range_fraction(v, params.robot)
     attrs = shard_attrs(log, params, clipped)
     store.write_trajectory_shard(out, log.frames, actions, log.alignment.episode_ends, None, attrs,
-                                 chunk_rows=params.collect.frame_chunk)
+                                 chunk_rows=params.collect.frame_chunk, odometry=log.odometry)
     return {"frames": int(len(actions)), "episodes": int(len(log.alignment.episode_ends)),
-            "minutes": len(actions) / params.robot.control_hz / 60.0, "clipped_fraction": clipped}
+            "minutes": len(actions) / params.robot.control_hz / 60.0, "clipped_fraction": clipped,
+            "odometry": log.source.get("odometry"), "continuous": log.continuous}
