@@ -3,9 +3,10 @@
     minav collect-robot lab0 --robot ros2 --seed 0 --minutes 60
 
 Noise at control_hz from the collect params, smoothing to smooth_hz and the collision guard
-on the robot's own range sensor (LaserScan on ros2). --robot sim drives the simulator of
-params.yaml through the same loop without resets (a check of the driver path, with pose).
-Ctrl-C keeps the episodes completed so far.
+on the robot's own range sensor (LaserScan on ros2). The robot's odometry (Odometry on
+ros2.odometry_topic; null: none) becomes the shard's odometry array, which the map stage maps.
+--robot sim drives the simulator of params.yaml through the same loop without resets (a check
+of the driver path, with pose and the wheel odometer). Ctrl-C keeps the episodes completed so far.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def main(name: Annotated[str, typer.Argument(help="shard name: data/traj/<name>.
         from minav_core.sim.world import World
 
         world = World.from_config(p.world)
-        bot = SimRobot(world, p.robot, p.camera)
+        bot = SimRobot(world, p.robot, p.camera, odometer=p.odometer, odometer_seed=[p.odometer.seed, seed])
         bot.reset(world.sample_free_poses(np.random.default_rng(seed), 1, clearance=p.robot.radius)[0])
         close, description = bot.close, f"sim {p.world.name}"
     else:

@@ -5,7 +5,9 @@
 
 With --robot ros2 nothing of the pipeline is read: the robot (velocity ranges, rate, smoothing,
 guard), the camera image size and the frame fit come from the artifact's config.json, the
-topics and any guard change from the robot file (minav_core/drivers/settings.py).
+topics and any guard change from the robot file (minav_core/drivers/settings.py). Before the
+first command the robot is checked against what the artifact needs (`check_robot`: its control
+rate, and for a map-mode policy odometry on `ros2.odometry_topic` within `ros2.sensor_timeout`).
 
 With --robot sim the simulator of params.yaml stands in for the robot: it starts at --start
 "x,y,yaw" or at task --eval-task's start of task set --task-set (tasks as `minav evaluate`
@@ -71,8 +73,6 @@ def _sim(params: Path, policy: Path, navigator, goal: Path | None, start: str, e
     from minav_core.sim.world import World
 
     p = params_of(params)
-    if abs(navigator.control_hz - p.robot.control_hz) > 1e-9:
-        raise NavigateError(f"{policy}: trained at {navigator.control_hz:g} Hz, robot.control_hz is {p.robot.control_hz:g}")
     seeds = {"heldout": p.evaluate.heldout_seed, "tuning": p.evaluate.seed}
     if task_set not in seeds:
         raise NavigateError(f"--task-set {task_set!r}: expected heldout or tuning")
@@ -94,16 +94,22 @@ def _sim(params: Path, policy: Path, navigator, goal: Path | None, start: str, e
 
 def _ros2(policy: Path, navigator, goal: Path | None, robot_config: Path | None):
     """The live robot on ROS 2: robot, camera and fit from the artifact, topics and guard from the
-    robot file (no params.yaml) -> (robot, close, where, goal image)."""
+    robot file (no params.yaml) -> (robot, close, where, goal image). Odometry is read for a
+    map-mode policy only (an image-mode one runs on a robot without it)."""
     from minav_core.drivers.ros2 import connect_ros2
     from minav_core.drivers.settings import RobotFile, artifact_robot, load_robot_file
 
     if goal is None:
         raise NavigateError("--goal is required with --robot ros2")
     drive = RobotFile() if robot_config is None else load_robot_file(robot_config)
+    map_mode = navigator.runtime.mode == "map"
+    if map_mode and not drive.ros2.odometry_topic:
+        raise NavigateError(f"{robot_config}: ros2.odometry_topic is null, but {policy} is a map-mode policy, "
+                            "which localizes by the robot's odometry (name its nav_msgs/Odometry topic)")
     run = artifact_robot(policy, navigator.runtime.meta, drive.guard)
     goal_image = _load_goal(goal, run.camera, run.fit)
-    bot, connection = connect_ros2(drive.ros2, run.robot, run.camera, run.fit)
+    topics = drive.ros2 if map_mode else drive.ros2.model_copy(update={"odometry_topic": None})
+    bot, connection = connect_ros2(topics, run.robot, run.camera, run.fit)
     return bot, connection.close, bot.description, goal_image
 
 
@@ -126,7 +132,7 @@ def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (c
     import torch
 
     from minav_core.deploy import Navigator
-    from minav_core.drivers.navigate import navigate
+    from minav_core.drivers.navigate import check_robot, navigate
 
     if threads:
         torch.set_num_threads(threads)
@@ -136,22 +142,25 @@ def main(policy: Annotated[Path, typer.Option(help="policy artifact directory (c
     if robot is RobotKind.sim:
         p, bot, close, where, goal_image, goal_pose, stream = _sim(params, policy, navigator, goal, start, eval_task,
                                                                    task_set)
+        rate = (p.robot.control_hz, "robot.control_hz")
     else:
         bot, close, where, goal_image = _ros2(policy, navigator, goal, robot_config)
+        rate = (bot.robot_cfg.control_hz, f"the robot's control_hz ({policy / 'config.json'})")
 
-    log.parent.mkdir(parents=True, exist_ok=True)
-    print(f"navigate: {policy} on {where}, up to {max_steps} steps at {hz:g} Hz -> {log}")
-    with log.open("w") as out:
-        def on_step(record: dict) -> None:
-            out.write(json.dumps(record) + "\n")
-            out.flush()
-            print(f"  step {record['step']:3d}  command {record['command']}  similarity {record['similarity']:+.3f}"
-                  f"  {record['latency_ms']:6.1f} ms{'  reached' if record['reached'] else ''}")
+    try:
+        check_robot(navigator, bot, *rate)  # before the first command
+        log.parent.mkdir(parents=True, exist_ok=True)
+        print(f"navigate: {policy} on {where}, up to {max_steps} steps at {hz:g} Hz -> {log}")
+        with log.open("w") as out:
+            def on_step(record: dict) -> None:
+                out.write(json.dumps(record) + "\n")
+                out.flush()
+                print(f"  step {record['step']:3d}  command {record['command']}  similarity {record['similarity']:+.3f}"
+                      f"  {record['latency_ms']:6.1f} ms{'  reached' if record['reached'] else ''}")
 
-        try:
             result = navigate(bot, navigator, goal_image, max_steps, on_step=on_step, stream=stream)
-        finally:
-            close()
+    finally:
+        close()
 
     outcome = f"declared arrival after {result.steps} steps" if result.reached else f"no arrival declared in {result.steps} steps"
     if goal_pose is not None:

@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 import pytest
+import torch
 from PIL import Image
 
 from minav_core.collect import episode_noise
@@ -22,10 +23,13 @@ from minav_core.drivers.collect import collect_with_robot, write_driver_shard
 from minav_core.drivers.robot import DriverRobot
 from minav_core.drivers.ros2 import Ros2Io, fill_twist, laserscan_nearest_ahead, scan_nearest_ahead
 from minav_core import store
+from minav_core.posegraph import relative_pose
 from tests.pipeline_params import ROOT, tiny_params
 
 rosbags = pytest.importorskip("rosbags")
 from rosbags.typesys import Stores, get_typestore  # noqa: E402
+
+from tests._odometry_msgs import odometry_msg  # noqa: E402
 
 TS = get_typestore(Stores.ROS2_HUMBLE)
 ROBOT = RobotConfig()  # 2 Hz policy, 20 Hz smoothing, guard at 0.3 m + 0.15 m radius, 60 degree fan
@@ -132,6 +136,16 @@ def test_ros2_io_decodes_frames_and_forgets_stale_readings():
     assert io_.latest_frame() is None and io_.nearest_ahead() is None
 
 
+def test_ros2_io_reads_the_odometry_pose_and_forgets_a_stale_one():
+    clock = TestClock()
+    io_ = Ros2Io(Ros2Config(sensor_timeout=1.0), ROBOT, publish=lambda *v: None, clock=clock)
+    assert io_.latest_pose() is None
+    io_.on_odometry(odometry_msg((1.5, -0.25, 3.0)))
+    np.testing.assert_allclose(io_.latest_pose(), (1.5, -0.25, 3.0))
+    clock.sleep_until(clock.t + 1.5)
+    assert io_.latest_pose() is None
+
+
 def test_importing_the_adapter_does_not_import_rclpy():
     code = "import sys, minav_core.drivers.ros2, minav_core.drivers.robot; print('rclpy' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
@@ -142,7 +156,7 @@ def test_importing_the_adapter_does_not_import_rclpy():
 class Hardware:
     """Test double of the hardware behind Ros2Io: records published Twists with their time."""
 
-    def __init__(self, clock, image=None, scan=None):
+    def __init__(self, clock, image=None, scan=None, odometry=None):
         self.clock = clock
         self.published: list[tuple[float, float, float, float]] = []
         self.io = Ros2Io(Ros2Config(sensor_timeout=1.0), ROBOT,
@@ -151,9 +165,16 @@ class Hardware:
             self.io.on_image(_image_msg(image))
         if scan is not None:
             self.io.on_scan(_scan(scan))
+        if odometry is not None:
+            self.io.on_odometry(odometry_msg(odometry))
 
     def robot(self, **kw) -> DriverRobot:
         return DriverRobot(self.io, self.io, self.io, ROBOT, CAMERA, clock=self.clock, **kw)
+
+    def odometry_at(self, times, poses) -> None:
+        """nav_msgs/Odometry of poses[k] arriving at times[k]."""
+        for t, pose in zip(times, poses):
+            self.clock.at(t, lambda pose=pose: self.io.on_odometry(odometry_msg(pose)))
 
     def keep_sensors_fresh(self, until: float, image, scan) -> None:
         for t in np.arange(self.clock.t, until, 0.1):
@@ -220,6 +241,38 @@ def test_missing_camera_stops_the_robot_with_one_line():
     hw = Hardware(clock, scan=_ring())
     robot = hw.robot(sensor_timeout=0.5, description="test base")
     with pytest.raises(DriverError, match=r"test base: no camera frame within 0.5 s"):
+        robot.observe()
+    assert hw.published[-1][1:] == (0.0, 0.0, 0.0)
+
+
+def test_odometry_is_the_motion_between_the_last_two_observations_in_the_earlier_axes():
+    clock = TestClock()
+    frame = np.zeros((32, 32, 3), np.uint8)
+    hw = Hardware(clock, image=frame, scan=_ring(), odometry=(1.0, 2.0, np.pi / 2))
+    hw.keep_sensors_fresh(110, frame, _ring())
+    hw.odometry_at([100.3], [(1.0, 2.5, np.pi / 2 + 0.2)])  # 0.5 m along its heading (+y), turning 0.2 rad
+    robot = hw.robot(odometer=hw.io)
+    robot.observe()
+    assert robot.odometry is None  # before the second observation
+    robot.send(np.array([0.0, 0.0, 0.0]))
+    robot.step()
+    robot.observe()
+    np.testing.assert_allclose(robot.odometry, [0.5, 0.0, 0.2], atol=1e-12)
+    assert robot.odometry_missing() is None
+    assert hw.robot().odometry is None and hw.robot().odometry_missing() == "driver: no odometry source"
+
+
+def test_stale_odometry_stops_the_robot_like_a_stale_frame():
+    clock = TestClock()
+    frame = np.zeros((32, 32, 3), np.uint8)
+    hw = Hardware(clock, image=frame, scan=_ring(), odometry=(0.0, 0.0, 0.0))
+    hw.keep_sensors_fresh(110, frame, _ring())  # frames and scans keep coming, odometry does not
+    robot = hw.robot(odometer=hw.io, sensor_timeout=0.5, description="test base")
+    robot.observe()
+    robot.send(np.array([1.0, 0.0, 0.0]))
+    for _ in range(3):  # 1.5 s: the odometry pose is older than the 1 s sensor timeout
+        robot.step()
+    with pytest.raises(DriverError, match=r"^test base: no odometry message within 0.5 s$"):
         robot.observe()
     assert hw.published[-1][1:] == (0.0, 0.0, 0.0)
 
@@ -298,3 +351,51 @@ def test_collection_through_the_ros_message_path_records_the_guarded_command():
     np.testing.assert_allclose(data.actions[:, 1:], sent[:, 1:], atol=1e-6)
     assert max(abs(p[1]) for p in hw.published) == 0.0
     assert clock.t == pytest.approx(100 + 12 * 0.5)
+    assert data.odometry is None  # this robot reads no odometry
+
+
+def test_collection_records_the_drivers_odometry_from_each_frame_to_the_next(tmp_path):
+    clock = TestClock()
+    frame = np.full((48, 64, 3), 90, np.uint8)
+    poses = np.column_stack([np.arange(14) * 0.1, np.sin(np.arange(14)), np.linspace(-3, 3, 14)])
+    hw = Hardware(clock, image=frame, scan=_ring(), odometry=poses[0])
+    hw.keep_sensors_fresh(200, frame, _ring())
+    hw.odometry_at(100 + 0.5 * np.arange(1, 14) - 0.05, poses[1:])  # pose k arrives just before frame k
+    params = _params()
+    data, stopped = collect_with_robot(hw.robot(odometer=hw.io), params, seed=1, minutes=12 / 120)
+    assert stopped is None and np.asarray(data.episode_ends).tolist() == [10, 12]
+    # rows run on across the episode end; the last is read after one more observation
+    expected = relative_pose(torch.from_numpy(poses[:12]), torch.from_numpy(poses[1:13])).numpy()
+    np.testing.assert_allclose(data.odometry, expected, atol=1e-6)
+    shard = store.open_trajectory_shard(write_driver_shard(tmp_path / "lab.zarr", data, params, "lab", 1, 0.1, "test"))
+    np.testing.assert_allclose(shard.odometry, expected, atol=1e-6)
+    assert shard.attrs["episode_start"] == "continue"
+
+
+def test_a_collection_cut_short_keeps_the_odometry_of_its_episodes():
+    clock = TestClock()
+    frame = np.full((48, 64, 3), 90, np.uint8)
+    hw = Hardware(clock, image=frame, scan=_ring(), odometry=(0.0, 0.0, 0.0))
+    hw.keep_sensors_fresh(200, frame, _ring())
+    hw.odometry_at(100 + 0.5 * np.arange(1, 12) - 0.05, [(0.1 * k, 0.0, 0.0) for k in range(1, 12)])  # to frame 11
+    robot = hw.robot(odometer=hw.io)
+    data, stopped = collect_with_robot(robot, _params(), seed=1, minutes=14 / 120)
+    assert stopped == "driver: no odometry message within 2 s" and len(data.actions) == 10
+    np.testing.assert_allclose(data.odometry, np.tile([0.1, 0.0, 0.0], (10, 1)), atol=1e-6)
+
+
+def test_collect_robot_on_the_simulator_records_its_wheel_odometry(tmp_path, monkeypatch):
+    import yaml
+
+    from stages.collect_robot import main
+    from stages.navigate import RobotKind
+
+    raw = tiny_params()
+    raw["collect"].update(episode_steps=8)
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(raw))
+    monkeypatch.chdir(tmp_path)
+    main("lab", robot=RobotKind.sim, seed=0, minutes=12 / 120)
+    shard = store.open_trajectory_shard(tmp_path / "data/traj/lab.zarr")
+    assert shard.odometry.shape == (12, 3) and shard.attrs["episode_start"] == "continue"
+    true = relative_pose(torch.from_numpy(shard.pose[:-1]).double(), torch.from_numpy(shard.pose[1:]).double())
+    assert np.median(np.abs(shard.odometry[:-1] - true.numpy())) < 0.02  # the odometer's reading of each step

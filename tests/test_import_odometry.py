@@ -13,7 +13,10 @@ from minav_core import store
 from minav_core.importers import MissingTopicError, import_source, write_imported_shard
 from minav_core.importers.align import NS
 from minav_core.posegraph import relative_pose
-from tests.test_importers import SIZE, TS, _image, _params, _raw_msg, _twist, _write_bag, _write_folder, tiny_params
+
+pytest.importorskip("rosbags")
+from tests._odometry_msgs import odometry_msg, tf_msg  # noqa: E402
+from tests.test_importers import SIZE, _image, _params, _raw_msg, _twist, _write_bag, _write_folder, tiny_params  # noqa: E402
 
 
 def _pose(t: np.ndarray) -> np.ndarray:
@@ -26,35 +29,6 @@ def _pose(t: np.ndarray) -> np.ndarray:
 def _expected(a_s, b_s) -> np.ndarray:
     """The true motions from times a to times b in the axes at a (the map's relative_pose)."""
     return relative_pose(torch.from_numpy(_pose(a_s)), torch.from_numpy(_pose(b_s))).numpy()
-
-
-def _quaternion(yaw: float):
-    return TS.types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
-
-
-def _header(t_ns: int, frame: str):
-    return TS.types["std_msgs/msg/Header"](stamp=TS.types["builtin_interfaces/msg/Time"](sec=t_ns // NS, nanosec=t_ns % NS),
-                                           frame_id=frame)
-
-
-def _odometry_msg(pose, t_ns: int):
-    types = TS.types
-    p = types["geometry_msgs/msg/Pose"](position=types["geometry_msgs/msg/Point"](x=pose[0], y=pose[1], z=0.0),
-                                        orientation=_quaternion(pose[2]))
-    return types["nav_msgs/msg/Odometry"](
-        header=_header(t_ns, "odom"), child_frame_id="base_link",
-        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=p, covariance=np.zeros(36)),
-        twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=_twist((0, 0, 0)), covariance=np.zeros(36)))
-
-
-def _tf_msg(transforms: list[tuple[str, str, np.ndarray]], t_ns: int):
-    types = TS.types
-    vec = types["geometry_msgs/msg/Vector3"]
-    return types["tf2_msgs/msg/TFMessage"](transforms=[
-        types["geometry_msgs/msg/TransformStamped"](
-            header=_header(t_ns, parent), child_frame_id=child,
-            transform=types["geometry_msgs/msg/Transform"](translation=vec(x=p[0], y=p[1], z=0.0), rotation=_quaternion(p[2])))
-        for parent, child, p in transforms])
 
 
 def _drive_bag(path, more: dict) -> object:
@@ -70,7 +44,7 @@ ODOMETRY_S = np.append(0.0, 0.003 + np.arange(0, 8.5, 0.02))  # 50 Hz, between t
 
 
 def test_odometry_messages_give_the_true_motions_and_one_drive_across_the_command_gap(tmp_path):
-    odometry = [(round(t * NS), _odometry_msg(p, round(t * NS))) for t, p in zip(ODOMETRY_S, _pose(ODOMETRY_S))]
+    odometry = [(round(t * NS), odometry_msg(p, round(t * NS))) for t, p in zip(ODOMETRY_S, _pose(ODOMETRY_S))]
     params = _params()
     log = import_source(_drive_bag(tmp_path / "run", {"/odom": odometry}), params)
     out = write_imported_shard(tmp_path / "run.zarr", log, params)
@@ -88,7 +62,7 @@ def test_odometry_messages_give_the_true_motions_and_one_drive_across_the_comman
 
 def test_a_bag_with_only_tf_gives_the_odom_to_base_link_transforms(tmp_path):
     offset = np.array([0.2, 0.0, 0.0])  # base_link -> laser: a distractor, like map -> odom
-    tf = [(round(t * NS), _tf_msg([("map", "odom", offset), ("odom", "base_link", p), ("base_link", "laser", offset)],
+    tf = [(round(t * NS), tf_msg([("map", "odom", offset), ("odom", "base_link", p), ("base_link", "laser", offset)],
                                   round(t * NS))) for t, p in zip(ODOMETRY_S, _pose(ODOMETRY_S))]
     log = import_source(_drive_bag(tmp_path / "run", {"/tf": tf}), _params())
     np.testing.assert_allclose(log.odometry, _expected(TICKS, np.append(TICKS[1:], 8.0)), atol=1e-4)
@@ -97,7 +71,7 @@ def test_a_bag_with_only_tf_gives_the_odom_to_base_link_transforms(tmp_path):
 
 def test_an_odometry_silence_across_an_episode_end_keeps_the_episodes_apart(tmp_path):
     quiet = (ODOMETRY_S < 2.7) | (ODOMETRY_S > 4.3)  # the odometry stops during the command silence
-    odometry = [(round(t * NS), _odometry_msg(p, round(t * NS)))
+    odometry = [(round(t * NS), odometry_msg(p, round(t * NS)))
                 for t, p in zip(ODOMETRY_S[quiet], _pose(ODOMETRY_S[quiet]))]
     log = import_source(_drive_bag(tmp_path / "run", {"/odom": odometry}), _params())
     assert not log.continuous
@@ -113,7 +87,7 @@ def test_an_odometry_silence_across_an_episode_end_keeps_the_episodes_apart(tmp_
 
 def test_ticks_outside_the_odometry_are_left_out(tmp_path):
     late = ODOMETRY_S > 0.9  # odometry starts after the first frames
-    odometry = [(round(t * NS), _odometry_msg(p, round(t * NS))) for t, p in zip(ODOMETRY_S[late], _pose(ODOMETRY_S[late]))]
+    odometry = [(round(t * NS), odometry_msg(p, round(t * NS))) for t, p in zip(ODOMETRY_S[late], _pose(ODOMETRY_S[late]))]
     log = import_source(_drive_bag(tmp_path / "run", {"/odom": odometry}), _params())
     np.testing.assert_array_equal(log.alignment.tick_ns / NS, TICKS[2:])  # 0.0 and 0.5 s have no odometry
     assert log.alignment.ticks_without_odometry == 2

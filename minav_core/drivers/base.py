@@ -1,6 +1,7 @@
-"""What a real robot offers a driver: a camera, a velocity-commanded base, a range sensor, a clock.
+"""What a real robot offers a driver: a camera, a velocity-commanded base, a range sensor, a clock,
+and where it has one, an odometer.
 
-A middleware adapter (ROS 2 in `ros2.py`) implements these four small protocols;
+A middleware adapter (ROS 2 in `ros2.py`) implements these small protocols;
 `DriverRobot` turns them into the `Robot` interface the collection and navigation loops use.
 """
 
@@ -13,7 +14,7 @@ import numpy as np
 
 
 class DriverError(ValueError):
-    """A live robot that cannot be reached or stopped delivering (no camera frame, no range reading in time)."""
+    """A live robot that cannot be reached or stopped delivering (no camera frame, range reading or odometry in time)."""
 
 
 @runtime_checkable
@@ -33,6 +34,13 @@ class RangeSensor(Protocol):
     def nearest_ahead(self) -> float | None:
         """Distance from the body centre to the nearest obstacle in the guard fan, metres (inf if clear);
         None before the first reading."""
+
+
+@runtime_checkable
+class Odometer(Protocol):
+    def latest_pose(self) -> tuple[float, float, float] | None:
+        """The newest odometry pose (x, y in metres, yaw in rad) in the odometry frame; None before
+        the first reading."""
 
 
 class Clock(Protocol):

@@ -7,7 +7,9 @@ send the command and `step` the robot
 robot (`DriverRobot` on wall time; the simulator in simulated time). Each step is logged
 as one JSON record: step, time, command, similarity, reached, latency (encode + policy:
 wall-clock, and the process CPU time, which stays meaningful on a shared machine), and the
-executed command, guard hits and pose where the robot reports them.
+executed command, guard hits and pose where the robot reports them. `check_robot` runs before
+the first command: the robot must give what the artifact needs (its control rate; odometry for
+a map-mode policy).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+
+from minav_core.drivers.base import DriverError
 
 
 @dataclass
@@ -30,6 +34,18 @@ class NavigationResult:
     @property
     def median_latency_ms(self) -> float:
         return float(np.median(self.latency_ms)) if self.latency_ms.size else float("nan")
+
+
+def check_robot(navigator, robot, control_hz: float, rate_key: str) -> None:
+    """One line (DriverError) where the robot differs from what the artifact needs: the control rate
+    it was trained at (`rate_key` names where the robot's `control_hz` comes from) and, for a
+    map-mode policy, odometry (`robot.odometry_missing()`: a live robot waits its sensor timeout)."""
+    policy = navigator.runtime.policy_dir
+    if abs(navigator.control_hz - control_hz) > 1e-9:
+        raise DriverError(f"{policy}: trained at {navigator.control_hz:g} Hz, {rate_key} is {control_hz:g}")
+    missing = robot.odometry_missing() if navigator.runtime.mode == "map" else None
+    if missing:
+        raise DriverError(f"{policy}: a map-mode policy localizes by the robot's odometry, and {missing}")
 
 
 def navigate(robot, navigator, goal_image: np.ndarray, max_steps: int,

@@ -10,7 +10,9 @@ than a period behind the schedule restarts from now. The filter and guard rule a
 simulator's (`minav_core.control`), so a policy sees the same command dynamics on both.
 
 `executed` is the command after the guard averaged over the step's ticks, normalized:
-what the base was asked to track, as the simulator records it.
+what the base was asked to track, as the simulator records it. With an odometer, each
+observation also reads the odometry pose (a stale one stops the robot like a stale frame), and
+`odometry` is the motion between the last two observations' poses, in the earlier one's axes.
 """
 
 from __future__ import annotations
@@ -19,15 +21,16 @@ import numpy as np
 
 from minav_core.config import CameraConfig, RobotConfig
 from minav_core.control import VelocitySmoother, action_to_velocity, step_timing, velocity_to_action
-from minav_core.drivers.base import Camera, Clock, DriverError, MonotonicClock, RangeSensor, VelocityBase
+from minav_core.drivers.base import Camera, Clock, DriverError, MonotonicClock, Odometer, RangeSensor, VelocityBase
 from minav_core.importers.images import FitMode, fit_frame
+from minav_core.importers.odometry import relative_motion
 
 
 class DriverRobot:
     def __init__(self, camera: Camera, base: VelocityBase, ranges: RangeSensor, robot_cfg: RobotConfig,
                  camera_cfg: CameraConfig, *, fit: FitMode = "center_crop", clock: Clock | None = None,
-                 sensor_timeout: float = 2.0, description: str = "driver"):
-        self.camera, self.base, self.ranges = camera, base, ranges
+                 sensor_timeout: float = 2.0, description: str = "driver", odometer: Odometer | None = None):
+        self.camera, self.base, self.ranges, self.odometer = camera, base, ranges, odometer
         self.robot_cfg, self.camera_cfg, self.fit = robot_cfg, camera_cfg, fit
         self.clock = clock or MonotonicClock()
         self.sensor_timeout = sensor_timeout  # seconds to wait for a first frame / range reading
@@ -39,10 +42,14 @@ class DriverRobot:
         self.guard_hits = 0  # ticks of the last step on which the guard stopped forward motion
         self._action = np.array([-1.0, 0.0, 0.0])  # standstill until the first send
         self._period_start: float | None = None
+        self._observed_poses: list[np.ndarray] = []  # the odometry poses of the last two observations
 
     # ------------------------------------------------------------ Robot protocol
     def observe(self) -> np.ndarray:
         rgb = self._wait_for(self.camera.latest_frame, "camera frame")
+        if self.odometer is not None:
+            pose = np.asarray(self._wait_for(self.odometer.latest_pose, "odometry message"), dtype=np.float64)
+            self._observed_poses = [*self._observed_poses[-1:], pose]
         return fit_frame(rgb, self.camera_cfg.width, self.camera_cfg.height, self.fit)
 
     def send(self, action: np.ndarray) -> None:
@@ -77,8 +84,22 @@ class DriverRobot:
         return None  # a real robot has no ground-truth pose
 
     @property
-    def odometry(self) -> None:
-        return None  # wheel odometry is not read from live drivers yet: map-mode policies refuse to run
+    def odometry(self) -> np.ndarray | None:
+        """(dx, dy, dyaw) from the previous observation's odometry pose to the last one's, in the
+        previous one's axes; None before the second observation or without an odometer."""
+        if len(self._observed_poses) < 2:
+            return None
+        return relative_motion(*self._observed_poses)
+
+    def odometry_missing(self) -> str | None:
+        """Why the robot gives no odometry (no odometer, or no reading within the sensor timeout), else None."""
+        if self.odometer is None:
+            return f"{self.description}: no odometry source"
+        try:
+            self._wait_for(self.odometer.latest_pose, "odometry message")
+        except DriverError as exc:
+            return str(exc)
+        return None
 
     # ------------------------------------------------------------ helpers
     def stop(self) -> None:

@@ -1,10 +1,12 @@
-"""ROS 2 adapter: camera topic in, Twist out, LaserScan for the guard; rclpy only inside `connect_ros2`.
+"""ROS 2 adapter: camera topic in, Twist out, LaserScan for the guard, Odometry for the robot's
+motion; rclpy only inside `connect_ros2`.
 
 The message handling is plain Python on message objects (rclpy's or rosbags'): an image
 message -> RGB frame, a LaserScan -> nearest distance ahead in the guard fan, a velocity
--> Twist fields. `Ros2Io` keeps the latest frame and scan with their arrival time and is
-the `Camera`, `VelocityBase` and `RangeSensor` of a `DriverRobot`; `connect_ros2` wires it
-to a live rclpy node spun in a background thread.
+-> Twist fields, a nav_msgs/Odometry -> its pose (x, y, yaw). `Ros2Io` keeps the latest
+frame, scan and odometry pose with their arrival time and is the `Camera`, `VelocityBase`,
+`RangeSensor` and `Odometer` of a `DriverRobot`; `connect_ros2` wires it to a live rclpy
+node spun in a background thread (subscribing to odometry where `ros2.odometry_topic` names it).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 from minav_core.config import CameraConfig, Ros2Config, RobotConfig
 from minav_core.drivers.base import Clock, DriverError, MonotonicClock
 from minav_core.importers.images import FitMode, image_message_to_rgb
+from minav_core.importers.odometry import odometry_message_pose
 
 
 # ---------------------------------------------------------------- pure message handling
@@ -53,10 +56,10 @@ def fill_twist(msg, vx: float, vy: float, wz: float):
 
 # ---------------------------------------------------------------- the adapter state
 class Ros2Io:
-    """Latest frame and scan with their arrival times; publishes velocities through `publish`.
+    """Latest frame, scan and odometry pose with their arrival times; publishes velocities through `publish`.
 
-    Feed it with `on_image(msg)` and `on_scan(msg)` (rclpy subscription callbacks); a frame or
-    scan older than `cfg.sensor_timeout` reads as missing, which makes the driver stop.
+    Feed it with `on_image(msg)`, `on_scan(msg)` and `on_odometry(msg)` (rclpy subscription
+    callbacks); one older than `cfg.sensor_timeout` reads as missing, which makes the driver stop.
     """
 
     def __init__(self, cfg: Ros2Config, robot_cfg: RobotConfig, publish: Callable[[float, float, float], None],
@@ -66,6 +69,7 @@ class Ros2Io:
         self._lock = threading.Lock()
         self._image: tuple[float, object] | None = None  # (arrival time, message): decoded only when read
         self._scan: tuple[float, float] | None = None  # (arrival time, nearest distance ahead)
+        self._odometry: tuple[float, tuple[float, float, float]] | None = None  # (arrival time, pose)
 
     def on_image(self, msg) -> None:
         with self._lock:
@@ -76,6 +80,11 @@ class Ros2Io:
                                           self.cfg.scan_x_offset)
         with self._lock:
             self._scan = (self.clock.now(), nearest)
+
+    def on_odometry(self, msg) -> None:
+        pose = odometry_message_pose(msg)
+        with self._lock:
+            self._odometry = (self.clock.now(), pose)
 
     def _fresh(self, entry):
         if entry is None or self.clock.now() - entry[0] > self.cfg.sensor_timeout:
@@ -93,6 +102,11 @@ class Ros2Io:
         with self._lock:
             return self._fresh(self._scan)
 
+    # Odometer
+    def latest_pose(self) -> tuple[float, float, float] | None:
+        with self._lock:
+            return self._fresh(self._odometry)
+
     # VelocityBase
     def command(self, vx: float, vy: float, wz: float) -> None:
         self.publish(vx, vy, wz)
@@ -100,7 +114,7 @@ class Ros2Io:
 
 # ---------------------------------------------------------------- live wiring (needs a ROS 2 install)
 class Ros2Connection:
-    """An rclpy node with the image and scan subscriptions and the Twist publisher, spinning in a thread."""
+    """An rclpy node with the image, scan (and odometry) subscriptions and the Twist publisher, spinning in a thread."""
 
     def __init__(self, cfg: Ros2Config, robot_cfg: RobotConfig):
         try:
@@ -109,6 +123,8 @@ class Ros2Connection:
             from rclpy.executors import SingleThreadedExecutor
             from rclpy.qos import qos_profile_sensor_data
             from sensor_msgs.msg import CompressedImage, Image, LaserScan
+            if cfg.odometry_topic:
+                from nav_msgs.msg import Odometry
         except ImportError as exc:
             raise DriverError(f"--robot ros2 needs a sourced ROS 2 installation with rclpy ({exc})") from None
         if not rclpy.ok():
@@ -120,6 +136,8 @@ class Ros2Connection:
         image_type = Image if cfg.image_type == "raw" else CompressedImage
         self.node.create_subscription(image_type, cfg.image_topic, self.io.on_image, qos_profile_sensor_data)
         self.node.create_subscription(LaserScan, cfg.scan_topic, self.io.on_scan, qos_profile_sensor_data)
+        if cfg.odometry_topic:
+            self.node.create_subscription(Odometry, cfg.odometry_topic, self.io.on_odometry, qos_profile_sensor_data)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._thread = threading.Thread(target=self.executor.spin, name="minav-ros2", daemon=True)
@@ -135,11 +153,13 @@ class Ros2Connection:
 
 def connect_ros2(cfg: Ros2Config, robot_cfg: RobotConfig, camera_cfg: CameraConfig, fit: FitMode = "center_crop"):
     """-> (DriverRobot on the live topics, the connection to close afterwards). The pipeline passes
-    params.yaml's sections; `minav navigate` the artifact's robot and camera and a robot file's topics."""
+    params.yaml's sections; `minav navigate` the artifact's robot and camera and a robot file's topics.
+    The robot reads odometry where cfg.odometry_topic names a topic."""
     from minav_core.drivers.robot import DriverRobot
 
     conn = Ros2Connection(cfg, robot_cfg)
+    topics = ", ".join(t for t in (cfg.image_topic, cfg.scan_topic, cfg.odometry_topic) if t)
     robot = DriverRobot(conn.io, conn.io, conn.io, robot_cfg, camera_cfg, fit=fit,
-                        sensor_timeout=cfg.sensor_timeout,
-                        description=f"ros2 ({cfg.image_topic}, {cfg.scan_topic} -> {cfg.command_topic})")
+                        sensor_timeout=cfg.sensor_timeout, description=f"ros2 ({topics} -> {cfg.command_topic})",
+                        odometer=conn.io if cfg.odometry_topic else None)
     return robot, conn

@@ -9,7 +9,8 @@ fit (its config.json, as it was trained), and the robot file's ROS 2 topics and 
       scan_topic: /scan
       scan_yaw_deg: 0.0            # the scanner's zero angle from the robot's forward axis
       scan_x_offset: 0.0           # metres ahead of the body centre
-      sensor_timeout: 1.0          # seconds: an older frame or scan stops the robot
+      sensor_timeout: 1.0          # seconds: an older frame, scan or odometry stops the robot
+      odometry_topic: /odom        # nav_msgs/Odometry (null: none; a map-mode policy then refuses to start)
       node_name: minav
     guard:                         # default: the artifact's (the robot it was trained for)
       guard_distance: 0.3          # stop forward motion this close to an obstacle ahead, metres

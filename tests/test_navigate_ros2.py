@@ -1,0 +1,107 @@
+"""`minav navigate --robot ros2` and the ROS 2 wiring on a stand-in rclpy (tests/_fake_rclpy.py):
+the odometry subscription, and the check before the first command of what the artifact needs
+against what the robot gives (a map-mode policy: odometry)."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from minav_core.config import CameraConfig, RobotConfig, Ros2Config
+from minav_core.drivers.ros2 import connect_ros2
+from tests import _fake_rclpy
+
+pytest.importorskip("rosbags")
+from tests._odometry_msgs import odometry_msg  # noqa: E402
+from tests.test_drivers import _image_msg, _ring, _scan  # noqa: E402
+from tests.test_navigate import _map_artifact, _untrained_artifact  # noqa: E402
+
+CAMERA = {"width": 32, "height": 32}  # tiny_params' camera, which the test artifacts were made for
+
+
+def _deployable(source, target):
+    """A copy of a test artifact with the robot, camera and fit a shipped one carries."""
+    shutil.copytree(source, target)
+    config = json.loads((target / "config.json").read_text())
+    config.update(camera=CAMERA, fit="center_crop")
+    (target / "config.json").write_text(json.dumps(config))
+    return target
+
+
+@pytest.fixture(scope="module")
+def map_policy(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ros2_map")
+    return _deployable(_map_artifact(root / "made"), root / "policy")
+
+
+@pytest.fixture(scope="module")
+def image_policy(tmp_path_factory):
+    root = tmp_path_factory.mktemp("ros2_image")
+    return _deployable(_untrained_artifact(root / "made"), root / "policy")
+
+
+def _latched(odometry: bool = True) -> dict:
+    frame = np.random.default_rng(0).integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    topics = {"/camera/image_raw": _image_msg(frame), "/scan": _scan(_ring())}
+    return topics | ({"/odom": odometry_msg((0.0, 0.0, 0.0))} if odometry else {})
+
+
+def _run(tmp_path, monkeypatch, policy, robot_yaml: str, max_steps: int = 2):
+    from stages.navigate import RobotKind, main
+
+    Image.fromarray(np.zeros((32, 32, 3), np.uint8)).save(tmp_path / "goal.png")
+    (tmp_path / "robot.yaml").write_text(robot_yaml)
+    monkeypatch.chdir(tmp_path)
+    main(policy=policy, goal=tmp_path / "goal.png", robot=RobotKind.ros2, robot_config=tmp_path / "robot.yaml",
+         max_steps=max_steps, log=tmp_path / "nav.jsonl")
+
+
+def test_the_driver_subscribes_to_the_odometry_topic_and_reads_it(monkeypatch):
+    bus = _fake_rclpy.install(monkeypatch, _latched())
+    robot, connection = connect_ros2(Ros2Config(odometry_topic="/wheel/odom"), RobotConfig(), CameraConfig(**CAMERA))
+    assert bus.subscribed == {"/camera/image_raw": "Image", "/scan": "LaserScan", "/wheel/odom": "Odometry"}
+    assert robot.odometer is connection.io and "/wheel/odom" in robot.description
+    connection.close()
+    bus = _fake_rclpy.install(monkeypatch, _latched())
+    robot, connection = connect_ros2(Ros2Config(odometry_topic=None), RobotConfig(), CameraConfig(**CAMERA))
+    assert "/odom" not in bus.subscribed and robot.odometer is None
+    connection.close()
+
+
+def test_a_map_policy_runs_on_a_robot_with_odometry(map_policy, tmp_path, monkeypatch, capsys):
+    bus = _fake_rclpy.install(monkeypatch, _latched())
+    _run(tmp_path, monkeypatch, map_policy, "ros2:\n  sensor_timeout: 30\n")
+    steps = [json.loads(line) for line in (tmp_path / "nav.jsonl").read_text().splitlines()]
+    assert len(steps) == 3 and bus.subscribed["/odom"] == "Odometry"  # odometry reached the localizer
+    assert any(vx != 0 for _, vx, _, _ in bus.published) and bus.published[-1][1:] == (0.0, 0.0, 0.0)
+    assert "no arrival declared in 2 steps" in capsys.readouterr().out
+
+
+def test_a_map_policy_stops_before_any_command_where_no_odometry_arrives(map_policy, tmp_path, monkeypatch, capsys):
+    bus = _fake_rclpy.install(monkeypatch, _latched(odometry=False))
+    with pytest.raises(SystemExit) as exit_info:
+        _run(tmp_path, monkeypatch, map_policy, "ros2:\n  sensor_timeout: 0.2\n")
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 1 and err.count("\n") == 1
+    assert err == (f"error: {map_policy}: a map-mode policy localizes by the robot's odometry, and ros2 "
+                   "(/camera/image_raw, /scan, /odom -> /cmd_vel): no odometry message within 0.2 s\n")
+    assert bus.published and all(p[1:] == (0.0, 0.0, 0.0) for p in bus.published)  # standstill only
+    assert not (tmp_path / "nav.jsonl").exists()
+
+
+def test_a_map_policy_refuses_a_robot_file_without_an_odometry_topic(map_policy, tmp_path, monkeypatch, capsys):
+    bus = _fake_rclpy.install(monkeypatch, _latched())
+    with pytest.raises(SystemExit):
+        _run(tmp_path, monkeypatch, map_policy, "ros2:\n  odometry_topic: null\n")
+    assert capsys.readouterr().err == (f"error: {tmp_path / 'robot.yaml'}: ros2.odometry_topic is null, but {map_policy} "
+                                       "is a map-mode policy, which localizes by the robot's odometry (name its "
+                                       "nav_msgs/Odometry topic)\n")
+    assert not bus.subscribed and not bus.published  # it never connected
+
+
+def test_an_image_policy_needs_no_odometry(image_policy, tmp_path, monkeypatch):
+    bus = _fake_rclpy.install(monkeypatch, _latched(odometry=False))
+    _run(tmp_path, monkeypatch, image_policy, "ros2:\n  sensor_timeout: 30\n", max_steps=1)
+    assert "/odom" not in bus.subscribed and len((tmp_path / "nav.jsonl").read_text().splitlines()) == 2
