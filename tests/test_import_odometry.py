@@ -1,5 +1,6 @@
 """Odometry in imported shards: nav_msgs/Odometry and /tf in ROS bags written with `rosbags`, the
-folder's odometry CSV, a log without odometry, and the map stage on an imported shard."""
+folder's odometry CSV, a log without odometry (the ingest stage's warning: test_importers.py),
+and the map stage on an imported shard."""
 
 import json
 import math
@@ -172,22 +173,6 @@ def test_a_folder_with_its_odometry_csv(tmp_path, time_column):
     ticks = np.arange(0, 4.51, 0.5)
     np.testing.assert_allclose(shard.odometry, _expected(ticks, ticks + 0.5), atol=1e-4)
     assert shard.attrs["source"]["odometry"] == str(folder / "odometry.csv")
-
-
-def test_a_folder_without_the_odometry_csv_warns_on_ingest(tmp_path, monkeypatch, capsys):
-    from stages.ingest import main
-
-    raw = tiny_params()
-    raw["ingest"] = {"min_episode_steps": 4}
-    (tmp_path / "params.yaml").write_text(yaml.safe_dump(raw))
-    _write_folder(tmp_path / "logs" / "kitchen", np.arange(0, 5, 0.25), np.arange(0, 5, 0.5), np.zeros((10, 3)))
-    monkeypatch.chdir(tmp_path)
-    main("logs/kitchen")
-    captured = capsys.readouterr()
-    warnings = [line for line in captured.err.splitlines() if line.startswith("warning:")]  # beside tqdm's bar
-    assert warnings == ["warning: logs/kitchen/odometry.csv: not found (ingest.odometry_csv): imported without "
-                        "odometry, so map mode (train.mode: map) cannot use this shard"]
-    assert "no odometry) -> data/traj/kitchen.zarr" in captured.out
 
 
 def test_the_odometry_csv_with_a_missing_column_names_it(tmp_path):

@@ -323,7 +323,11 @@ def test_ingest_stage_writes_the_shard_and_fails_in_one_line_keeping_the_old_one
     _write_folder(tmp_path / "logs" / "kitchen", np.arange(0, 5, 0.25), np.arange(0, 5, 0.5), np.zeros((10, 3)))
     monkeypatch.chdir(tmp_path)
     main("logs/kitchen")
-    assert "ingest kitchen: 10 frames in 1 episodes" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "ingest kitchen: 10 frames in 1 episodes" in captured.out and "no odometry) -> data/traj" in captured.out
+    warnings = [line for line in captured.err.splitlines() if line.startswith("warning:")]  # beside tqdm's bar
+    assert warnings == ["warning: logs/kitchen/odometry.csv: not found (ingest.odometry_csv): imported without "
+                        "odometry, so map mode (train.mode: map) cannot use this shard"]
     shard = tmp_path / "data" / "traj" / "kitchen.zarr"
     assert len(store.open_trajectory_shard(shard)) == 10
 
