@@ -74,10 +74,12 @@ def _twist(v, stamped: bool = False, t_ns: int = 0):
 
 
 def _write_bag(path: Path, images: list[tuple[int, object]], commands: list[tuple[int, object]],
-               image_topic="/camera/image_raw", command_topic="/cmd_vel") -> Path:
+               image_topic="/camera/image_raw", command_topic="/cmd_vel",
+               more: dict[str, list[tuple[int, object]]] | None = None) -> Path:
+    """A ROS 2 bag of the image and command messages [(receive time ns, message)], and `more` topics."""
     with Writer(path, version=9) as writer:
         streams = []
-        for topic, msgs in ((image_topic, images), (command_topic, commands)):
+        for topic, msgs in ((image_topic, images), (command_topic, commands), *(more or {}).items()):
             msgtype = msgs[0][1].__msgtype__ if msgs else "sensor_msgs/msg/Image"
             streams.append((writer.add_connection(topic, msgtype, typestore=TS), msgs))
         for conn, msgs in streams:
@@ -321,7 +323,11 @@ def test_ingest_stage_writes_the_shard_and_fails_in_one_line_keeping_the_old_one
     _write_folder(tmp_path / "logs" / "kitchen", np.arange(0, 5, 0.25), np.arange(0, 5, 0.5), np.zeros((10, 3)))
     monkeypatch.chdir(tmp_path)
     main("logs/kitchen")
-    assert "ingest kitchen: 10 frames in 1 episodes" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "ingest kitchen: 10 frames in 1 episodes" in captured.out and "no odometry) -> data/traj" in captured.out
+    warnings = [line for line in captured.err.splitlines() if line.startswith("warning:")]  # beside tqdm's bar
+    assert warnings == ["warning: logs/kitchen/odometry.csv: not found (ingest.odometry_csv): imported without "
+                        "odometry, so map mode (train.mode: map) cannot use this shard"]
     shard = tmp_path / "data" / "traj" / "kitchen.zarr"
     assert len(store.open_trajectory_shard(shard)) == 10
 
