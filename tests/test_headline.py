@@ -61,7 +61,7 @@ def test_missing_keys_and_files_print_a_dash():
     lines = text.splitlines()
     assert lines[0].endswith("| `complex` | `medium` |")  # a world beyond the paper's gets a column
     assert next(line for line in lines if line.startswith("| **MINav here**")).endswith("| **50.0% / - / -** |")
-    assert "| pursuit (here, same tasks) |  |  |  | 30.0% / - / - |" in lines
+    assert "| pure pursuit on the same map, no learning (here, same tasks) |  |  |  | 30.0% / - / - |" in lines
     assert "| MINav here | - | - | - | - | - | - |" in lines
     assert "FQE selected" not in text
     assert "| **MINav here**" in headline.block({}, "standard", None)  # nothing measured at all
