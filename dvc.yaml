@@ -106,6 +106,7 @@ stages:
         - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
         - minav_core/store.py
         - minav_core/shard_check.py
+        - minav_core/encode_shard.py
         - stages/encode.py
       params:
         - encode
@@ -125,6 +126,7 @@ stages:
         - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
         - minav_core/store.py
         - minav_core/shard_check.py
+        - minav_core/encode_shard.py
         - stages/encode.py
       params:
         - encode
@@ -302,8 +304,8 @@ stages:
       - minav_core/assets/sim_encoder  # shipped inside the artifact (encoder/) when encode.model names it
       - minav_core/arrival.py
       - minav_core/controllers.py
+      - minav_core/eval_runner.py  # FQE over the cores; measure_sr runs its policies
       - stages/fqe_select.py
-      - stages/evaluate.py  # measure_sr runs its policies
     params:
       - collect.shards
       - ingest.shards
@@ -357,6 +359,8 @@ stages:
       - minav_core/arrival.py
       - minav_core/controllers.py
       - minav_core/sim
+      - minav_core/eval_runner.py  # the policies' chunks over the cores
+      - minav_core/checkpoint_set.py  # the BC baseline's last checkpoint
       - stages/evaluate.py
     params:
       - world

@@ -5,9 +5,10 @@ Run by hand from the repo root:
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_encode.py [--threads 1 --repeats 3]
 
 For every encoder and precision (fp32, bf16):
-- stage: `stages.encode.main` end to end on a trajectory shard of simulator frames (params
-  read, model loaded, frames read from Zarr, preprocessing, autocast forward, feature pooling,
-  SSD, the embedding shard written atomically), images/s = frames / wall time of the call.
+- stage: the encode stage's work (`minav_core.encode_shard`, as `stages/encode.py` runs it) end
+  to end on a trajectory shard of simulator frames (model loaded, frames read from Zarr,
+  preprocessing, autocast forward, feature pooling, SSD, the embedding shard written
+  atomically), images/s = frames / wall time of the call.
 - bare: `encoder.backbone(x)` alone under the same autocast and inference mode, on the very
   same batches already preprocessed in memory (the model's own cost, nothing around it).
 The ratio stage/bare is the share of the model's speed that the stage keeps (target >= 0.9).
@@ -21,8 +22,6 @@ the CPU-time ratio says how much extra work the stage does besides the model.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import os
 import sys
 import tempfile
@@ -30,7 +29,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -62,19 +60,19 @@ def random_vit(root: Path) -> Path:
 
 
 def time_stage(root: Path, encode: dict, n: int) -> tuple[float, float]:
-    from stages import encode as encode_stage
+    """The encode stage's work end to end (minav_core.encode_shard, which stages/encode.py runs):
+    the model loaded, the shard opened, read, preprocessed and encoded, the embedding shard written."""
+    from minav_core import store
+    from minav_core.config import EncodeConfig
+    from minav_core.encode_shard import encode_shard
+    from minav_core.encoders import load_encoder
 
-    params = {"collect": {"shards": [{"name": "bench", "seed": 0, "minutes": 1}]}, "encode": encode}
-    (root / "params.yaml").write_text(yaml.safe_dump(params))
-    cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        t, c = time.perf_counter(), time.process_time()
-        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            encode_stage.main("bench", root / "params.yaml")
-        return n / (time.perf_counter() - t), n / (time.process_time() - c)
-    finally:
-        os.chdir(cwd)
+    t, c = time.perf_counter(), time.process_time()
+    cfg = EncodeConfig(**encode)
+    encoder = load_encoder(cfg)
+    traj = store.open_trajectory_shard(root / "data/traj/bench.zarr")
+    encode_shard(traj, encoder, root / "data/emb/bench.zarr", "bench", cfg.batch_size)
+    return n / (time.perf_counter() - t), n / (time.process_time() - c)
 
 
 def time_bare(encoder, batches) -> tuple[float, float]:

@@ -18,8 +18,9 @@ evaluator one robot at a time (batch 1); (c) the deployment path, `Navigator.act
 exists, else a freshly initialised actor on params.encode's encoder: untrained, so most
 episodes run to max_steps and the three variants do the same work).
 
-stage: the evaluate stage's policies (data/select/policy, the BC baseline's last checkpoint, random)
-on --goals x evaluate.starts episodes, through `stages.evaluate.run_policies` in one process and
+stage: the evaluate stage's policies (data/select/policy and, with evaluate.baselines, the BC
+baseline's last checkpoint, random and, for a map policy, pure pursuit: `policy_specs`) on --goals x
+evaluate.starts episodes, through `minav_core.eval_runner.run_policies` in one process and
 with their chunks shared out over the usable cores, rounds interleaved; prints each way's median
 wall time, their ratio and whether the episodes are the same.
 
@@ -29,7 +30,7 @@ observations x candidates (`TwinCritic.q_obs` on repeated rows, as before) and a
 `CriticChoice.act` does it (`q_candidates` in passes of `choice.CANDIDATE_ROWS` rows), rounds
 interleaved; prints the medians, their ratio and whether the chosen actions are the same.
 
-fqe-stage: fqe-select's FQE of data/train/checkpoints (`stages.fqe_select.score_all`) in one
+fqe-stage: fqe-select's FQE of data/train/checkpoints (`minav_core.eval_runner.score_all`) in one
 process and shared out over the usable cores, rounds interleaved (--fqe-steps / --anchor-steps
 shorten it); prints each way's median wall time, their ratio and whether the scores are the same.
 
@@ -179,7 +180,7 @@ def bench_fqe(params) -> None:
 def _in_turn_vs_side_by_side(run, rounds: int) -> tuple[dict[int, list[float]], dict[int, object], int]:
     """Wall times of run(processes) with 1 and with the usable cores, rounds interleaved; the
     last result of each; the core count."""
-    from stages.common import usable_cores
+    from minav_core.workers import usable_cores
 
     cores = usable_cores()
     times: dict[int, list[float]] = {1: [], cores: []}
@@ -217,13 +218,13 @@ def _params_copy(params_path: Path, tmp: str, **sections) -> Path:
 
 
 def bench_stage(params_path: Path, goals: int | None, rounds: int) -> None:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from stages.evaluate import BC_POLICY, POLICY, resolve_policy, run_policies
+    from minav_core.checkpoint_set import BC_CHECKPOINTS, SELECTED, resolve_policy
+    from minav_core.eval_runner import policy_specs, run_policies
 
-    runs = [("policy", POLICY), ("bc", resolve_policy(BC_POLICY)), ("random", None)]
     with tempfile.TemporaryDirectory() as tmp:
         path = _params_copy(params_path, tmp, evaluate={"goals": goals})
         cfg = load_params(path).evaluate
+        runs = policy_specs(load_params(path), SELECTED, resolve_policy(BC_CHECKPOINTS))
         times, results, cores = _in_turn_vs_side_by_side(lambda k: run_policies(path, runs, k), rounds)
     same = all(results[1][n].episodes.equals(results[cores][n].episodes) for n in results[1])
     _print_times(f"evaluate stage, {len(runs)} policies x {cfg.goals * cfg.starts} episodes, {cores} usable cores, "
@@ -231,8 +232,8 @@ def bench_stage(params_path: Path, goals: int | None, rounds: int) -> None:
 
 
 def bench_fqe_stage(params_path: Path, steps: int | None, anchor_steps: int | None, rounds: int) -> None:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from stages.fqe_select import checkpoint_dirs, score_all
+    from minav_core.checkpoint_set import checkpoint_dirs
+    from minav_core.eval_runner import score_all
 
     dirs = [d for _, d in checkpoint_dirs()]
     with tempfile.TemporaryDirectory() as tmp:

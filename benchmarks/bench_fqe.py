@@ -27,9 +27,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from machine import describe_machine  # noqa: E402
 
 from minav_core import fqe  # noqa: E402
+from minav_core.checkpoint_set import checkpoint_dirs  # noqa: E402
+from minav_core.config import load_params  # noqa: E402
 from minav_core.dataset import load_offline_data  # noqa: E402
-from stages.common import params_of, usable_cores  # noqa: E402
-from stages.fqe_select import checkpoint_dirs  # noqa: E402
+from minav_core.workers import usable_cores  # noqa: E402
 
 
 def steps_per_second(params, data, policy, members: int, steps: int) -> float:
@@ -51,7 +52,7 @@ def main() -> None:
     args = ap.parse_args()
 
     torch.set_num_threads(1)
-    params = params_of(args.params)
+    params = load_params(args.params)
     data = load_offline_data(params)
     dirs = [d for _, d in checkpoint_dirs()]
     policy = fqe.load_checkpoints(dirs[:1], data, params)[0].act

@@ -145,10 +145,11 @@ def main() -> None:
     args = ap.parse_args()
 
     from minav_core.evaluate import Evaluator, checkpoint_policy, run_episodes, summarize
-    from stages.common import limit_threads, params_of
+    from minav_core.config import load_params
+    from minav_core.workers import limit_threads
 
     overrides = placement_overrides(args.place)
-    p = params_of(args.params)
+    p = load_params(args.params)
     limit_threads(p)
     ev = Evaluator(p)
     tasks = ev.tasks.head(args.episodes)

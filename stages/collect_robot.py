@@ -17,8 +17,8 @@ from typing import Annotated
 
 import typer
 
+from minav_core.drivers.kinds import RobotKind
 from stages.common import params_of, stage, traj_path
-from stages.navigate import RobotKind
 
 
 @stage

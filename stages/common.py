@@ -1,18 +1,21 @@
-"""What every stage shares: params loading and one-line failures."""
+"""What every stage shares: params loading, one-line failures, metrics and the data paths.
+
+Worker processes and threads (worker_pool, usable_cores, limit_threads) are minav_core/workers.py's,
+re-exported here for the stages.
+"""
 
 from __future__ import annotations
 
 import functools
 import json
-import multiprocessing
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
 from minav_core.config import Params, ParamsError, load_params
+from minav_core.workers import (  # the worker helpers, re-exported to the stages (`x as x`)
+    die_with_parent, limit_threads as limit_threads, usable_cores as usable_cores, worker_pool as worker_pool)
 
 # Errors that mean "bad input" (or an unusable path): reported as one line and exit code 1, no traceback.
 USER_ERRORS: tuple[type[BaseException], ...] = (ParamsError, OSError, ValueError)
@@ -60,49 +63,6 @@ def require_writable(*outputs: str | Path) -> None:
 
 def params_of(path: Path) -> Params:
     return load_params(path)
-
-
-def limit_threads(params: Params) -> None:
-    """Use train.threads CPU threads for torch (0 = torch's default): on small shared CPUs,
-    extra threads spin while descheduled and run many times slower."""
-    if params.train.threads:
-        import torch
-
-        torch.set_num_threads(params.train.threads)
-
-
-def usable_cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
-
-
-def die_with_parent(parent: int) -> None:
-    """On Linux, have the kernel kill this process when its parent (pid `parent`) dies
-    (PR_SET_PDEATHSIG): a stage dies with its `dvc`, a worker with its stage, so a kill -9 leaves
-    nothing writing on into a rerun's outputs."""
-    if sys.platform.startswith("linux"):
-        import ctypes
-        import signal
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
-    if os.getppid() != parent or parent == 1:  # the parent died before the line above took effect
-        os._exit(1)
-
-
-@contextmanager
-def worker_pool(processes: int) -> Iterator[ProcessPoolExecutor]:
-    """Spawned worker processes (fresh interpreters: no forked torch threads) that die with the
-    stage; on an error in the stage's own work the workers are killed at once instead of awaited.
-    Each task limits its own threads (limit_threads): a worker per core, one thread each."""
-    pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=die_with_parent, initargs=(os.getpid(),))
-    try:
-        yield pool
-    except BaseException:
-        for child in multiprocessing.active_children():
-            child.kill()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown()
 
 
 def write_metrics(path: str | Path, metrics: dict) -> None:

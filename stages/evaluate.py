@@ -21,102 +21,24 @@ seeded on its own, so the results do not depend on the split. Writes
 from __future__ import annotations
 
 import math
-from concurrent.futures import as_completed
 from pathlib import Path
-from typing import Annotated, Callable
+from typing import Annotated
 
 import typer
 
-from stages.common import limit_threads, params_of, stage, usable_cores, worker_pool, write_metrics
+from minav_core.checkpoint_set import BC_CHECKPOINTS, SELECTED, resolve_policy
+from minav_core.eval_runner import policy_specs, run_policies
+from stages.common import params_of, stage, usable_cores, write_metrics
 
-POLICY = Path("data/select/policy")
-BC_POLICY = Path("data/train_bc/checkpoints")
+POLICY, BC_POLICY = SELECTED, BC_CHECKPOINTS  # the shipped policy; the BC baseline's run (its last step)
 METRICS = Path("metrics/eval.json")
 EPISODES = Path("plots/eval_episodes.csv")
 TRAJ_PLOT = Path("plots/eval_trajectories.png")
 
 
-def resolve_policy(path: Path) -> Path:
-    """An artifact directory as is; a checkpoints directory -> its last step_* checkpoint."""
-    from minav_core.checkpoint import CONFIG
-
-    if (path / CONFIG).exists() or not path.is_dir():
-        return path  # read_config names what is wrong with it
-    from stages.fqe_select import checkpoint_dirs
-
-    return checkpoint_dirs(path)[-1][1]
-
-
 def _flat(prefix: str, summary: dict) -> dict:
     """Prefixed flat scalars; NaN (no successes to time) becomes null, valid JSON."""
     return {f"{prefix}{k}": (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}
-
-
-_PROCESS_CACHE: dict = {}  # per process: its Evaluators and prepared policies, built once, reused by its chunks
-
-
-def _run_chunk(params: Path, seed: int, spec, chunk: int, episodes: int | None):
-    """(name, ChunkResult) of one chunk of one policy spec on the first `episodes` tasks (None:
-    all) of task set `seed`, in whichever process runs it."""
-    from minav_core.evaluate import Evaluator
-
-    if (params, seed) not in _PROCESS_CACHE:
-        p = params_of(params)
-        limit_threads(p)
-        _PROCESS_CACHE[(params, seed)] = Evaluator(p, seed)
-    evaluator = _PROCESS_CACHE[(params, seed)]
-    key = (params, seed, spec.key())
-    if key not in _PROCESS_CACHE:
-        _PROCESS_CACHE[key] = evaluator.prepared(spec)
-    return spec.name, evaluator.chunks(_PROCESS_CACHE[key], [chunk], episodes=episodes)[0]
-
-
-def run_policies(params: Path, runs: list, processes: int, seed: int | None = None,
-                 done: Callable[[str], None] = lambda name: None, episodes: dict[str, int] | None = None) -> dict:
-    """{name: EvalResult} of each PolicySpec on task set `seed` (default: evaluate.seed): their
-    chunks in order, up to `processes` at once, each single-threaded in a spawned process;
-    `done(name)` after each chunk. `episodes[name]`: that policy runs only the first so many
-    tasks (with a multiple of evaluate.batch, the same episodes as in a run of all)."""
-    from minav_core.evaluate import assemble, make_tasks, n_chunks
-    from minav_core.sim.world import World
-
-    p = params_of(params)
-    seed = p.evaluate.seed if seed is None else seed
-    tasks = make_tasks(World.from_config(p.world), p, seed)
-    heads = {spec.name: tasks.head((episodes or {}).get(spec.name)) for spec in runs}
-    jobs = [(params, seed, spec, k, len(heads[spec.name])) for spec in runs for k in range(n_chunks(p, heads[spec.name]))]
-    chunks: dict[str, list] = {spec.name: [] for spec in runs}
-    if processes <= 1 or len(jobs) == 1:
-        try:
-            for job in jobs:
-                name, chunk = _run_chunk(*job)
-                chunks[name].append(chunk)
-                done(name)
-        finally:
-            _PROCESS_CACHE.clear()
-    else:
-        with worker_pool(min(processes, len(jobs))) as pool:
-            for future in as_completed([pool.submit(_run_chunk, *job) for job in jobs]):
-                name, chunk = future.result()
-                chunks[name].append(chunk)
-                done(name)
-    return {spec.name: assemble(p, heads[spec.name], spec.name, chunks[spec.name]) for spec in runs}
-
-
-def policy_specs(p, policy: Path, bc: Path | None) -> list:
-    """The shipped policy, and with evaluate.baselines BC, random and (map policies) pure pursuit,
-    each stopped by the shipped policy's own arrival rule."""
-    from minav_core.checkpoint import read_config
-    from minav_core.evaluate import PolicySpec
-
-    meta = read_config(policy)
-    specs = [PolicySpec("policy", policy)]
-    if p.evaluate.baselines:
-        arrival = meta.get("arrival")
-        specs += [PolicySpec("bc", bc, arrival=arrival), PolicySpec("random", policy, "random")]
-        if meta.get("mode") == "map":
-            specs.append(PolicySpec("pursuit", policy, "pursuit"))
-    return specs
 
 
 @stage

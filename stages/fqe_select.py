@@ -21,46 +21,22 @@ embedding shards, data/goals/) and params.fqe; the score is defined in minav_cor
 
 from __future__ import annotations
 
-import re
 import shutil
-import time
-from concurrent.futures import as_completed
 from pathlib import Path
-from typing import Callable
 
-from stages.common import limit_threads, params_of, require_writable, stage, usable_cores, worker_pool, write_metrics
+from minav_core.checkpoint_set import SELECTED, checkpoint_dirs
+from minav_core.eval_runner import run_policies, score_all
+from stages.common import params_of, require_writable, stage, usable_cores, write_metrics
 
-CHECKPOINTS = Path("data/train/checkpoints")
-SELECTED = Path("data/select/policy")
 METRICS = Path("metrics/fqe.json")
 TABLE = Path("plots/fqe_scores.csv")
 SCORE_PLOT = Path("plots/fqe_scores.png")
 SR_PLOT = Path("plots/fqe_vs_sr.png")
-STEP_DIR = re.compile(r"^step_(\d+)$")
 TASK_SET_STRIDE = 1000  # measure_sr's task set k draws its tasks with evaluate.seed + this * k
 
 
 class SelectError(ValueError):
-    """No checkpoints, or a checkpoint directory that is not named step_<number>."""
-
-
-def checkpoint_dirs(root: Path = CHECKPOINTS) -> list[tuple[int, Path]]:
-    """(step, directory) of every step_* checkpoint of a finished train run, in step order."""
-    from minav_core.checkpoint_set import require_complete
-
-    if not root.is_dir():
-        raise SelectError(f"{root}: checkpoint directory not found (run train first)")
-    found = []
-    for d in root.iterdir():
-        if d.name.startswith("step_"):
-            m = STEP_DIR.match(d.name)
-            if m is None or not d.is_dir():
-                raise SelectError(f"{d}: expected a directory named step_<number>")
-            found.append((int(m.group(1)), d))
-    if not found:
-        raise SelectError(f"{root}: no step_* checkpoints (run train first)")
-    require_complete(root, [d.name for _, d in found])  # a killed train's checkpoints are not its run's
-    return sorted(found)
+    """No checkpoint with a finite FQE score to select."""
 
 
 def select_best(steps: list[int], scores: list[float]) -> int:
@@ -95,40 +71,6 @@ def ship(src: Path, arrival: dict, dst: Path = SELECTED) -> Path:
     return dst
 
 
-def _score_share(params: Path, dirs: list[Path], only: list[int] | None = None,
-                 on_scored: Callable[[int, float, float], None] | None = None):
-    """FQE of the checkpoints `only` (all by default) on this process's own copy of the data."""
-    from minav_core import fqe
-    from minav_core.dataset import load_offline_data
-
-    p = params_of(params)
-    limit_threads(p)
-    return fqe.score_checkpoints(dirs, load_offline_data(p), p, on_scored=on_scored, only=only)
-
-
-def score_all(params: Path, dirs: list[Path], processes: int, advance: Callable[[int], None] = lambda n: None):
-    """The FQE result of every checkpoint. With several processes each fits the shared anchor
-    itself, then every processes-th checkpoint: the anchor's fit costs its wall time either way,
-    the checkpoints' fits split, and every score is the one process's (seeded; one thread each).
-    Its seconds: the wall time of it all, processes' start and data loading included."""
-    from minav_core.fqe import FQEResult
-
-    if processes <= 1 or len(dirs) == 1:
-        return _score_share(params, dirs, on_scored=lambda i, score, loss: advance(1))
-    t0 = time.perf_counter()
-    shares = [list(range(k, len(dirs), processes)) for k in range(processes)]
-    with worker_pool(len(shares)) as pool:
-        futures = {pool.submit(_score_share, params, dirs, share): share for share in shares}
-        for future in as_completed(futures):
-            advance(len(futures[future]))
-    scores, losses = [0.0] * len(dirs), [0.0] * len(dirs)
-    for future, share in futures.items():
-        part = future.result()
-        for i, score, loss in zip(share, part.scores, part.losses):
-            scores[i], losses[i] = score, loss
-    return FQEResult(scores, losses, time.perf_counter() - t0, part.n_start_states, part.n_eval_goals)
-
-
 def sr_episodes(params: Path, dirs: list[Path], task_sets: int, arrival: dict):
     """{checkpoint name: its episodes (one DataFrame)} on `task_sets` tuning task sets (set k:
     evaluate.seed + TASK_SET_STRIDE * k), each checkpoint run as it would ship (`arrival`).
@@ -137,7 +79,6 @@ def sr_episodes(params: Path, dirs: list[Path], task_sets: int, arrival: dict):
     import pandas as pd
 
     from minav_core.evaluate import PolicySpec
-    from stages.evaluate import run_policies
 
     seed = params_of(params).evaluate.seed
     runs = [PolicySpec(d.name, d, arrival=arrival) for d in dirs]

@@ -17,20 +17,15 @@ summary gives the per-step latency (encode + policy) on this machine.
 
 from __future__ import annotations
 
-import enum
 import json
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
+from minav_core.drivers.kinds import RobotKind
 from minav_core.machine import cpu_model
 from stages.common import params_of, stage
-
-
-class RobotKind(str, enum.Enum):
-    sim = "sim"
-    ros2 = "ros2"
 
 
 class NavigateError(ValueError):

@@ -171,7 +171,7 @@ def test_evaluate_stage_chunks_side_by_side_give_the_episodes_of_one_process(art
     """The evaluate stage spreads its policies' chunks over processes: the episodes are those of
     one process running them in turn (tasks, goal images and each episode's draws are seeded)."""
     from minav_core.evaluate import PolicySpec
-    from stages.evaluate import run_policies
+    from minav_core.eval_runner import run_policies
 
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(tiny_params(evaluate={"max_steps": 6, "goals": 2, "starts": 2, "batch": 2})))

@@ -96,9 +96,12 @@ def test_fqe_scores_are_deterministic(corridor):
 def test_fqe_shared_out_over_processes_scores_as_one_process(corridor):
     """The stage shares the checkpoints out over the cores: every score and loss must be the one
     process's, bit for bit (each worker fits the same seeded anchor, then its share)."""
-    dirs = [d for _, d in fqe_select.checkpoint_dirs()]
-    one = fqe_select.score_all(corridor / "params.yaml", dirs, processes=1)
-    two = fqe_select.score_all(corridor / "params.yaml", dirs, processes=2)
+    from minav_core.checkpoint_set import checkpoint_dirs
+    from minav_core.eval_runner import score_all
+
+    dirs = [d for _, d in checkpoint_dirs()]
+    one = score_all(corridor / "params.yaml", dirs, processes=1)
+    two = score_all(corridor / "params.yaml", dirs, processes=2)
     assert len(set(one.scores)) == len(dirs)
     assert (two.scores, two.losses) == (one.scores, one.losses)
 
@@ -154,7 +157,7 @@ def test_missing_checkpoints_are_named(corridor, capsys):
 def test_an_unfinished_or_changed_checkpoint_set_is_refused(corridor, capsys, damage, expected):
     """A train run killed after some checkpoints left no marker: fqe-select (and evaluate's
     checkpoints directory) refuse the set instead of shipping the best of a part."""
-    from stages.evaluate import resolve_policy
+    from minav_core.checkpoint_set import resolve_policy
 
     root = corridor / "data/train/checkpoints"
     if damage == "unmark":

@@ -1,4 +1,4 @@
-"""stages.common.worker_pool: the workers die with the stage's process (a kill -9 of a stage must
+"""minav_core.workers.worker_pool: the workers die with the stage's process (a kill -9 of a stage must
 leave no worker running on, to write into a rerun's outputs)."""
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 STAGE = textwrap.dedent("""
     import sys, time
     from pathlib import Path
-    from stages.common import worker_pool
+    from minav_core.workers import worker_pool
     from tests.test_workers import record_pid_then_sleep
 
     with worker_pool(1) as pool:
