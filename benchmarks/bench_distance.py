@@ -55,8 +55,9 @@ def main() -> None:
     rates: dict[tuple[str, int], list[float]] = {r: [] for r in runs}
     for _ in range(args.rounds):
         for precision, width in runs:
+            train = TrainConfig(mode="image", reward="similarity", precision=precision)  # the distance stage's: image mode
             t0 = time.perf_counter()
-            fit_embedding(data, cfg.model_copy(update={"width": width}), TrainConfig(precision=precision))
+            fit_embedding(data, cfg.model_copy(update={"width": width}), train)
             rates[precision, width].append(args.steps / (time.perf_counter() - t0))
     print(describe_machine(), f"D={args.dim}, {args.frames} frames, batch {cfg.batch_size}, "
           f"k={cfg.dim}, {args.threads} thread(s), {args.rounds} rounds of {args.steps} steps")

@@ -23,7 +23,9 @@ class Section(BaseModel):
 
 # ---------------------------------------------------------------- simulator
 class WorldConfig(Section):
-    name: Literal["simple", "standard", "complex", "medium", "large", "custom"] = "standard"
+    """The simulated world (sim/maps.py, sim/world.py): its map, scale and textures."""
+
+    name: Literal["simple", "standard", "complex", "medium", "large", "custom"] = "standard"  # a built-in map, or custom_map
     custom_map: list[str] = Field(default_factory=list)  # rows when name == custom: '#' wall, '.' free, 'o' obstacle
     cell_size: float = Field(1.0, gt=0.1, le=10)  # metres per map cell
     wall_height: float = Field(2.0, gt=0.05, le=10)  # metres
@@ -42,6 +44,8 @@ class WorldConfig(Section):
 
 
 class CameraConfig(Section):
+    """The robot's egocentric RGB camera (the simulator's; a real robot's frames are fitted to it)."""
+
     width: int = Field(128, ge=16, le=2048)  # egocentric RGB camera, pixels
     height: int = Field(128, ge=16, le=2048)  # pixels
     fovy: float = Field(90.0, gt=10, lt=170)  # vertical field of view, degrees
@@ -49,6 +53,8 @@ class CameraConfig(Section):
 
 
 class RobotConfig(Section):
+    """The robot's velocity ranges, control and smoothing rates, and collision guard (sim and drivers alike)."""
+
     vx_max: float = Field(0.5, gt=0)  # surge speed at a_x = 1, m/s (a_x = -1 maps to 0)
     vy_max: float = Field(0.25, ge=0)  # sway speed at |a_y| = 1, m/s
     w_max: float = Field(1.0, gt=0)  # yaw rate at |a_z| = 1, rad/s
@@ -87,6 +93,8 @@ class OdometerConfig(Section):
 
 
 class ShardConfig(Section):
+    """One simulated exploration shard (the collect stage's foreach)."""
+
     name: str = Field(pattern=r"^[A-Za-z0-9_-]+$")  # shard id: data/traj/<name>.zarr
     seed: int = Field(ge=0)  # seeds noise and reset poses of this shard
     minutes: float = Field(gt=0, le=24 * 60)  # budget in robot-minutes at control_hz
@@ -96,9 +104,11 @@ NoiseKind = Literal["pink_uniform", "pink_gaussian", "white_uniform", "white_gau
 
 
 class CollectConfig(Section):
+    """Autonomous exploration: the shards to collect and the noise that drives the robot."""
+
     shards: list[ShardConfig] = Field(default_factory=list)  # one immutable trajectory store each (simulator)
     episode_steps: int = Field(300, ge=8)  # policy steps per episode before a reset
-    episode_start: Literal["random", "continue"] = "continue"  # simulator: later episodes drive on from where the last ended (a robot), or start at a random free pose
+    episode_start: Literal["random", "continue"] = "continue"  # continue: on from where the last episode ended; random: teleport
     noise: NoiseKind = "pink_uniform"  # exploration noise process
     beta: float = Field(1.0, ge=0, le=3)  # power-law exponent of coloured noise (1 = pink)
     ou_theta: float = Field(0.15, gt=0, le=1)  # Ornstein-Uhlenbeck mean reversion per step
@@ -115,20 +125,24 @@ class CollectConfig(Section):
 
 # ---------------------------------------------------------------- encode / goals
 class EncodeConfig(Section):
-    model: str = "random-cnn"  # hub id, local directory, or a built-in ("random-cnn", "thumbnail")
+    """The frozen frame encoder (encoders/): which model, which feature, at what input size."""
+
+    model: str = "minav_core/assets/sim_encoder"  # shipped ViT (the package's copy), hub id, folder, random-cnn or thumbnail
     revision: str | None = None  # hub revision for hub ids
     feature: Literal["cls", "mean", "grid"] = "cls"  # CLS token, mean patch token, or patch tokens pooled to grid x grid
-    grid: int = Field(4, ge=1, le=16)  # pooling grid for feature == grid
-    input_height: int = Field(112, ge=16)  # model input, a multiple of the patch size
-    input_width: int = Field(112, ge=16)
+    grid: int = Field(2, ge=1, le=16)  # pooling grid for feature == grid, cells per side
+    input_height: int = Field(128, ge=16)  # model input, pixels (a multiple of the patch size)
+    input_width: int = Field(128, ge=16)  # pixels (a multiple of the patch size)
     batch_size: int = Field(32, ge=1)  # frames per encoder pass
     ssd_crop: float = Field(0.5, gt=0, le=1)  # centre fraction of the patch grid used for SSD
-    device: Literal["auto", "cpu", "cuda"] = "auto"
-    precision: Literal["auto", "fp32", "bf16", "fp16"] = "auto"  # auto: bf16 on CUDA and CPUs with bf16 units (AMX, AVX512-BF16), else fp32
+    device: Literal["auto", "cpu", "cuda"] = "auto"  # auto: CUDA when torch sees a GPU, else the CPU
+    precision: Literal["auto", "fp32", "bf16", "fp16"] = "auto"  # auto: bf16 on CUDA (else fp16) and bf16-unit CPUs, else fp32
     seed: int = Field(0, ge=0)  # seeds built-in random encoders
 
 
 class GoalsConfig(Section):
+    """filter_goals: the valid goal set (SSD filter) and the similarity thresholds of reward and success."""
+
     ssd_threshold: float | None = None  # absolute SSD threshold (the paper: 0.02 for DINOv3)
     ssd_quantile: float | None = Field(0.1, ge=0, lt=1)  # or: reject this lowest fraction of SSD
     center: bool = True  # subtract the dataset-mean embedding before cosine similarity
@@ -152,47 +166,58 @@ class GoalsConfig(Section):
 
 # ---------------------------------------------------------------- train
 class TrainConfig(Section):
-    mode: Literal["image", "state", "map"] = "image"  # image: embeddings (the paper); map: pose-graph map poses, localized at run time; state: ground-truth poses (diagnostic, simulation only)
-    reward: Literal["similarity", "ground_truth", "map"] = "similarity"  # ground_truth: true pose within distance/heading (diagnostic); map: map pose within them
-    history: int = Field(4, ge=1, le=16)  # stacked frames per state
-    reward_history: int = Field(4, ge=1, le=16)  # the similarity reward and success proxy average the newest min(this, history) frames
+    """Goal-conditioned TD3+BC with hindsight relabelling (td3bc.py, relabel.py) and the run-time choice (choice.py).
+
+    mode: map trains on pose-graph map poses (the robot is localized on the map at run time), with
+    reward map (the map pose within gt_distance / gt_heading_deg of the goal's); image on frame
+    embeddings (the paper), with reward similarity; state on ground-truth poses, with reward
+    ground_truth (a diagnostic, simulation only). The run-time choice: the critic scores the actor's
+    action and `candidates` random ones; of those it expects to arrive within choice_tie_steps steps
+    of the best (value >= gamma^k x the best), the fastest forward, or toward the goal
+    (choice_tie_break; auto: toward the goal where the state is a pose, map and state modes).
+    """
+
+    mode: Literal["image", "state", "map"] = "map"  # map: localized map poses; image: embeddings (paper); state: true poses (sim)
+    reward: Literal["similarity", "ground_truth", "map"] = "map"  # map (mode map) | similarity (mode image) | ground_truth
+    history: int = Field(8, ge=1, le=16)  # stacked frames per state (8: 4 s at 2 Hz)
+    reward_history: int = Field(4, ge=1, le=16)  # similarity reward/success proxy: mean over the newest min(this, history) frames
     steps: int = Field(10000, ge=1)  # gradient steps
-    batch_size: int = Field(256, ge=2)
+    batch_size: int = Field(256, ge=2)  # relabelled transitions per gradient step
     save_every: int = Field(1000, ge=1)  # checkpoint period, steps
-    hidden: int = Field(256, ge=8)  # MLP width
+    hidden: int = Field(256, ge=8)  # MLP width, units
     layers: int = Field(3, ge=1, le=8)  # hidden layers per MLP
     projector: int = Field(0, ge=0)  # width of the shared per-frame projector (0 = none)
     layer_norm: bool = True  # LayerNorm in the MLPs
-    lr_actor: float = Field(3e-4, gt=0)
-    lr_critic: float = Field(3e-4, gt=0)
+    lr_actor: float = Field(3e-4, gt=0)  # AdamW learning rate of the actor
+    lr_critic: float = Field(3e-4, gt=0)  # AdamW learning rate of the critics
     lr_decay: bool = False  # cosine-decay both learning rates to 10% over training
     grad_clip: float = Field(10.0, ge=0)  # gradient-norm clip (0 = off)
     weight_decay: float = Field(0.0, ge=0)  # AdamW decoupled weight decay
     log_every: int = Field(50, ge=1)  # steps between logged curve points (and NaN/Inf checks)
-    threads: int = Field(1, ge=0)  # CPU threads (0 = torch default); 1: small GEMMs gain little, and spin-waits collapse on shared cores
-    gamma: float = Field(0.99, gt=0, lt=1)
-    n_step: int = Field(1, ge=1, le=32)  # TD over n recorded steps (reward: first arrival, discounted; bootstrap gamma^n)
+    threads: int = Field(1, ge=0)  # torch CPU threads (0: torch's default); 1: small GEMMs gain little, spin-waits collapse
+    gamma: float = Field(0.99, gt=0, lt=1)  # discount per policy step
+    n_step: int = Field(4, ge=1, le=32)  # TD over n recorded steps (reward: first arrival, discounted; bootstrap gamma^n)
     tau: float = Field(0.02, gt=0, le=1)  # Polyak rate of target networks
-    policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std
-    noise_clip: float = Field(0.5, ge=0)
+    policy_noise: float = Field(0.2, ge=0)  # target policy smoothing noise std, in action units ([-1, 1])
+    noise_clip: float = Field(0.5, ge=0)  # ... clipped to +- this, action units
     policy_freq: int = Field(2, ge=1)  # actor and target update every this many critic steps
     critics: int = Field(2, ge=2, le=16)  # Q networks in the fused ensemble: targets and the choice take their minimum (TD3: 2)
     actor_loss: Literal["raw", "normalized"] = "raw"  # raw: -Q + lambda*BC (paper); normalized: -alpha*Q/mean|Q| + BC (TD3+BC)
     bc_lambda: float = Field(0.001, ge=0)  # paper's BC weight in the raw form
     alpha: float = Field(2.5, ge=0)  # TD3+BC alpha in the normalized form
     actor_last_init: float = Field(1e-3, gt=0)  # uniform init scale of the actor's last layer
-    candidates: int = Field(256, ge=0)  # run-time choice: the critic picks among the actor's action and this many random ones (0 = the actor alone, the paper's policy)
-    choice_tie_steps: float = Field(1.0, ge=0, le=10)  # run-time choice: of the candidates the critic expects to arrive within this many steps of the best (value >= gamma^k x the best), the fastest (0: the plain argmax) ...
-    choice_tie_break: Literal["auto", "forward", "toward_goal"] = "auto"  # ... forward, or toward the goal (pose states: map and state modes); auto: toward the goal where the state is a pose
+    candidates: int = Field(256, ge=0)  # the critic chooses among the actor's action and this many random ones (0: the actor)
+    choice_tie_steps: float = Field(1.0, ge=0, le=10)  # ties: candidates valued >= gamma^this x the best (0: plain argmax), steps
+    choice_tie_break: Literal["auto", "forward", "toward_goal"] = "auto"  # ties: the fastest forward | toward the goal | auto
     geom_p: float = Field(0.99, gt=0, lt=1)  # geometric future offset: P(K=k) = p^(k-1)(1-p)
     critic_future: float = Field(0.5, ge=0, le=1)  # critic goals: share from the future of the same episode
     critic_uniform: float = Field(0.5, ge=0, le=1)  # critic goals: share uniform from the valid goal set
     critic_current: float = Field(0.0, ge=0, le=1)  # critic goals: share equal to the current frame
     gt_distance: float = Field(0.5, gt=0)  # ground-truth reward: within this distance, metres
     gt_heading_deg: float = Field(45.0, gt=0, le=180)  # and this heading error, degrees
-    device: Literal["auto", "cpu", "cuda"] = "auto"
-    precision: Literal["auto", "fp32", "bf16"] = "auto"
-    seed: int = Field(0, ge=0)
+    device: Literal["auto", "cpu", "cuda"] = "auto"  # auto: CUDA when torch sees a GPU, else the CPU
+    precision: Literal["auto", "fp32", "bf16"] = "auto"  # auto: bf16 where native (CUDA, bf16-unit CPUs), else fp32
+    seed: int = Field(0, ge=0)  # seeds initialisation and the sampled batches
 
     @model_validator(mode="after")
     def _mixture(self) -> "TrainConfig":
@@ -224,13 +249,13 @@ class DistanceConfig(Section):
 
     dim: int = Field(32, ge=0)  # k: embedded size per frame (0 = off: train on the encoder's features)
     steps: int = Field(40000, ge=1)  # expectile-TD steps
-    width: int = Field(256, ge=8)  # MLP width
-    batch_size: int = Field(256, ge=2)
+    width: int = Field(256, ge=8)  # MLP width, units
+    batch_size: int = Field(256, ge=2)  # (frame, goal) pairs per step
     lr: float = Field(3e-4, gt=0)  # Adam learning rate
     tau: float = Field(0.005, gt=0, le=1)  # Polyak rate of the target embedding per step
     expectile: float = Field(0.95, gt=0.5, lt=1)  # > 0.5: values follow the best recorded futures
     gamma: float = Field(0.99, gt=0, lt=1)  # discount, and p of the geometric future goals
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0)  # seeds initialisation and the sampled batches
 
 
 class MapConfig(Section):
@@ -249,19 +274,19 @@ class MapConfig(Section):
     gate: float = Field(1.0, gt=0)  # localizer: metres from the odometry prediction a correction may lie
     gain: float = Field(0.5, gt=0, le=1)  # localizer: share of the difference corrected per step
     max_misses: int = Field(4, ge=1)  # localizer: steps without a correction before restarting from retrieval
-    goal_candidates: int = Field(10, ge=1)  # goal images: most similar recorded frames re-ranked by embedding + thumbnail cosine (1: the most similar)
+    goal_candidates: int = Field(10, ge=1)  # goal images: most similar frames re-ranked by embedding + thumbnail (1: the top one)
     goal_thumbnail_weight: float = Field(1.0, ge=0)  # goal images: the thumbnail cosine's weight beside the embedding's
-    goal_average_radius: float = Field(1.0, ge=0)  # goal images: average the candidates this close (metres) to the best one (0: its pose alone)
+    goal_average_radius: float = Field(1.0, ge=0)  # goal images: average candidates this near the best, metres (0: best alone)
     goal_average_temperature: float = Field(0.05, gt=0)  # goal images: ... weighted by softmax(score / this)
     thumbnail_size: int = Field(8, ge=1, le=64)  # map: pixels per side of the recorded frames' thumbnails (thumbnails.py)
-    lookahead: float = Field(1.0, ge=0)  # waypoints: metres along the map's path to the goal at which the policy is given its next goal (0: the goal itself)
+    lookahead: float = Field(1.0, ge=0)  # waypoints: the policy's goal lies this far along the map's path, m (0: the goal)
     link: float = Field(0.3, gt=0)  # waypoints: map frames this close (metres) are joined in the path graph
 
 
 class ArrivalConfig(Section):
     """How a shipped policy decides it has arrived (arrival.py), from what it knows at run time."""
 
-    rule: Literal["map", "similarity", "map_and_similarity"] = "map"  # map: its pose on the map near the goal image's place; similarity: the paper's proxy
+    rule: Literal["map", "similarity", "map_and_similarity"] = "map"  # map: map pose near the goal's place; similarity: paper's
     distance: float = Field(0.5, gt=0)  # map rules: metres between the robot's map pose and the goal image's
     heading_deg: float = Field(45.0, gt=0, le=180)  # map rules: heading difference, degrees
 
@@ -275,6 +300,9 @@ class PursuitConfig(Section):
 
 
 class FQEConfig(Section):
+    """fqe-select: fitted Q evaluation of every checkpoint (fqe.py), the best shipped. The fits' goals
+    mix the geometric future and uniform goals (future_goals); the score's goals are uniform."""
+
     steps: int = Field(1000, ge=1)  # FQE gradient steps per checkpoint, each from a copy of the anchor
     anchor_steps: int = Field(2000, ge=0)  # steps of the shared anchor fit to the mixture of all checkpoints
     batch_size: int = Field(128, ge=2)  # transitions per FQE step and member
@@ -282,19 +310,25 @@ class FQEConfig(Section):
     layers: int = Field(2, ge=1, le=8)  # FQE critic hidden layers
     lr: float = Field(1e-3, gt=0)  # Adam learning rate of the FQE critic
     tau: float = Field(0.3, gt=0, le=1)  # Polyak rate of the FQE target (fast: values must propagate in few steps)
-    members: int = Field(16, ge=1, le=32)  # independent FQE fits side by side (own init, batches, target); the score averages them
+    members: int = Field(16, ge=1, le=32)  # independent FQE fits side by side (own init, batches, target), scores averaged
     start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
     eval_goals: int = Field(64, ge=1)  # scored goals: drawn uniformly from the valid goal set
-    future_goals: float = Field(0.5, ge=0, le=1)  # share of fitting goals from the transition's geometric future (train.geom_p), the rest uniform over G; the score's goals stay uniform
+    future_goals: float = Field(0.5, ge=0, le=1)  # share of fitting goals from the geometric future (train.geom_p), rest uniform
     measure_sr: bool = False  # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
     sr_task_sets: int = Field(1, ge=1, le=10)  # measure_sr: task sets per checkpoint, set k drawn with evaluate.seed + 1000 k
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0)  # seeds the FQE fits, start states and goals
 
 
 class EvalConfig(Section):
+    """evaluate: the task sets in simulation and the ground truth the policies are judged by (evaluate.py).
+
+    max_steps auto: the paper's 40 / 60 / 80 steps in simple / standard / complex, in other worlds
+    twice the longest task at full speed.
+    """
+
     goals: int = Field(40, ge=1)  # goal poses (40 x 5 starts: 200 episodes, standard error about 3 points at 20%)
     starts: int = Field(5, ge=1)  # random start poses per goal
-    max_steps: int | Literal["auto"] = "auto"  # policy steps per episode (auto: the paper's 40 / 60 / 80 in simple / standard / complex, else 2x the longest task at full speed)
+    max_steps: int | Literal["auto"] = "auto"  # policy steps per episode (auto: per world, as above)
     compare_steps: int = Field(80, ge=0)  # the same episodes also scored at this step limit (0: not)
     min_start_distance: float = Field(1.0, ge=0)  # metres between start and goal
     goal_clearance: float = Field(0.35, ge=0)  # goal poses this far from walls and obstacles, metres (starts: robot.radius)
@@ -316,11 +350,15 @@ class EvalConfig(Section):
 
 # ---------------------------------------------------------------- real robots: import recorded logs
 class IngestShard(Section):
+    """One recorded real-robot log imported as a trajectory shard (the ingest stage's foreach)."""
+
     name: str = Field(pattern=r"^[A-Za-z0-9_-]+$")  # shard id: data/traj/<name>.zarr
     source: str = Field(min_length=1)  # ROS 2 bag directory, ROS 1 .bag file, or a folder of frames + commands CSV
 
 
 class IngestConfig(Section):
+    """Importing recorded real-robot logs (importers/): topics, time matching, episode cuts, frame fit."""
+
     shards: list[IngestShard] = Field(default_factory=list)  # recorded datasets to import (the ingest stage's foreach)
     image_topic: str = "/camera/image_raw"  # bag topic of sensor_msgs/Image or sensor_msgs/CompressedImage
     command_topic: str = "/cmd_vel"  # bag topic of geometry_msgs/Twist (or TwistStamped) velocity commands
@@ -340,6 +378,8 @@ class IngestConfig(Section):
 
 
 class Ros2Config(Section):
+    """Live ROS 2 topics of collect-robot and navigate --robot ros2 (drivers/ros2.py)."""
+
     image_topic: str = "/camera/image_raw"  # live camera topic the driver subscribes to
     image_type: Literal["raw", "compressed"] = "raw"  # sensor_msgs/Image or sensor_msgs/CompressedImage
     command_topic: str = "/cmd_vel"  # geometry_msgs/Twist published at robot.smooth_hz
@@ -351,6 +391,8 @@ class Ros2Config(Section):
 
 
 class Params(Section):
+    """The whole params.yaml: one section per stage (collect is required: it lists the shards)."""
+
     world: WorldConfig = WorldConfig()
     camera: CameraConfig = CameraConfig()
     robot: RobotConfig = RobotConfig()

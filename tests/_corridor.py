@@ -21,6 +21,10 @@ STEP = 0.04  # corridor units per step at |a_0| = 1
 METRES = 5.0  # corridor length in metres (pose x)
 CENTRES = np.linspace(0, 1, 16)
 WIDTH = 0.1
+# The train settings the corridor tests are written for: image features and the similarity
+# reward (the corridor has no map), 4-frame states and one-step TD. The shipped defaults
+# (TrainConfig()) are map mode, 8 frames and 4-step TD; a test's `train` overrides these.
+TRAIN = {"mode": "image", "reward": "similarity", "history": 4, "n_step": 1}
 
 
 def features(x: np.ndarray) -> np.ndarray:
@@ -62,7 +66,7 @@ def write_corridor(root: Path, shards: dict[str, int], length: int = 100, seed: 
     (root / "data/goals/stats.json").write_text(json.dumps(
         {"reward_threshold": reward_threshold, "success_threshold": reward_threshold, "encoder": {"id": "corridor-bumps"}}))
     params = {"collect": {"shards": [{"name": n, "seed": i, "minutes": 1} for i, n in enumerate(shards)]},
-              "train": train or {}, "distance": distance or {}}
+              "train": TRAIN | (train or {}), "distance": distance or {}}
     path = root / "params.yaml"
     path.write_text(yaml.safe_dump(params))
     return path

@@ -209,7 +209,8 @@ def test_train_config_candidates_default_and_range():
         TrainConfig(candidates=-1)
     with pytest.raises(ValueError):
         TrainConfig(choice_tie_steps=-0.5)
-    assert TrainConfig(mode="map", reward="map").choice_toward_goal and not TrainConfig().choice_toward_goal
+    image = dict(mode="image", reward="similarity")
+    assert TrainConfig(mode="map", reward="map").choice_toward_goal and not TrainConfig(**image).choice_toward_goal
     assert not TrainConfig(mode="map", reward="map", choice_tie_break="forward").choice_toward_goal
     with pytest.raises(ValueError, match="choice_tie_break=toward_goal needs a pose state"):
-        TrainConfig(choice_tie_break="toward_goal")
+        TrainConfig(**image, choice_tie_break="toward_goal")

@@ -57,3 +57,105 @@ def test_missing_and_malformed_files(tmp_path):
     with pytest.raises(ParamsError, match="not valid YAML at line 2, column 1: expected ',' or ']'") as info:
         load_params(bad)
     assert "from line 1, column 8" in str(info.value) and "\n" not in str(info.value)
+
+
+# ---------------------------------------------------------------- one source for defaults
+# What a model's default may differ in from the shipped params file, and why. Nothing else may:
+# `TrainConfig()` in a test is the trainer that ships.
+NOT_A_DEFAULT = {
+    ("collect", "shards"): "the data to collect, not a setting: a CollectConfig built in code names its own shards",
+}
+PARAMS_FILES = [("params.yaml", "minav_core.config", "Params"),
+                ("pretrain/params.yaml", "minav_core.pretrain.config", "PretrainParams")]
+
+
+def _sections(model) -> dict[str, type]:
+    """The model's fields that are sections themselves (nested models), by name."""
+    from minav_core.config import Section
+
+    return {name: f.annotation for name, f in model.model_fields.items()
+            if isinstance(f.annotation, type) and issubclass(f.annotation, Section)}
+
+
+def _default_differences(model, raw: dict, shipped, where: str) -> list[str]:
+    """'key: default X, params Y' for every key of `raw` whose model default differs from the
+    shipped (validated) value; nested sections recursively."""
+    found = []
+    for key in raw:
+        path = f"{where}.{key}".lstrip(".")
+        if key in _sections(model):
+            found += _default_differences(_sections(model)[key], raw[key] or {}, getattr(shipped, key), path)
+        elif tuple(path.split(".")) not in NOT_A_DEFAULT and getattr(model(), key) != getattr(shipped, key):
+            found.append(f"{path}: {model.__name__} default {getattr(model(), key)!r}, params file {getattr(shipped, key)!r}")
+    return found
+
+
+def _missing_keys(model, raw: dict, where: str) -> list[str]:
+    """Every field of the model (sections recursively) that the params file does not set."""
+    found = [f"{where}.{name}".lstrip(".") for name in model.model_fields if name not in raw]
+    for name, section in _sections(model).items():
+        if name in raw:
+            found += _missing_keys(section, raw[name] or {}, f"{where}.{name}")
+    return found
+
+
+@pytest.mark.parametrize("params_file, module, model", PARAMS_FILES)
+def test_model_defaults_are_the_shipped_params(params_file, module, model):
+    """Every config model's default equals the shipped params file's value (change both together:
+    the file is what the pipeline runs, the default what code and tests build without it)."""
+    import importlib
+
+    from minav_core.config import load_model
+
+    cls = getattr(importlib.import_module(module), model)
+    raw = yaml.safe_load((ROOT / params_file).read_text())
+    shipped = load_model(ROOT / params_file, cls, params_file)
+    for section in _sections(cls):
+        assert section in raw, f"{params_file} has no {section} section"
+    assert _default_differences(cls, raw, shipped, "") == []
+
+
+@pytest.mark.parametrize("params_file, module, model", PARAMS_FILES)
+def test_the_shipped_params_set_every_field(params_file, module, model):
+    """A newcomer reads every setting, with its value, in the params file."""
+    import importlib
+
+    cls = getattr(importlib.import_module(module), model)
+    assert _missing_keys(cls, yaml.safe_load((ROOT / params_file).read_text()), "") == []
+
+
+def test_the_checks_see_a_changed_default_and_a_missing_key():
+    from minav_core import config
+
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    shipped = load_params(ROOT / "params.yaml")
+    changed = raw | {"train": raw["train"] | {"history": 3}, "pursuit": raw["pursuit"] | {"speed": 0.5}}
+    found = _default_differences(config.Params, changed, config.Params.model_validate(changed), "")
+    assert found == ["train.history: TrainConfig default 8, params file 3",
+                     "pursuit.speed: PursuitConfig default 1.0, params file 0.5"]
+    del raw["arrival"]["heading_deg"]
+    assert _missing_keys(config.Params, raw, "") == ["arrival.heading_deg"]
+    assert _default_differences(config.Params, yaml.safe_load((ROOT / "params.yaml").read_text()), shipped, "") == []
+
+
+@pytest.mark.parametrize("source", ["minav_core/config.py", "minav_core/pretrain/config.py"])
+def test_every_field_has_a_one_line_description(source):
+    """Each setting (a field that is not a section) carries its description, unit and meaning in a
+    trailing comment on its line; each section class has a docstring."""
+    import ast
+    import io
+    import tokenize
+
+    text = (ROOT / source).read_text()
+    commented = {t.start[0] for t in tokenize.generate_tokens(io.StringIO(text).readline) if t.type == tokenize.COMMENT}
+    bare, undocumented = [], []
+    for cls in ast.parse(text).body:
+        if not (isinstance(cls, ast.ClassDef) and any(getattr(b, "id", "") == "Section" for b in cls.bases)):
+            continue
+        if ast.get_docstring(cls) is None:
+            undocumented.append(cls.name)
+        for st in cls.body:
+            is_section = isinstance(st, ast.AnnAssign) and getattr(st.annotation, "id", "").endswith(("Config", "Params"))
+            if isinstance(st, ast.AnnAssign) and not is_section and st.end_lineno not in commented:
+                bare.append(f"{cls.name}.{st.target.id} (line {st.lineno})")
+    assert bare == [] and undocumented == []

@@ -12,10 +12,10 @@ from minav_core.distance import (EmbeddingError, distance_spearman, embed_featur
                                  save_embedding)
 from minav_core.policy import Actor, ActorSpec, FrameEmbedding, split_embedding, with_embedding
 from minav_core.relabel import HindsightSampler
-from tests._corridor import write_corridor
+from tests._corridor import TRAIN as CORRIDOR_TRAIN, write_corridor
 
 SMALL = DistanceConfig(dim=4, steps=1500, width=64, batch_size=128)
-TRAIN = TrainConfig(precision="fp32")
+TRAIN = TrainConfig(**CORRIDOR_TRAIN, precision="fp32")  # the corridor's image features and similarity reward
 
 
 @pytest.fixture(scope="module")

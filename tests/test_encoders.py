@@ -87,7 +87,7 @@ def test_token_layout_gives_the_patch_grid(index):
 def test_ssd_low_for_a_wall_high_for_a_textured_scene(model, tiny_dinov3_dir):
     name = str(tiny_dinov3_dir) if model == "tiny-dinov3" else model
     feature = "cls" if model == "tiny-dinov3" else "grid"
-    enc = load_encoder(EncodeConfig(model=name, feature=feature, input_height=64, input_width=64,
+    enc = load_encoder(EncodeConfig(model=name, feature=feature, grid=4, input_height=64, input_width=64,
                                     precision="fp32", device="cpu"))
     wall, scene = _wall_and_scene()
     wall_ssd, scene_ssd = enc.encode(wall)[1], enc.encode(scene)[1]
@@ -104,7 +104,7 @@ def test_spatial_std_uses_only_the_centre_crop():
 @pytest.mark.parametrize("model, feature", [("random-cnn", "grid"), ("random-cnn", "mean"), ("thumbnail", "grid")])
 @pytest.mark.parametrize("precision", ["fp32", "bf16"])
 def test_builtin_embeddings_are_unit_norm_and_seeded(model, feature, precision):
-    cfg = EncodeConfig(model=model, feature=feature, input_height=32, input_width=48, precision=precision,
+    cfg = EncodeConfig(model=model, feature=feature, grid=4, input_height=32, input_width=48, precision=precision,
                        device="cpu", seed=3)
     frames = _frames(5)
     emb, _ = load_encoder(cfg).encode(frames)
@@ -158,7 +158,7 @@ def test_bad_input_size_and_feature_are_clear_errors(tiny_dinov3_dir):
         load_encoder(EncodeConfig(model=str(tiny_dinov3_dir), input_height=36, input_width=32, device="cpu"))
     with pytest.raises(EncoderError, match="encode.feature"):
         load_encoder(EncodeConfig(model="random-cnn", feature="cls", device="cpu"))
-    enc = load_encoder(EncodeConfig(model="thumbnail", feature="grid", input_height=32, input_width=32, device="cpu"))
+    enc = load_encoder(EncodeConfig(model="thumbnail", feature="grid", grid=4, input_height=32, input_width=32, device="cpu"))
     with pytest.raises(ValueError, match=r"uint8 frames \[B,H,W,3\]"):
         enc.encode(np.zeros((2, 32, 32, 3), np.float32))
 
@@ -171,7 +171,7 @@ def test_auto_precision_follows_the_cpu():
 # ---------------------------------------------------------------- the encode stage
 def _write_params(root, shards, **encode):
     params = {"collect": {"shards": [{"name": s, "seed": i, "minutes": 1} for i, s in enumerate(shards)]},
-              "encode": {"model": "random-cnn", "feature": "grid", "input_height": 32, "input_width": 32,
+              "encode": {"model": "random-cnn", "feature": "grid", "grid": 4, "input_height": 32, "input_width": 32,
                          "batch_size": 24, "device": "cpu", **encode}}  # batches straddle the 16-frame chunks
     (root / "params.yaml").write_text(yaml.safe_dump(params))
 
@@ -195,7 +195,7 @@ def test_encode_stage_writes_the_shard_and_adding_a_shard_encodes_only_it(tmp_pa
     assert a.embeddings.shape == (40, 2048) and a.attrs["id"] == "random-cnn" and a.attrs["n_frames"] == 40
     assert a.attrs["shard"] == "a" and a.attrs["encoder"]["input_height"] == 32
     np.testing.assert_allclose(np.linalg.norm(a.embeddings.astype(np.float32), axis=1), 1.0, atol=2e-3)
-    direct, ssd = load_encoder(EncodeConfig(model="random-cnn", feature="grid", input_height=32, input_width=32,
+    direct, ssd = load_encoder(EncodeConfig(model="random-cnn", feature="grid", grid=4, input_height=32, input_width=32,
                                             device="cpu")).encode(frames)
     np.testing.assert_allclose(a.embeddings, direct.astype(np.float16))
     np.testing.assert_allclose(a.ssd, ssd)

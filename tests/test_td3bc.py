@@ -20,7 +20,7 @@ from minav_core import td3bc
 from minav_core.td3bc import TD3BC, TrainingDiverged, TwinCritic, lr_factor, resolve_bf16, train_loop
 from tests._corridor import corridor_x, features, write_corridor
 
-SMALL = dict(hidden=32, layers=2, batch_size=64, precision="fp32")
+SMALL = dict(hidden=32, layers=2, batch_size=64, history=4, precision="fp32")  # 4-frame states: obs of 4 x 6 + 6
 
 
 def test_auto_precision_takes_bf16_only_on_bf16_units(monkeypatch):

@@ -12,8 +12,10 @@ from minav_core.pretrain.worlds import HELDOUT_SEEDS, PRETRAIN_SEEDS
 
 
 class WorldsConfig(Section):
+    """The procedural worlds explored for pretraining (worlds.py), never a pipeline world."""
+
     first_seed: int = Field(PRETRAIN_SEEDS.start, ge=PRETRAIN_SEEDS.start, lt=PRETRAIN_SEEDS.stop)  # first procedural world seed
-    count: int = Field(64, ge=1, le=10_000)  # procedural worlds explored: seeds first_seed .. first_seed + count - 1
+    count: int = Field(256, ge=1, le=10_000)  # procedural worlds explored: seeds first_seed .. first_seed + count - 1
 
     @model_validator(mode="after")
     def _inside_range(self) -> "WorldsConfig":
@@ -28,13 +30,17 @@ class WorldsConfig(Section):
 
 
 class ExploreConfig(Section):
-    steps_per_world: int = Field(480, ge=8)  # policy steps recorded in each world (at robot.control_hz)
-    episode_steps: int = Field(120, ge=8)  # steps per episode, then a reset to a random free pose
+    """Pink-noise exploration in each pretraining world (explore.py)."""
+
+    steps_per_world: int = Field(256, ge=8)  # policy steps recorded in each world (at robot.control_hz)
+    episode_steps: int = Field(64, ge=8)  # steps per episode, then a reset to a random free pose
     noise: Literal["pink_uniform", "pink_gaussian", "white_uniform", "white_gaussian", "ou"] = "pink_uniform"  # exploration noise
     frame_chunk: int = Field(256, ge=1)  # frames per Zarr chunk
 
 
 class ModelConfig(Section):
+    """The small DINOv3 ViT trained from scratch (transformers' DINOv3ViTModel)."""
+
     patch_size: int = Field(16, ge=4)  # ViT patch side, pixels
     hidden_size: int = Field(192, ge=16)  # token width (= feature dimension of cls / mean)
     layers: int = Field(4, ge=1, le=24)  # transformer blocks
@@ -53,6 +59,8 @@ class ModelConfig(Section):
 
 
 class AugmentConfig(Section):
+    """Augmentation of the training frames (augment.py): a random resized crop and lighting changes."""
+
     crop_scale: float = Field(0.7, gt=0, le=1)  # random resized crop keeps at least this area fraction
     brightness: float = Field(0.4, ge=0, lt=1)  # brightness factor drawn from 1 +- this (lighting)
     contrast: float = Field(0.3, ge=0, lt=1)  # contrast factor drawn from 1 +- this
@@ -60,18 +68,20 @@ class AugmentConfig(Section):
 
 
 class TrainConfig(Section):
-    steps: int = Field(600, ge=1)  # optimizer steps
+    """Contrastive (InfoNCE) training on temporally close pairs (train.py, objective.py)."""
+
+    steps: int = Field(2400, ge=1)  # optimizer steps
     pairs: int = Field(64, ge=2)  # (anchor, positive) pairs per step: 2 x pairs images
-    worlds_per_batch: int = Field(8, ge=1)  # pairs are drawn from this many worlds (hard same-world negatives)
-    positive_steps: int = Field(4, ge=1)  # a positive lies 1..positive_steps policy steps from its anchor
+    worlds_per_batch: int = Field(2, ge=1)  # pairs are drawn from this many worlds (hard same-world negatives)
+    positive_steps: int = Field(3, ge=1)  # a positive lies 1..positive_steps policy steps from its anchor
     temperature: float = Field(0.1, gt=0, le=1)  # InfoNCE softmax temperature
-    motion_pairs: int = Field(0, ge=0)  # (t, t+1) pairs per step for the inverse-dynamics objective (0 = off): 2 x motion_pairs more images
+    motion_pairs: int = Field(0, ge=0)  # (t, t+1) pairs per step, inverse-dynamics objective (0: off): 2 x this more images
     motion_weight: float = Field(1.0, ge=0)  # weight of the inverse-dynamics loss (1 - R^2 of the action) beside InfoNCE
-    lr: float = Field(5e-4, gt=0)  # peak AdamW learning rate
+    lr: float = Field(1e-3, gt=0)  # peak AdamW learning rate
     weight_decay: float = Field(0.05, ge=0)  # AdamW decoupled weight decay
     warmup: float = Field(0.05, ge=0, lt=1)  # linear warm-up fraction, then cosine decay to 0
     grad_clip: float = Field(1.0, ge=0)  # gradient-norm clip (0 = off)
-    precision: Literal["auto", "fp32", "bf16"] = "auto"  # auto: bf16 autocast on bf16-capable CPUs
+    precision: Literal["auto", "fp32", "bf16"] = "fp32"  # auto: bf16 autocast on bf16-capable CPUs (measured slower under load)
     threads: int = Field(2, ge=1)  # torch CPU threads
     log_every: int = Field(25, ge=1)  # steps between logged loss points
     seed: int = Field(0, ge=0)  # seeds initialisation, batches and augmentation
@@ -79,7 +89,9 @@ class TrainConfig(Section):
 
 
 class HeldoutConfig(Section):
-    seeds: list[int] = Field(default_factory=lambda: [HELDOUT_SEEDS.start, HELDOUT_SEEDS.start + 1])  # procedural held-out worlds, in [2e6, 3e6)
+    """Measuring the encoder (heldout.py): the built-in worlds and procedural worlds it never trained on."""
+
+    seeds: list[int] = Field(default_factory=lambda: [HELDOUT_SEEDS.start, HELDOUT_SEEDS.start + 1])  # held-out worlds
     n_db: int = Field(600, ge=2)  # database views per world (uniform free poses and headings)
     n_query: int = Field(200, ge=1)  # perturbed query views per world
     offset: float = Field(0.25, ge=0)  # query perturbation: at most this many metres ...
@@ -101,6 +113,8 @@ class HeldoutConfig(Section):
 
 
 class PretrainParams(Section):
+    """The whole pretrain/params.yaml."""
+
     worlds: WorldsConfig = WorldsConfig()
     camera: CameraConfig = CameraConfig()
     robot: RobotConfig = RobotConfig()
