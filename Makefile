@@ -1,4 +1,4 @@
-# Two set-up commands: `make repro` (install + dvc repro on the defaults), `make test`.
+# Two set-up commands: `make repro` (install + dvc repro on the defaults), `make test` (ruff, then pytest).
 # A robot needs only the base install: pip install . (docs/shipping.md).
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV   := .venv
@@ -25,6 +25,7 @@ repro: install
 	$(BIN)/dvc repro
 
 test: install
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
 clean:

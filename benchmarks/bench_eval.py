@@ -4,7 +4,7 @@
     python benchmarks/bench_eval.py --part fqe    # FQE over all checkpoints vs training time
     python benchmarks/bench_eval.py --part stage --goals 4 --rounds 3   # the stage's policies: in turn vs side by side
     python benchmarks/bench_eval.py --part fqe-stage --rounds 3           # fqe-select's FQE: in one process vs shared out
-    python benchmarks/bench_eval.py --part choice --threads 1             # the critic's choice: one pass vs passes of candidate rows
+    python benchmarks/bench_eval.py --part choice --threads 1             # the critic's choice: one pass vs passes of rows
     python benchmarks/bench_eval.py               # eval and fqe
 
 Run from a repository root whose data/ holds the offline data (after `dvc repro

@@ -86,7 +86,8 @@ def main() -> None:
         stop.set()
         if worker:
             worker.join()
-    print(describe_machine(), f"D={args.dim} -> {args.obs_dim}, history {cfg.history}, {cfg.layers}x{cfg.hidden}, batch {cfg.batch_size}, "
+    print(describe_machine(), f"D={args.dim} -> {args.obs_dim}, history {cfg.history}, {cfg.layers}x{cfg.hidden}, "
+          f"batch {cfg.batch_size}, "
           f"1 thread, {args.rounds} rounds of {args.steps} steps" + (", the other core busy" if args.beside else ""))
     medians = {name: statistics.median(v) for name, v in rates.items()}
     for name, m in medians.items():

@@ -181,7 +181,8 @@ def main() -> None:
     print(f"peak matmul ({2048}^3 GEMM): " + ", ".join(f"{p} {v / 1e9:.0f} GFLOP/s" for p, v in peaks.items()))
     if d3_error:
         print(f"d3rlpy: not measured ({d3_error})")
-    header = f"{'LayerNorm':>9} {'prec':>5} {'ours st/s':>10} {'d3rlpy st/s':>12} {'ours/d3rlpy':>12} {'GFLOP/step':>11} {'GFLOP/s':>8} {'roofline':>9}"
+    header = (f"{'LayerNorm':>9} {'prec':>5} {'ours st/s':>10} {'d3rlpy st/s':>12} {'ours/d3rlpy':>12} "
+              f"{'GFLOP/step':>11} {'GFLOP/s':>8} {'roofline':>9}")
     print(header)
     results = []
     for ln in norms:
@@ -192,7 +193,8 @@ def main() -> None:
             frac = fl * ours / peaks[prec]
             d3s = f"{d3:12.2f}" if d3 else f"{'-':>12}"
             ratio = f"{ours / d3:12.2f}" if d3 else f"{'-':>12}"
-            print(f"{'on' if ln else 'off':>9} {prec:>5} {ours:10.2f} {d3s} {ratio} {fl / 1e9:11.2f} {fl * ours / 1e9:8.0f} {frac:9.0%}")
+            print(f"{'on' if ln else 'off':>9} {prec:>5} {ours:10.2f} {d3s} {ratio} {fl / 1e9:11.2f} "
+                  f"{fl * ours / 1e9:8.0f} {frac:9.0%}")
             results.append({"layer_norm": ln, "precision": prec, "ours_steps_per_s": ours, "d3rlpy_fp32_steps_per_s": d3,
                             "ratio_vs_d3rlpy_fp32": ours / d3 if d3 else None, "gflop_per_step": fl / 1e9,
                             "peak_gflops": peaks[prec] / 1e9, "roofline_fraction": frac})

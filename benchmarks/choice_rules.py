@@ -30,7 +30,8 @@ def main() -> None:
     ap.add_argument("--policy", type=Path, default=Path("data/select/policy"))
     ap.add_argument("--ties", type=float, nargs="+", default=[0.0, 0.5, 1.0, 2.0], help="tie tolerances in steps")
     ap.add_argument("--breaks", nargs="+", default=["forward", "toward_goal"], choices=["forward", "toward_goal"])
-    ap.add_argument("--eval-seeds", type=int, nargs="+", default=None, help="evaluate.seed of each task set (default params.yaml's)")
+    ap.add_argument("--eval-seeds", type=int, nargs="+", default=None,
+                    help="evaluate.seed of each task set (default params.yaml's)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/choice_rules.md"))
     args = ap.parse_args()
     torch.set_num_threads(1)

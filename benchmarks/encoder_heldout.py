@@ -39,7 +39,8 @@ def main() -> None:
     ap.add_argument("--out", default="bench_out/encoder_heldout")
     ap.add_argument("--n-db", type=int, help="database views per world (default: heldout.n_db of --params)")
     ap.add_argument("--n-query", type=int, help="queries per world (default: heldout.n_query)")
-    ap.add_argument("--explore-steps", type=int, help="steps of the standard exploration, 0 = skip (default: heldout.explore_steps)")
+    ap.add_argument("--explore-steps", type=int,
+                    help="steps of the standard exploration, 0 = skip (default: heldout.explore_steps)")
     ap.add_argument("--only", default="", help="comma-separated encoder labels (default: all)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--speed-rounds", type=int, default=3, help="interleaved timing rounds per encoder")

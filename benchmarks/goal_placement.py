@@ -175,7 +175,8 @@ def main() -> None:
              f"Machine: {describe_machine()}. {len(tasks)} episodes of the evaluation (evaluate.seed {p.evaluate.seed}), "
              f"success within {p.evaluate.success_distance:g} m and {p.evaluate.success_heading_deg:g} deg in "
              f"{p.evaluate.max_steps} steps.", "",
-             "| goals placed | SR | STL | goal placement error median / p90 | goals placed over 0.5 m off | localization error median |",
+             "| goals placed | SR | STL | goal placement error median / p90 | goals placed over 0.5 m off "
+             "| localization error median |",
              "|---|---|---|---|---|---|"]
     for name, df in runs.items():
         s, e = summarize(df), df["goal_map_error_m"]

@@ -86,7 +86,8 @@ def main() -> None:
 
     params = load_params(args.params)
     steps, cfg = args.steps or params.train.steps, params.train
-    image = load_offline_data(params.model_copy(update={"train": cfg.model_copy(update={"mode": "image", "reward": "ground_truth"})}))
+    image = load_offline_data(params.model_copy(update={"train": cfg.model_copy(update={"mode": "image",
+                                                                                        "reward": "ground_truth"})}))
     t0 = time.perf_counter()
     odometry = posegraph.simulated_odometry(image.pose, image.track_end, args.odometry_noise, seed=cfg.seed)
     graph = posegraph.build_map(image.feat, image.ep_start, image.ep_end, odometry, params.map, image.track_end)
@@ -119,7 +120,8 @@ def main() -> None:
                               waypoints=waypoints)
 
     runs = {
-        "pose policy fed the true pose (rung 1)": (true_tr, lambda f, p: pose_features(torch.from_numpy(np.asarray(p)), true_data.state_norm)),
+        "pose policy fed the true pose (rung 1)":
+            (true_tr, lambda f, p: pose_features(torch.from_numpy(np.asarray(p)), true_data.state_norm)),
         "pose policy fed the retrieved true pose (privileged)": (true_tr, on(image.pose.float(), true_data.state_norm)),
         "pose policy on the true poses, localized (privileged)": (true_tr, tracked(image.pose.float(), true_data.state_norm)),
         "map policy fed the retrieved map pose (odometry + images)": (map_tr, on(map_pose, map_norm)),

@@ -30,7 +30,8 @@ def main() -> None:
     ap.add_argument("--policy", type=Path, default=Path("data/select/policy"))
     ap.add_argument("--lookahead", type=float, nargs="+", default=[0.0, 1.0, 1.5, 2.0])
     ap.add_argument("--link", type=float, nargs="+", default=[0.3])
-    ap.add_argument("--eval-seeds", type=int, nargs="+", default=None, help="evaluate.seed of each task set (default params.yaml's)")
+    ap.add_argument("--eval-seeds", type=int, nargs="+", default=None,
+                    help="evaluate.seed of each task set (default params.yaml's)")
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/waypoints.md"))
     ap.add_argument("--readme", type=Path, default=None, help="also rewrite the waypoints block of this README")
     args = ap.parse_args()

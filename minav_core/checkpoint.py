@@ -164,7 +164,8 @@ def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tu
             raise CheckpointError(f"{directory}: {CONFIG} says has_map but {WEIGHTS} lacks map.bank [N, D] and map.poses [N, 3]")
         thumbs = tensors.get("map.thumbs")
         if thumbs is not None and (thumbs.ndim != 2 or thumbs.shape[0] != bank.shape[0]):
-            raise CheckpointError(f"{directory}: {WEIGHTS} map.thumbs has shape {list(thumbs.shape)}, expected [{bank.shape[0]}, T]")
+            raise CheckpointError(f"{directory}: {WEIGHTS} map.thumbs has shape {list(thumbs.shape)}, "
+                                  f"expected [{bank.shape[0]}, T]")
         local_map = {"bank": bank.float().to(device), "poses": poses.to(device),
                      "thumbs": None if thumbs is None else thumbs.float().to(device)}
     meta = {**config, "center": None if center is None else center.to(device), "map": local_map}

@@ -78,8 +78,9 @@ def explore(world, robot_cfg, camera_cfg, collect_cfg, seed: int, n_steps: int, 
             progress: Callable[[int], None] | None = None, frame_sink=None, odometer=None) -> Exploration:
     """Noise-driven episodes in the simulator for `n_steps` policy steps, from a random free pose
     (each, or only the first: collect_cfg.episode_start), read by the wheel odometer of `odometer`
-    (an OdometerConfig; None: exact wheel motion); frames are rendered only if asked. With `frame_sink` (e.g. `store.FrameStream`) each episode's
-    frames are appended to it instead of being kept in memory (then `Exploration.frames` is None)."""
+    (an OdometerConfig; None: exact wheel motion); frames are rendered only if asked. With
+    `frame_sink` (e.g. `store.FrameStream`) each episode's frames are appended to it instead of
+    being kept in memory (then `Exploration.frames` is None)."""
     from .sim.robot import SimRobot  # mujoco only where the simulator is used
 
     pose_rng, noises = episode_noise(collect_cfg, seed, n_steps)

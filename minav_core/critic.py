@@ -81,8 +81,10 @@ class TwinCritic(nn.Module):
         self.members, self.history, self.feature_dim = members, history, feature_dim
         self.proj = None
         if projector:
-            self.proj = nn.ModuleList([EnsembleLinear(members, feature_dim, 2 * projector), EnsembleLayerNorm(members, 2 * projector),
-                                       EnsembleLinear(members, 2 * projector, projector), EnsembleLayerNorm(members, projector)])
+            self.proj = nn.ModuleList([EnsembleLinear(members, feature_dim, 2 * projector),
+                                       EnsembleLayerNorm(members, 2 * projector),
+                                       EnsembleLinear(members, 2 * projector, projector),
+                                       EnsembleLayerNorm(members, projector)])
         d = (history + 1) * (projector or feature_dim)
         self.action_in = EnsembleLinear(members, ACTION_DIM, hidden)  # first layer's action columns (+ its bias)
         self.linears = nn.ModuleList()

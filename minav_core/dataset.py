@@ -70,7 +70,8 @@ class OfflineData:
     def to(self, device: torch.device | str) -> "OfflineData":
         move = lambda t: None if t is None else t.to(device)  # noqa: E731
         return replace(self, feat=move(self.feat), actions=move(self.actions), ep_start=move(self.ep_start),
-                       ep_end=move(self.ep_end), track_end=move(self.track_end), goal_index=move(self.goal_index), pose=move(self.pose),
+                       ep_end=move(self.ep_end), track_end=move(self.track_end), goal_index=move(self.goal_index),
+                       pose=move(self.pose),
                        odometry=move(self.odometry),
                        center=move(self.center), bank=move(self.bank), thumbs=move(self.thumbs))
 
@@ -148,7 +149,8 @@ def keep_frames(data: OfflineData, keep: torch.Tensor) -> OfflineData:
     sub = lambda t: None if t is None else t[keep]  # noqa: E731
     goals = data.goal_index[keep[data.goal_index]]
     return replace(data, feat=data.feat[keep], actions=data.actions[keep], ep_start=new[data.ep_start[keep]],
-                   ep_end=new[data.ep_end[keep]], track_end=new[data.track_end[keep]], goal_index=new[goals], pose=sub(data.pose), odometry=sub(data.odometry), bank=sub(data.bank),
+                   ep_end=new[data.ep_end[keep]], track_end=new[data.track_end[keep]], goal_index=new[goals],
+                   pose=sub(data.pose), odometry=sub(data.odometry), bank=sub(data.bank),
                    thumbs=sub(data.thumbs))
 
 
@@ -189,7 +191,8 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         require_one_dim(embs)
         emb = np.concatenate([e.embeddings for e in embs])
         if center.shape != (emb.shape[1],):
-            raise DatasetError(f"{root / 'data/goals/goals.npz'}: center has shape {list(center.shape)}, embeddings dim {emb.shape[1]}")
+            raise DatasetError(f"{root / 'data/goals/goals.npz'}: center has shape {list(center.shape)}, "
+                               f"embeddings dim {emb.shape[1]}")
         center_t = torch.from_numpy(center) if np.any(center != 0) else None
         feat = _embedding_features_chunked(emb, center_t)
     if cfg.mode == "map":

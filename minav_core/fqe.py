@@ -49,7 +49,8 @@ own critic chooses among candidates (`choice.py`, train.candidates > 0) is score
 actor: FQE targets for the chosen policy need the checkpoint critic on every candidate at
 every s', while the actor's costs one forward. The ranking is of checkpoints, not of the
 choice rule, and fqe.measure_sr reports how well it ranks the shipped policies' true success
-rates (docs/decisions.md, "fqe"). Adam is fused as in the trainer; every update runs under bf16 autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
+rates (docs/decisions.md, "fqe"). Adam is fused as in the trainer; every update runs under bf16
+autocast exactly when the trainer's would (`td3bc.resolve_bf16` on train.precision / the device).
 """
 
 from __future__ import annotations
@@ -148,7 +149,8 @@ class FQE:
         per_chunk = max(1, chunk_rows // n_s)
         for g0 in range(0, n_g, per_chunk):
             g = goals[g0:g0 + per_chunk]
-            obs = torch.cat([states.repeat(g.shape[0], 1), g.repeat_interleave(n_s, dim=0)], dim=1)  # row i*S + j: state j, goal i
+            # row i*S + j: state j, goal i
+            obs = torch.cat([states.repeat(g.shape[0], 1), g.repeat_interleave(n_s, dim=0)], dim=1)
             with self._autocast():
                 q = self.critic.q_obs(obs, policy(obs).float()).float().mean(dim=0)
             out[:, g0:g0 + g.shape[0]] = q.view(g.shape[0], n_s).T.cpu()

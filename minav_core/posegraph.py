@@ -145,8 +145,8 @@ def fit_rigid(src: torch.Tensor, dst: torch.Tensor, rounds: int = 3) -> torch.Te
     return torch.tensor([float(shift[0]), float(shift[1]), theta], dtype=torch.float64)
 
 
-def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.Tensor,
-                   bridges: torch.Tensor | None = None, bridge_z: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def place_episodes(chains: torch.Tensor, episode: torch.Tensor, closures: torch.Tensor, bridges: torch.Tensor | None = None,
+                   bridge_z: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """Chains moved into one frame, greedily: start from the best-linked episode of the
     largest group that closures and bridges join (most frames), then always place an episode
     bridged to one placed (by the bridge's odometry step: exact up to one step's noise), else

@@ -162,8 +162,10 @@ def rung_of(params: dict[str, Any]) -> str | None:
         waypoints = f", waypoints {lookahead:g} m along the map's paths" if lookahead > 0 else ""
         tie = float(params.get("train.choice_tie_steps") or 0)  # commits before the tie-break have none
         toward = params.get("train.choice_tie_break") in ("auto", "toward_goal")
-        ties = f", the choice's ties within {tie:g} step{'s' * (tie != 1)} {'toward the goal' if toward else 'forward'}" if tie > 0 else ""
-        return f"4: map poses (odometry + loop closures on {encoder}) + map reward, localized at run time{trainer}{waypoints}{ties}"
+        way = "toward the goal" if toward else "forward"
+        ties = f", the choice's ties within {tie:g} step{'s' * (tie != 1)} {way}" if tie > 0 else ""
+        return (f"4: map poses (odometry + loop closures on {encoder}) + map reward, localized at run time"
+                f"{trainer}{waypoints}{ties}")
     if reward == "ground_truth":
         return f"2: image ({encoder}) + true reward{trainer}"
     return f"3: image ({encoder}) + similarity reward (the method{trainer})"

@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import typer
 
-from stages import check_params, collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_select, ingest, navigate, train
+from stages import (check_params, collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_select,
+                    ingest, navigate, train)
 from stages import map as map_stage
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="MINav: image-goal navigation from autonomous exploration, as a DVC pipeline.")
 
-app.command("check-params", help="Validate the whole params.yaml (every section and key) -> data/params_valid.json.")(check_params.main)
+app.command("check-params",
+            help="Validate the whole params.yaml (every section and key) -> data/params_valid.json.")(check_params.main)
 app.command("collect", help="Collect one exploration shard in the simulator -> data/traj/<shard>.zarr.")(collect.main)
 app.command("coverage", help="Coverage entropies and trajectory plot over all shards -> metrics/collect.json.")(coverage.main)
 app.command("encode", help="Encode one trajectory shard with the frozen encoder -> data/emb/<shard>.zarr.")(encode.main)
@@ -25,7 +27,8 @@ app.command("train", help="Goal-conditioned TD3+BC with hindsight relabeling -> 
 app.command("fqe-select", help="Score every checkpoint by FQE and ship the best -> data/select/policy/.")(fqe_select.main)
 app.command("evaluate", help="Evaluate the selected policy and baselines in simulation -> metrics/eval.json.")(evaluate.main)
 app.command("ingest", help="Import a recorded real-robot log (ROS bag or frames folder) -> data/traj/<name>.zarr.")(ingest.main)
-app.command("collect-robot", help="Collect an exploration shard through a robot driver (ROS 2 or the simulator).")(collect_robot.main)
+app.command("collect-robot",
+            help="Collect an exploration shard through a robot driver (ROS 2 or the simulator).")(collect_robot.main)
 app.command("navigate", help="Drive a robot to a goal image with a shipped policy, at the policy rate.")(navigate.main)
 
 

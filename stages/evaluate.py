@@ -44,7 +44,8 @@ def _flat(prefix: str, summary: dict) -> dict:
 @stage
 def main(params: Path = Path("params.yaml"),
          policy: Annotated[Path, typer.Option(help="policy artifact to evaluate")] = POLICY,
-         bc: Annotated[Path, typer.Option(help="behaviour-cloning baseline: artifact or checkpoints dir (last step)")] = BC_POLICY) -> None:
+         bc: Annotated[Path, typer.Option(help="behaviour-cloning baseline: artifact or checkpoints dir (last step)")]
+         = BC_POLICY) -> None:
     import pandas as pd
     from rich.console import Console
     from rich.progress import Progress

@@ -2,9 +2,10 @@
 
 Reads data/traj, data/emb and data/goals: the loop closures compare the frames' centred
 embeddings, and the odometry is the shards' `odometry` array (the robot's own wheel odometry,
-across episodes too where the robot drove on); the true poses are never read but to measure. Writes data/map/map.npz (poses [N, 3], the frames' map poses;
-closures [C, 2]; thumbs [N, T], the frames' thumbnails from data/traj, which place goal images
-beside their embeddings: minav_core/thumbnails.py) and metrics/map.json: the closures and, as the simulator knows the true
+across episodes too where the robot drove on); the true poses are never read but to measure.
+Writes data/map/map.npz (poses [N, 3], the frames' map poses; closures [C, 2]; thumbs [N, T],
+the frames' thumbnails from data/traj, which place goal images beside their embeddings:
+minav_core/thumbnails.py) and metrics/map.json: the closures and, as the simulator knows the true
 poses, the map's error after a rigid alignment (measured only: nothing downstream reads the
 true poses in map mode). Episodes that no chain of closures joins to the largest group are
 left out of the map (map.npz's `mapped`), and map mode trains and localizes on the others.

@@ -159,7 +159,8 @@ def test_choice_checkpoint_round_trip_and_errors(tmp_path):
     assert load_policy(ck)[0].tie == 0
     config["candidate_tie"] = 1.0
     (ck / "config.json").write_text(json.dumps(config))
-    with pytest.raises(CheckpointError, match=r"ck: config\.json does not describe a critic choice: .*tie tolerance must lie in \[0, 1\), got 1.0"):
+    with pytest.raises(CheckpointError, match=r"ck: config\.json does not describe a critic choice: "
+                                              r".*tie tolerance must lie in \[0, 1\), got 1.0"):
         load_policy(ck)
     config["candidate_tie"] = 0.01
     actor_only = save_policy(tmp_path / "actor", policy.actor, {"step": 3})  # no critic: the Actor loads
@@ -171,7 +172,8 @@ def test_choice_checkpoint_round_trip_and_errors(tmp_path):
         load_policy(ck)
     config["critic"]["hidden"], config["candidates"] = 16, 0
     (ck / "config.json").write_text(json.dumps(config))
-    with pytest.raises(CheckpointError, match=r"ck: config\.json does not describe a critic choice: .*at least one candidate action, got 0"):
+    with pytest.raises(CheckpointError,
+                       match=r"ck: config\.json does not describe a critic choice: .*at least one candidate action, got 0"):
         load_policy(ck)
     del config["candidates"]
     (ck / "config.json").write_text(json.dumps(config))

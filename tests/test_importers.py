@@ -15,7 +15,7 @@ from minav_core.importers import (BadCommandsError, EmptySourceError, IngestErro
 from minav_core.importers.align import NS, align_streams
 from minav_core.importers.images import fit_frame, raw_image_to_rgb
 from minav_core.sim.robot import action_to_velocity, velocity_to_action
-from tests.pipeline_params import ROOT, tiny_params
+from tests.pipeline_params import tiny_params
 
 pytest.importorskip("rosbags")
 from rosbags.rosbag2 import Writer  # noqa: E402

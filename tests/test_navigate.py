@@ -6,7 +6,6 @@ one runs the default pipeline's shipped policy (tests/assets/default_policy) to 
 """
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np

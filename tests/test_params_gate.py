@@ -18,7 +18,6 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 
 from tests.dvc_repo import alive_in_group, env, make_repo, ran_stages, run, write_params
 from tests.pipeline_params import tiny_params

@@ -52,7 +52,8 @@ from minav_core.deploy import Navigator
 nav = Navigator("robot_policy")
 frames = np.random.default_rng(0).integers(0, 256, (3, 32, 32, 3), dtype=np.uint8)
 steps = [nav.act(f, frames[0], odometry=None if i == 0 else (0.1, 0.0, 0.0)) for i, f in enumerate(frames)]
-print(json.dumps({"mode": nav.runtime.mode, "encoder": nav.runtime.encoder.info["id"], "commands": [c.tolist() for c, _ in steps]}))
+print(json.dumps({"mode": nav.runtime.mode, "encoder": nav.runtime.encoder.info["id"],
+                  "commands": [c.tolist() for c, _ in steps]}))
 """
 
 

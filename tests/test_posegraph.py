@@ -46,12 +46,14 @@ def test_closures_need_similar_neighbours_and_skip_near_frames_of_one_episode():
 def test_a_wider_closure_window_drops_pairs_whose_farther_neighbours_differ():
     truth, start, end = episodes(loop_episode(120, 2.0, 0.0))
     feat = place_codes(truth)
-    feat[60::4] = place_codes(truth[60::4] + torch.tensor([2.0, 0.0, 0.0], dtype=torch.float64))  # every 4th frame of lap 2 elsewhere
+    # every 4th frame of lap 2 elsewhere
+    feat[60::4] = place_codes(truth[60::4] + torch.tensor([2.0, 0.0, 0.0], dtype=torch.float64))
     near, wide = (pg.visual_closures(feat, start, end, MapConfig(closure_window=w)) for w in (1, 2))
     assert near.shape[0] > 0 and bool((near[:, 1] % 4 == 2).all())  # only pairs whose +-1 neighbours are intact
     assert wide.shape[0] == 0  # their +-2 neighbours are the moved frames
     exact = pg.visual_closures(place_codes(truth), start, end, MapConfig(closure_window=2))
-    assert exact.shape[0] > 0 and set(map(tuple, exact.tolist())) <= set(map(tuple, pg.visual_closures(place_codes(truth), start, end, MapConfig()).tolist()))
+    window_1 = pg.visual_closures(place_codes(truth), start, end, MapConfig())
+    assert exact.shape[0] > 0 and set(map(tuple, exact.tolist())) <= set(map(tuple, window_1.tolist()))
 
 
 def test_gauss_newton_recovers_exact_poses_from_a_perturbed_start():

@@ -261,7 +261,8 @@ def test_map_mode_reads_the_map_and_rewards_arrivals_in_it(tmp_path):
     shifted = np.stack([x * 0 + 5.0, 10 * x, np.full_like(x, np.pi / 2)], 1).astype(np.float32)  # the map's own frame
     (tmp_path / "data/map").mkdir()
     np.savez(tmp_path / "data/map/map.npz", poses=shifted[:-1])
-    with pytest.raises(DatasetError, match=rf"map\.npz: poses has shape \[{len(x) - 1}, 3\] and mapped \[{len(x) - 1}\], expected \[{len(x)}, 3\]"):
+    with pytest.raises(DatasetError, match=rf"map\.npz: poses has shape \[{len(x) - 1}, 3\] and mapped \[{len(x) - 1}\], "
+                                           rf"expected \[{len(x)}, 3\]"):
         load_offline_data(params, tmp_path)
     np.savez(tmp_path / "data/map/map.npz", poses=shifted)
     data = load_offline_data(params, tmp_path)
@@ -283,13 +284,15 @@ def test_map_mode_leaves_out_the_episodes_off_the_map(tmp_path):
     (tmp_path / "data/map").mkdir()
     thumbs = np.arange(len(x) * 2, dtype=np.float16).reshape(len(x), 2)
     np.savez(tmp_path / "data/map/map.npz", poses=np.stack([x, x, x], 1).astype(np.float32), mapped=mapped, thumbs=thumbs)
-    full = load_offline_data(params.model_copy(update={"train": params.train.model_copy(update={"mode": "image", "reward": "similarity"})}), tmp_path)
+    image = params.train.model_copy(update={"mode": "image", "reward": "similarity"})
+    full = load_offline_data(params.model_copy(update={"train": image}), tmp_path)
     data = load_offline_data(params, tmp_path)
     assert data.n_frames == 2 * LENGTH and data.n_episodes == 2
     assert data.ep_start.tolist() == [0] * LENGTH + [LENGTH] * LENGTH
     assert data.ep_end.tolist() == [LENGTH - 1] * LENGTH + [2 * LENGTH - 1] * LENGTH
     np.testing.assert_allclose(data.pose[LENGTH:, 0].numpy(), x[2 * LENGTH:])  # the third episode, renumbered
-    assert torch.equal(data.bank[LENGTH:], full.feat[2 * LENGTH:]) and torch.equal(data.actions[LENGTH:], full.actions[2 * LENGTH:])
+    assert torch.equal(data.bank[LENGTH:], full.feat[2 * LENGTH:])
+    assert torch.equal(data.actions[LENGTH:], full.actions[2 * LENGTH:])
     np.testing.assert_array_equal(data.thumbs[LENGTH:].numpy(), thumbs[2 * LENGTH:])  # the goal placement's, kept alike
     kept_goals = full.goal_index[(full.goal_index < LENGTH) | (full.goal_index >= 2 * LENGTH)]
     assert torch.equal(data.goal_index, torch.where(kept_goals >= 2 * LENGTH, kept_goals - LENGTH, kept_goals))

@@ -133,7 +133,8 @@ def test_navigate_on_ros2_reads_no_params_and_needs_only_the_robot_side_install(
         "error: --robot ros2 needs a sourced ROS 2 installation with rclpy (No module named 'rclpy')", out.stderr
     (robot / "robot.yaml").write_text("ros2:\n  image_topc: /x\n")
     out = robot_side([*args, "--robot-config", "robot.yaml"], cwd=robot)
-    assert out.returncode == 1 and out.stderr.strip().splitlines()[-1] == "error: robot.yaml: ros2.image_topc: unknown key (typo?)"
+    assert out.returncode == 1
+    assert out.stderr.strip().splitlines()[-1] == "error: robot.yaml: ros2.image_topc: unknown key (typo?)"
 
 
 def test_the_artifact_gives_the_driver_its_robot_camera_and_fit(shipped):
@@ -227,7 +228,8 @@ def test_a_builtin_encoder_is_rebuilt_from_its_recipe_and_checked(tmp_path):
     config["encoder"]["seed"] = 4
     write_config(policy, config)
     with pytest.raises(CheckpointError, match=rf"^{policy}: encoder 'random-cnn' has sha256 [0-9a-f]{{16}}, the artifact "
-                                              rf"expects {encoder.info['sha256'][:16]} \('random-cnn', config.json encoder.sha256\)$"):
+                                              rf"expects {encoder.info['sha256'][:16]} "
+                                              rf"\('random-cnn', config.json encoder.sha256\)$"):
         Navigator(policy)
 
 
@@ -258,7 +260,8 @@ from stages.fqe_select import ship
 import numpy as np
 
 encoder = load_encoder(EncodeConfig(model="minav-test/tiny-vit", feature="cls", input_height=32, input_width=32, device="cpu"))
-actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0, layer_norm=False, last_init=0.5))
+actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0, layer_norm=False,
+                        last_init=0.5))
 meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
 policy = ship(save_policy(Path("ckpt"), actor, meta), {"rule": "similarity"}, Path("policy"))
 shutil.rmtree(sys.argv[1])  # the hub cache is gone: the artifact's own copy must do

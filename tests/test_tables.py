@@ -234,7 +234,8 @@ def test_map_mode_runs_make_rung_4_with_their_own_baselines():
     params["map"] = {"lookahead": 1.5}
     assert exp_table.rung_of(exp_table.flatten(params)).endswith("4-step TD, waypoints 1.5 m along the map's paths")
     params["train"] |= {"choice_tie_steps": 1.0, "choice_tie_break": "auto"}
-    assert exp_table.rung_of(exp_table.flatten(params)).endswith("1.5 m along the map's paths, the choice's ties within 1 step toward the goal")
+    assert exp_table.rung_of(exp_table.flatten(params)).endswith(
+        "1.5 m along the map's paths, the choice's ties within 1 step toward the goal")
     params["train"] |= {"choice_tie_steps": 0.5, "choice_tie_break": "forward"}
     assert exp_table.rung_of(exp_table.flatten(params)).endswith("the choice's ties within 0.5 steps forward")
 

@@ -44,7 +44,8 @@ project for its simulator, and frozen in the pipeline exactly as DINOv3 would be
 Use: input {m['input_size']} x {m['input_size']} RGB frames of the default egocentric camera (128 x 128,
 fovy 90, mount 0.3 m), the encode stage's preprocessing (resize, [0, 1], ImageNet mean/std);
 features: the L2-normalized CLS token (`encode.feature: cls`, {m['hidden_size']}-d), the mean patch token
-(`mean`), or the {m['input_size'] // m['patch_size']} x {m['input_size'] // m['patch_size']} patch grid pooled to 4 x 4 (`grid`, `grid: 4`,
+(`mean`), or the {m['input_size'] // m['patch_size']} x {m['input_size'] // m['patch_size']} patch grid pooled to 4 x 4 \
+(`grid`, `grid: 4`,
 {16 * m['hidden_size']}-d). Best of this encoder's features per metric below: {_best_features(heldout)}.
 
 ## Training recipe (regenerate: see pretrain/README.md)

@@ -10,10 +10,11 @@ random repeat), on all its faces (`wall_faces` shared) or, with `wall_faces` dis
 face that borders the floor: a wall one cell thick then looks different from its two sides,
 as the two rooms of a real wall do (with shared faces a wall cell seen from opposite sides is
 the same picture, the false loop closures of `medium` and `complex`); the face panels are
-drawn only (the collision guard's rays and the walls' contacts stay the boxes'). Obstacles are lower boxes with their own seeded materials, the floor is a
-tiled checker and the sky a gradient box. Lights cast no shadows and the offscreen buffer has
-no multisampling (textures are mipmapped anyway): both cost far more than they show in software
-rendering (docs/decisions.md, "world"). The same `texture_seed` gives the same MJCF bytes.
+drawn only (the collision guard's rays and the walls' contacts stay the boxes'). Obstacles are
+lower boxes with their own seeded materials, the floor is a tiled checker and the sky a gradient
+box. Lights cast no shadows and the offscreen buffer has no multisampling (textures are
+mipmapped anyway): both cost far more than they show in software rendering (docs/decisions.md,
+"world"). The same `texture_seed` gives the same MJCF bytes.
 """
 
 from __future__ import annotations
