@@ -42,8 +42,8 @@ def main() -> None:
     args = ap.parse_args()
 
     from minav_core.evaluate import PolicySpec, summarize
-    from stages.common import usable_cores
-    from stages.evaluate import run_policies
+    from minav_core.workers import usable_cores
+    from minav_core.eval_runner import run_policies
 
     raw = yaml.safe_load(args.params.read_text())
     rules = [parse_rule(r) for r in args.arrival] or [None]

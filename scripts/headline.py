@@ -40,7 +40,8 @@ ARRIVAL = [
     ("missed stops", "missed_stop_rate"),
     ("passed through the goal (privileged diagnostic)", "passthrough_success_rate"),
 ]
-BASELINES = [("random policy", "random_"), ("behaviour cloning", "bc_"), ("pure pursuit on the same map, no learning", "pursuit_")]
+BASELINES = [("random policy", "random_"), ("behaviour cloning", "bc_"),
+             ("pure pursuit on the same map, no learning", "pursuit_")]
 
 
 def _number(value: Any) -> float | None:

@@ -1,4 +1,4 @@
-"""`minav navigate`: run a shipped policy on a robot until the goal image looks reached.
+"""`minav navigate`: run a shipped policy on a robot until it declares arrival.
 
     minav navigate --policy robot_policy --goal goal.png --robot ros2 --robot-config robot.yaml --max-steps 80
     minav navigate --policy data/select/policy --robot sim --eval-task 0     # the evaluation's task 0
@@ -13,8 +13,9 @@ With --robot sim the simulator of params.yaml stands in for the robot: it starts
 "x,y,yaw" or at task --eval-task's start of task set --task-set (tasks as `minav evaluate`
 draws them), with that episode's wheel odometer and random stream, so it repeats the
 evaluator's episode step for step; without --goal the goal image is rendered at that task's
-goal pose, and once the policy declares arrival the ground truth says whether it is there. Every step goes to --log as one JSON line; the
-summary gives the per-step latency (encode + policy) on this machine.
+goal pose, and once the policy declares arrival the ground truth says whether it is there.
+Every step goes to --log as one JSON line; the summary gives the per-step latency (encode +
+policy) on this machine.
 """
 
 from __future__ import annotations

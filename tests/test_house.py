@@ -23,8 +23,12 @@ def module_name(path: Path, root: Path = ROOT) -> str:
 
 def imported_modules(path: Path, source: str | None = None, root: Path = ROOT) -> set[str]:
     """Every module an `import` or `from ... import` anywhere in the file names (inside functions
-    too); `from a import b` counts as both `a` and `a.b` (b may be a module)."""
+    too, but not under `if TYPE_CHECKING:`, which never runs); `from a import b` counts as both
+    `a` and `a.b` (b may be a module)."""
     tree = ast.parse(path.read_text() if source is None else source, filename=str(path))
+    for node in ast.walk(tree):  # type-checking-only imports: drop them before walking
+        if isinstance(node, ast.If) and getattr(node.test, "id", getattr(node.test, "attr", None)) == "TYPE_CHECKING":
+            node.body = []
     own = module_name(path, root)
     package = own if path.name == "__init__.py" else own.rpartition(".")[0]
     found: set[str] = set()

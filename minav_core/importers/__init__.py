@@ -7,13 +7,16 @@ the result atomically through `minav_core.store`. Every failure is an `IngestErr
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import importlib
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 from minav_core.config import Params
 from minav_core.importers.errors import (BadCommandsError, EmptySourceError, IngestError, MissingTopicError,
                                          NoOverlapError, UnreadableImageError)
+
+if TYPE_CHECKING:
+    from minav_core.importers.shard import ImportedLog
 
 # Imported on first use: the drivers read `importers.images` on a robot-side install, which has
 # neither pandas (folder) nor the pipeline's storage (shard) nor rosbags.
