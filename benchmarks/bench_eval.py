@@ -72,66 +72,65 @@ def _fresh_policy(params, directory: Path) -> Path:
     actor = Actor(actor_spec(params.train, encoder.info["dim"]))
     return save_policy(directory, actor, {"step": 0, "mode": "image", "encoder": encoder.info,
                                           "thresholds": {"reward": success, "success": success},
-                                          "robot": params.robot.model_dump(), "world": params.world.name})
+                                          "robot": params.robot.model_dump(), "world": params.world.name,
+                                          "arrival": {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0}})
 
 
 def _navigator_loop(evaluator, policy_dir: Path, n: int) -> tuple[float, np.ndarray, np.ndarray]:
-    """Episodes through Navigator + SimRobot, one frame per call -> (seconds, steps, success)."""
+    """Episodes through Navigator + SimRobot, one frame per call (`minav navigate --robot sim`'s
+    loop, each episode's own odometer and stream) -> (seconds, steps, declared arrival)."""
     from minav_core.deploy import Navigator
-    from minav_core.relabel import pose_reached
+    from minav_core.drivers.navigate import navigate
+    from minav_core.evaluate import run_steps
+    from minav_core.sim.odometer import WheelOdometer
     from minav_core.sim.robot import SimRobot
 
     p, tasks = evaluator.params, evaluator.tasks
     nav = Navigator(policy_dir)
     nav.runtime.encoder = evaluator.encoder(nav.runtime.meta["encoder"])  # the same encoder object
-    steps, success = np.zeros(n, int), np.zeros(n, bool)
+    steps, declared = np.zeros(n, int), np.zeros(n, bool)
     t0 = time.perf_counter()
     with SimRobot(evaluator.world, p.robot, p.camera) as bot:
         for i in range(n):
+            bot.batch.odometer = WheelOdometer(p.odometer, [[p.odometer.seed, tasks.seed, i]], 1.0 / p.robot.control_hz)
             bot.reset(tasks.start_pose[i])
-            nav.reset()
-            goal_image = evaluator.goal_images[tasks.goal_id[i]]
-            for t in range(1, p.evaluate.max_steps + 1):
-                command, _ = nav.act(bot.observe(), goal_image)
-                bot.send(command)
-                bot.step()
-                steps[i] = t
-                if bool(pose_reached(torch.from_numpy(bot.pose), torch.from_numpy(tasks.goal_pose[i]),
-                                     p.evaluate.success_distance, p.evaluate.success_heading_deg)):
-                    success[i] = True
-                    break
-    return time.perf_counter() - t0, steps, success
+            run = navigate(bot, nav, evaluator.goal_images[tasks.goal_id[i]], run_steps(p, tasks),
+                           stream=int(tasks.streams([i])[0]))
+            steps[i], declared[i] = run.steps, run.reached
+    return time.perf_counter() - t0, steps, declared
 
 
 def bench_eval(params, policy: Path | None, episodes: int | None) -> None:
-    from minav_core.evaluate import Evaluator, EvalTasks
+    from minav_core.evaluate import Evaluator, PolicySpec, outcomes, run_steps
 
     evaluator = Evaluator(params)
     if episodes:
         t = evaluator.tasks
         k = min(episodes, len(t))
-        evaluator.tasks = EvalTasks(t.goal_id[:k], t.goal_pose[:k], t.start_pose[:k], t.shortest[:k], t.goal_poses)
+        evaluator.tasks = t.head(k)
     n = len(evaluator.tasks)
     with tempfile.TemporaryDirectory() as tmp:
         if policy is None:
             default = Path("data/select/policy")
             policy = default if default.exists() else _fresh_policy(params, Path(tmp) / "policy")
-        evaluator.policy_dir(policy, batch=1)  # warm-up: encoder and renderer initialised once
+        spec = PolicySpec("policy", policy)
+        evaluator.run(spec, batch=1)  # warm-up: encoder and renderer initialised once
         rows = []
         for label, batch in ((f"batched ({params.evaluate.batch} robots)", params.evaluate.batch), ("one at a time", 1)):
-            res = evaluator.policy_dir(policy, batch=batch)
+            res = evaluator.run(spec, batch=batch)
             df = res.episodes
-            rows.append((label, res.seconds, int(df["steps"].sum()), df["success"].to_numpy(), df["steps"].to_numpy()))
-        sec, steps, success = _navigator_loop(evaluator, policy, n)
-        rows.append(("Navigator, one frame per call", sec, int(steps.sum()), success, steps))
-    print(f"\nevaluation: {n} episodes, max {params.evaluate.max_steps} steps, world {params.world.name}, camera "
+            rows.append((label, res.seconds, int(df["steps"].sum()), outcomes(df)["declared"].to_numpy(),
+                         df["steps"].to_numpy()))
+        sec, steps, declared = _navigator_loop(evaluator, policy, n)
+        rows.append(("Navigator, one frame per call", sec, int(steps.sum()), declared, steps))
+    print(f"\nevaluation: {n} episodes, max {run_steps(params, evaluator.tasks)} steps, world {params.world.name}, camera "
           f"{params.camera.width}x{params.camera.height}, encoder {params.encode.model} at "
           f"{params.encode.input_height}x{params.encode.input_width}; policy {policy}")
     print(f"machine: {cpu_model()}, torch threads {torch.get_num_threads()}")
-    print(f"{'variant':34s} {'seconds':>8s} {'robot-steps':>11s} {'steps/s':>8s} {'vs batched':>10s} {'SR':>5s}")
+    print(f"{'variant':34s} {'seconds':>8s} {'robot-steps':>11s} {'steps/s':>8s} {'vs batched':>10s} {'declared':>8s}")
     base = rows[0][1]
     for label, sec, total, succ, _ in rows:
-        print(f"{label:34s} {sec:8.2f} {total:11d} {total / sec:8.1f} {sec / base:9.2f}x {succ.mean():5.0%}")
+        print(f"{label:34s} {sec:8.2f} {total:11d} {total / sec:8.1f} {sec / base:9.2f}x {succ.mean():8.0%}")
     same = [np.array_equal(rows[0][4], r[4]) and np.array_equal(rows[0][3], r[3]) for r in rows[1:]]
     print(f"same outcomes (steps and success per episode) as batched: {same}")
 
