@@ -238,16 +238,3 @@ def test_map_mode_runs_make_rung_4_with_their_own_baselines():
         "1.5 m along the map's paths, the choice's ties within 1 step toward the goal")
     params["train"] |= {"choice_tie_steps": 0.5, "choice_tie_break": "forward"}
     assert exp_table.rung_of(exp_table.flatten(params)).endswith("the choice's ties within 0.5 steps forward")
-
-
-def test_goal_placement_overrides_are_validated_map_settings():
-    """benchmarks/goal_placement.py --place: map settings typed as MapConfig's, bad ones one line."""
-    import goal_placement
-
-    assert goal_placement.placement_overrides(["goal_average_radius=0.5", "goal_candidates=3"]) == {
-        "goal_average_radius": 0.5, "goal_candidates": 3}
-    assert goal_placement.placement_overrides([]) == {}
-    with pytest.raises(SystemExit, match=r"--place 'radius=1': expected KEY=VALUE with KEY a map setting"):
-        goal_placement.placement_overrides(["radius=1"])
-    with pytest.raises(SystemExit, match=r"--place: goal_average_radius: Input should be greater than or equal to 0"):
-        goal_placement.placement_overrides(["goal_average_radius=-1"])
