@@ -135,10 +135,6 @@ class PolicyRuntime:
         """Map poses [B, 3] -> the actor's frame features [B, 4] (the artifact's state_norm)."""
         return pose_features(poses.float(), self.meta["state_norm"]).to(self.device)
 
-    @torch.no_grad()
-    def act(self, stack: torch.Tensor, goal: torch.Tensor) -> np.ndarray:
-        """stack [B, H, D], goal [B, D] -> commands float32 [B, 3] in [-1, 1]."""
-        return self.policy(stack.flatten(1).float(), goal.float()).cpu().numpy().astype(np.float32)
 
 
 class BatchNavigator:
