@@ -129,8 +129,10 @@ def test_killing_dvc_repro_kills_its_stage_and_the_rerun_cleans_up(repo):
         proc = subprocess.Popen(["dvc", "repro", "collect@1"], cwd=repo, env=env(), stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, start_new_session=True)
         deadline = time.time() + 300
-        while not tmp.exists() and time.time() < deadline and proc.poll() is None:
+        # zarr's mode "w" clears the fresh <name>.tmp before its first write: wait for that write
+        while not (tmp / "zarr.json").exists() and time.time() < deadline and proc.poll() is None:
             time.sleep(0.05)
+        assert proc.poll() is None, "dvc repro ended before the stage began writing its shard"
         os.kill(proc.pid, signal.SIGKILL)  # dvc alone: its stage is left to die by itself
         proc.wait()
         deadline = time.time() + 30
