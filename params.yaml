@@ -96,6 +96,11 @@ map:                    # the pose-graph map of the recorded frames and the run-
   closure_verify: 0.85  # ... whose step neighbours stay this similar
   closure_window: 1     # ... over this many steps on both sides
   closure_min_gap: 20   # frames of one episode closer in time never close
+  closure_support: 1     # ... confirmed by this many closures nearby whose odometry motion agrees
+  closure_support_window: 40  # ... within this many steps
+  closure_support_move: 1.0   # ... from views this many metres ...
+  closure_support_turn_deg: 90.0  # ... or degrees apart
+  closure_support_tolerance: 0.3  # ... agreeing this well (metres and rad)
   closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad ...
   closure_sigma_start: 0.3  # ... annealed from this scale by factors of about 3
   solver: lbfgs         # lbfgs | gauss_newton (sparse normal equations)

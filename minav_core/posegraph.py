@@ -112,6 +112,31 @@ def visual_closures(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Te
     return pairs
 
 
+def consistent_closures(closures: torch.Tensor, chains: torch.Tensor, ep_start: torch.Tensor, cfg: MapConfig) -> torch.Tensor:
+    """The closures [C, 2] that at least cfg.closure_support others confirm: a closure (i', j') of
+    the same two episodes, within closure_support_window steps of (i, j) on both sides, whose
+    odometry motion i -> i' matches j -> j' (within closure_support_tolerance, metres and rad),
+    from a view apart (at least closure_support_move metres or closure_support_turn_deg away).
+    Look-alike places (a blank wall seen close up) match in appearance but not in the motion
+    around them. chains [N, 3] are the episodes' odometry poses (odometry_chains)."""
+    if cfg.closure_support == 0 or closures.shape[0] == 0:
+        return closures
+    ci, cj, chains = closures[:, 0], closures[:, 1], chains.double()
+    key = ep_start[ci] * ep_start.numel() + ep_start[cj]  # one group per pair of episodes
+    order = torch.argsort(key, stable=True)
+    support = torch.zeros(closures.shape[0], dtype=torch.int64)
+    tol, w, turn = cfg.closure_support_tolerance, cfg.closure_support_window, math.radians(cfg.closure_support_turn_deg)
+    for group in torch.split(order, torch.unique_consecutive(key[order], return_counts=True)[1].tolist()):
+        i, j = ci[group], cj[group]
+        near = ((i[:, None] - i[None, :]).abs() <= w) & ((j[:, None] - j[None, :]).abs() <= w)
+        a = relative_pose(chains[i][:, None], chains[i][None, :])  # i -> i' in i's axes, [k, k, 3]
+        b = relative_pose(chains[j][:, None], chains[j][None, :])
+        agree = ((a[..., :2] - b[..., :2]).norm(dim=-1) < tol) & (wrap(a[..., 2] - b[..., 2]).abs() < tol)
+        apart = (a[..., :2].norm(dim=-1) >= cfg.closure_support_move) | (a[..., 2].abs() >= turn)
+        support[group] = (near & agree & apart).sum(1)
+    return closures[support >= cfg.closure_support]
+
+
 def inverse(a: torch.Tensor) -> torch.Tensor:
     """The relative motion undoing a ([..., 3]): compose(a, inverse(a)) is the identity."""
     return relative_pose(a, torch.zeros_like(a))
@@ -334,10 +359,10 @@ def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, 
     if odometry.shape != (t.numel(), 3):
         raise ValueError(f"odometry has shape {list(odometry.shape)}, expected [{t.numel()}, 3] (one row per step)")
     odometry = odometry.double()
-    closures = visual_closures(feat, ep_start, ep_end, cfg)
     episode = torch.unique(ep_start, return_inverse=True)[1]
     bridge = t == ep_end[t]  # steps from an episode's last frame into the next episode of its track
     chains = odometry_chains(odometry[~bridge], ep_start, ep_end)
+    closures = consistent_closures(visual_closures(feat, ep_start, ep_end, cfg), chains, ep_start, cfg)
     bridges = torch.stack([t[bridge], t[bridge] + 1], 1)
     init, placed = place_episodes(chains, episode, closures, bridges, odometry[bridge])
     return PoseGraphMap(optimize_graph(init, t, odometry, closures, cfg), closures, placed[episode], placed)

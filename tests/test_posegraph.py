@@ -56,6 +56,24 @@ def test_a_wider_closure_window_drops_pairs_whose_farther_neighbours_differ():
     assert exact.shape[0] > 0 and set(map(tuple, exact.tolist())) <= set(map(tuple, window_1.tolist()))
 
 
+def test_a_look_alike_view_that_the_motion_around_it_does_not_confirm_is_no_closure():
+    """Three frames of a lap far away look like the first lap's: the appearance check takes their
+    middle pair, but no closure nearby moves as it does; the first two laps' closures confirm each other."""
+    lap_step = 2 * math.pi / 60
+    truth, start, end = episodes(loop_episode(90, 2.0, 0.0), loop_episode(90, 2.0, 13 * lap_step),
+                                 loop_episode(90, 0.8, 0.0, centre=(10.0, 0.0)))
+    feat = place_codes(truth)
+    feat[200:203] = feat[10:13]
+    closures = pg.visual_closures(feat, start, end, MapConfig())
+    look_alike = (closures[:, 0] < 180) & (closures[:, 1] >= 180)
+    assert look_alike.any() and (~look_alike).sum() > 30  # the middle frame, once per time its place is seen
+    t = pg.odometry_steps(end)
+    chains = pg.odometry_chains(pg.relative_pose(truth[t], truth[t + 1]), start, end)
+    kept = pg.consistent_closures(closures, chains, start, MapConfig())
+    assert not bool(((kept[:, 0] < 180) & (kept[:, 1] >= 180)).any()) and kept.shape[0] >= 0.9 * (~look_alike).sum()
+    assert torch.equal(pg.consistent_closures(closures, chains, start, MapConfig(closure_support=0)), closures)
+
+
 def test_gauss_newton_recovers_exact_poses_from_a_perturbed_start():
     truth, start, end = episodes(loop_episode(240, 2.0, 0.0))  # four laps on one chain
     t = pg.odometry_steps(end)
@@ -74,7 +92,7 @@ def test_noisy_odometry_map_lands_near_the_truth():
     closures = pg.visual_closures(place_codes(truth), start, end, MapConfig())
     placed, _ = pg.place_episodes(chains, episode, closures)
     graph = pg.build_map(place_codes(truth), start, end, odometry, MapConfig(iterations=30))
-    assert torch.equal(graph.closures, closures)
+    assert torch.equal(graph.closures, pg.consistent_closures(closures, chains, start, MapConfig()))
     before, after = pg.aligned_errors(placed, truth).median(), pg.aligned_errors(graph.poses, truth).median()
     assert after < 0.1 and after < 0.5 * before  # the joint optimization removes the drift placement leaves
 
