@@ -87,6 +87,7 @@ stages:
       - data/traj
       - minav_core/coverage.py
       - minav_core/sim/draw.py
+      - minav_core/figures.py
       - stages/coverage.py
     params:
       - collect.shards
@@ -252,16 +253,6 @@ stages:
       - robot               # the artifact carries the robot, the camera and the frame fit it runs with
       - camera
       - ingest.fit
-      - map.top_k
-      - map.gate
-      - map.gain
-      - map.max_misses
-      - map.lookahead
-      - map.link
-      - map.goal_candidates
-      - map.goal_thumbnail_weight
-      - map.goal_average_radius
-      - map.goal_average_temperature
     outs:
       - data/train/checkpoints
       - data/train_bc/checkpoints
@@ -276,6 +267,7 @@ stages:
           cache: false
 
   fqe-select:
+    # scores the checkpoints on the offline data and chooses one; nothing here runs the simulator
     cmd: stages/python -m stages.cli fqe-select
     deps:
       - data/params_valid.json
@@ -295,36 +287,28 @@ stages:
       - minav_core/critic.py
       - minav_core/choice.py
       - minav_core/policy.py
-      - minav_core/evaluate.py
-      - minav_core/deploy.py
-      - minav_core/localize.py
-      - minav_core/thumbnails.py
-      - minav_core/waypoints.py
-      - minav_core/posegraph.py
-      - minav_core/navmetrics.py
-      - minav_core/sim
-      - minav_core/artifact.py
-      - minav_core/encoders
-      - minav_core/assets/sim_encoder  # shipped inside the artifact (encoder/) when encode.model names it
-      - minav_core/arrival.py
-      - minav_core/controllers.py
-      - minav_core/eval_runner.py  # FQE over the cores; measure_sr runs its policies
+      - minav_core/eval_runner.py  # FQE over the cores
+      - minav_core/ship.py  # the choice's file
+      - minav_core/figures.py
       - stages/fqe_select.py
     params:
       - collect.shards
       - ingest.shards
-      - fqe
+      - fqe.steps
+      - fqe.anchor_steps
+      - fqe.batch_size
+      - fqe.hidden
+      - fqe.layers
+      - fqe.lr
+      - fqe.tau
+      - fqe.members
+      - fqe.start_states
+      - fqe.eval_goals
+      - fqe.future_goals
+      - fqe.seed
       - train
-      - arrival
-      - odometer
-      - world
-      - camera
-      - robot
-      - evaluate
-      - encode.device
-      - encode.batch_size
     outs:
-      - data/select/policy
+      - data/select/choice.json
     metrics:
       - metrics/fqe.json:
           cache: false
@@ -334,6 +318,92 @@ stages:
           y: fqe_score
           cache: false
       - plots/fqe_scores.png:
+          cache: false
+
+  ship:
+    # the chosen checkpoint -> the artifact, with the run-time settings (arrival, localizer, waypoints):
+    # changing one re-ships (and re-evaluates) without retraining or re-running FQE
+    cmd: stages/python -m stages.cli ship
+    deps:
+      - data/params_valid.json
+      - data/select/choice.json
+      - data/train/checkpoints
+      - minav_core/ship.py
+      - minav_core/checkpoint.py
+      - minav_core/checkpoint_set.py
+      - minav_core/artifact.py
+      - minav_core/atomic.py
+      - minav_core/encoders
+      - minav_core/assets/sim_encoder  # shipped inside the artifact (encoder/) when encode.model names it
+      - stages/ship.py
+    params:
+      - arrival
+      - map.top_k
+      - map.gate
+      - map.gain
+      - map.max_misses
+      - map.lookahead
+      - map.link
+      - map.goal_candidates
+      - map.goal_thumbnail_weight
+      - map.goal_average_radius
+      - map.goal_average_temperature
+      - map.thumbnail_size
+    outs:
+      - data/select/policy
+
+  fqe-audit:
+    # with fqe.measure_sr, every checkpoint's success rate in the simulator against its FQE score
+    # (a diagnostic nothing downstream reads); without, it measures nothing and says so
+    cmd: stages/python -m stages.cli fqe-audit
+    deps:
+      - data/params_valid.json
+      - data/select/choice.json
+      - data/train/checkpoints
+      - data/goals
+      - minav_core/audit.py
+      - minav_core/ship.py
+      - minav_core/evaluate.py
+      - minav_core/deploy.py
+      - minav_core/localize.py
+      - minav_core/thumbnails.py
+      - minav_core/waypoints.py
+      - minav_core/posegraph.py
+      - minav_core/navmetrics.py
+      - minav_core/policy.py
+      - minav_core/checkpoint.py
+      - minav_core/critic.py
+      - minav_core/choice.py
+      - minav_core/encoders
+      - minav_core/artifact.py
+      - minav_core/goals.py
+      - minav_core/relabel.py
+      - minav_core/arrival.py
+      - minav_core/controllers.py
+      - minav_core/sim
+      - minav_core/eval_runner.py
+      - minav_core/checkpoint_set.py
+      - minav_core/figures.py
+      - stages/fqe_audit.py
+    params:
+      - fqe.measure_sr
+      - fqe.sr_task_sets
+      - arrival
+      - map
+      - world
+      - camera
+      - robot
+      - evaluate
+      - odometer
+      - encode.device
+      - encode.batch_size
+    metrics:
+      - metrics/fqe_audit.json:
+          cache: false
+    plots:
+      - plots/fqe_audit.csv:
+          x: step
+          y: success_rate
           cache: false
       - plots/fqe_vs_sr.png:
           cache: false
@@ -365,6 +435,7 @@ stages:
       - minav_core/sim
       - minav_core/eval_runner.py  # the policies' chunks over the cores
       - minav_core/checkpoint_set.py  # the BC baseline's last checkpoint
+      - minav_core/figures.py
       - stages/evaluate.py
     params:
       - world
@@ -388,7 +459,7 @@ artifacts:
   minav-policy:
     path: data/select/policy
     type: model
-    desc: FQE-selected MINav navigation policy (config.json + model.safetensors, its encoder in encoder/)
+    desc: FQE-selected MINav navigation policy (config.json + model.safetensors, its encoder in encoder/), shipped by `ship`
     labels:
       - image-goal-navigation
       - td3bc

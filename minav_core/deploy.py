@@ -65,10 +65,11 @@ class PolicyRuntime:
     """An artifact's policy, encoder and centre, batched: frames -> features -> commands."""
 
     def __init__(self, policy_dir: str | Path, *, device: str = "cpu", encoder: FrameEncoder | None = None,
-                 encoder_model: str | None = None, load_image_encoder: bool = True):
+                 encoder_model: str | None = None, load_image_encoder: bool = True, settings: dict | None = None):
         self.policy_dir = Path(policy_dir)
         self.device = torch.device(device)
         self.policy, self.meta = load_policy(self.policy_dir, self.device)  # Actor or CriticChoice
+        self.meta |= settings or {}  # run-time settings (ship.runtime_settings) in place of the artifact's
         self.policy.requires_grad_(False)
         self.mode = self.meta.get("mode", "image")
         self.history = int(self.meta["history"])

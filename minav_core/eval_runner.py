@@ -74,15 +74,15 @@ def run_policies(params: Path, runs: list, processes: int, seed: int | None = No
 
 def policy_specs(p, policy: Path, bc: Path | None) -> list:
     """The shipped policy, and with evaluate.baselines BC, random and (map policies) pure pursuit,
-    each stopped by the shipped policy's own arrival rule."""
+    each stopped by the shipped policy's own arrival rule (BC localized with its localizer settings too)."""
     from minav_core.checkpoint import read_config
     from minav_core.evaluate import PolicySpec
 
     meta = read_config(policy)
     specs = [PolicySpec("policy", policy)]
     if p.evaluate.baselines:
-        arrival = meta.get("arrival")
-        specs += [PolicySpec("bc", bc, arrival=arrival), PolicySpec("random", policy, "random")]
+        arrival = meta.get("arrival")  # the BC checkpoint is not shipped: it runs with the policy's settings
+        specs += [PolicySpec("bc", bc, arrival=arrival, localizer=meta.get("localizer")), PolicySpec("random", policy, "random")]
         if meta.get("mode") == "map":
             specs.append(PolicySpec("pursuit", policy, "pursuit"))
     return specs

@@ -138,16 +138,19 @@ def run_steps(params: Params, tasks: EvalTasks) -> int:
 class PolicySpec:
     """What to run: an artifact (None: the random baseline on `arrival_from`'s run time) with a
     controller (learned | random | pursuit), and the arrival rule config.json `arrival` of
-    another artifact or of params (`arrival`: a dict) when its own has none or must not count."""
+    another artifact or of params (`arrival`: a dict) when its own has none or must not count;
+    likewise `localizer` (config.json "localizer", minav_core/ship.py) for an unshipped map-mode checkpoint."""
 
     name: str
     artifact: Path
     controller: str = "learned"
     arrival: dict | None = None
+    localizer: dict | None = None
 
     def key(self) -> tuple:
-        """A hashable identity (the arrival rule is a dict)."""
-        return self.name, str(self.artifact), self.controller, tuple(sorted((self.arrival or {}).items()))
+        """A hashable identity (the arrival rule and localizer settings are dicts)."""
+        return (self.name, str(self.artifact), self.controller, tuple(sorted((self.arrival or {}).items())),
+                tuple(sorted((self.localizer or {}).items())))
 
 
 class NavigatorPolicy:
@@ -406,13 +409,14 @@ class Evaluator:
             self._encoders[key] = load_encoder(cfg)
         return self._encoders[key]
 
-    def runtime(self, policy_dir: Path) -> PolicyRuntime:
+    def runtime(self, policy_dir: Path, settings: dict | None = None) -> PolicyRuntime:
         meta = read_config(policy_dir)
         sees_images = meta.get("mode", "image") in ("image", "map")
-        return PolicyRuntime(policy_dir, encoder=self.encoder(meta.get("encoder") or {}) if sees_images else None)
+        return PolicyRuntime(policy_dir, encoder=self.encoder(meta.get("encoder") or {}) if sees_images else None,
+                             settings=settings)
 
     def policy(self, spec: PolicySpec):
-        runtime = self.runtime(Path(spec.artifact))
+        runtime = self.runtime(Path(spec.artifact), None if spec.localizer is None else {"localizer": spec.localizer})
         if runtime.mode == "state":
             return StatePolicy(runtime, self.params)
         arrival = None if spec.arrival is None else ArrivalRule.from_meta(spec.arrival, spec.name)

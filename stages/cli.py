@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import typer
 
-from stages import (check_params, collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_select,
-                    ingest, navigate, train)
+from stages import (check_params, collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_audit,
+                    fqe_select, ingest, navigate, ship, train)
 from stages import map as map_stage
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -24,7 +24,9 @@ app.command("filter-goals", help="Valid goal set by SSD, centring and thresholds
 app.command("distance", help="Learn the distance embedding of frames (label-free) -> data/distance/.")(distance.main)
 app.command("map", help="The pose-graph map of the recorded frames from odometry and loop closures -> data/map/.")(map_stage.main)
 app.command("train", help="Goal-conditioned TD3+BC with hindsight relabeling -> data/train/checkpoints/.")(train.main)
-app.command("fqe-select", help="Score every checkpoint by FQE and ship the best -> data/select/policy/.")(fqe_select.main)
+app.command("fqe-select", help="Score every checkpoint by FQE and choose the best -> data/select/choice.json.")(fqe_select.main)
+app.command("ship", help="The chosen checkpoint with its run-time settings and encoder -> data/select/policy/.")(ship.main)
+app.command("fqe-audit", help="fqe.measure_sr: the checkpoints' success rates vs FQE -> metrics/fqe_audit.json.")(fqe_audit.main)
 app.command("evaluate", help="Evaluate the selected policy and baselines in simulation -> metrics/eval.json.")(evaluate.main)
 app.command("ingest", help="Import a recorded real-robot log (ROS bag or frames folder) -> data/traj/<name>.zarr.")(ingest.main)
 app.command("collect-robot",

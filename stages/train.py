@@ -39,9 +39,10 @@ def checkpoint_dir(step: int, checkpoints: Path = CHECKPOINTS) -> Path:
 
 
 def policy_meta(params, data) -> dict:
-    """What deployment needs beside the weights (see docs/interfaces.md): the robot's ranges, rates,
-    smoothing and guard, the camera image the frames were fitted to and how, as on a robot without
-    params.yaml (minav_core/drivers/settings.py)."""
+    """What deployment needs beside the weights that training fixes (see docs/interfaces.md): the
+    robot's ranges, rates, smoothing and guard, the camera image the frames were fitted to and how,
+    as on a robot without params.yaml (minav_core/drivers/settings.py), a map-mode policy's map.
+    The run-time settings (arrival, localizer, waypoints) are attached by ship (minav_core/ship.py)."""
     cfg = params.train
     return {
         "mode": data.mode,
@@ -58,9 +59,6 @@ def policy_meta(params, data) -> dict:
         "center": None if data.center is None else data.center.cpu(),
         "shards": data.shards,
         **({} if data.mode != "map" else {
-            "localizer": {k: getattr(params.map, k) for k in ("top_k", "gate", "gain", "max_misses", "lookahead", "link",
-                                                              "goal_candidates", "goal_thumbnail_weight", "goal_average_radius",
-                                                              "goal_average_temperature", "thumbnail_size")},
             "map": {"bank": data.bank.cpu(), "poses": data.pose.cpu(),
                     "thumbs": None if data.thumbs is None else data.thumbs.cpu()}}),
     }

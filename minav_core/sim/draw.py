@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import matplotlib
 
 matplotlib.use("Agg")
@@ -12,6 +9,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.colors import ListedColormap  # noqa: E402
+
+from minav_core.figures import save_figure  # noqa: E402, F401  (the stages save their drawings with it)
 
 from .maps import OBSTACLE, WALL  # noqa: E402
 
@@ -58,15 +57,3 @@ def new_figure(world, width_in: float = 6.0):
     fig, ax = plt.subplots(figsize=(width_in, width_in * (ymax - ymin) / (xmax - xmin) + 0.6))
     draw_map(ax, world)
     return fig, ax
-
-
-def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
-    """Write a PNG atomically (temporary file, then rename) and close the figure."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.tight_layout()
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
