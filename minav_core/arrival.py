@@ -32,7 +32,7 @@ class ArrivalRule:
         """The rule of an artifact's config.json `arrival` (one line naming what is wrong)."""
         if meta is None:
             raise CheckpointError(f"{where}: config.json has no arrival rule (made before the policy decided its own arrival): "
-                                  "re-ship it with `dvc repro fqe-select`")
+                                  "re-ship it with `dvc repro ship`")
         try:
             rule = cls(str(meta["rule"]), float(meta.get("distance", 0.5)), float(meta.get("heading_deg", 45.0)))
         except (KeyError, TypeError, ValueError):

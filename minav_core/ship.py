@@ -89,7 +89,7 @@ def ship(src: Path, settings: dict, dst: Path) -> Path:
     from minav_core.checkpoint import read_config, write_config
 
     src = Path(src)
-    if "localizer" in settings:
+    if "thumbnail_size" in settings.get("localizer", {}):
         _check_thumbnails(src, int(settings["localizer"]["thumbnail_size"]))
     with atomic_dir(dst) as tmp:
         shutil.copytree(src, tmp, dirs_exist_ok=True)

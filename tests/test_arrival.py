@@ -25,7 +25,7 @@ def test_the_map_rule_needs_the_pose_near_the_goal_in_place_and_heading():
 
 
 @pytest.mark.parametrize("meta, match", [
-    (None, "no arrival rule .* re-ship it with `dvc repro fqe-select`"),
+    (None, "no arrival rule .* re-ship it with `dvc repro ship`"),
     ({"rule": "teleport"}, "arrival.rule must be one of map, similarity, map_and_similarity"),
     ({"rule": "map", "distance": -1}, "distance > 0"),
     ({"distance": 0.5}, r"arrival must be \{rule, distance, heading_deg\}"),

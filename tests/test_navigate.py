@@ -20,6 +20,7 @@ from minav_core.deploy import Navigator
 from minav_core.drivers.navigate import navigate
 from minav_core.encoders import load_encoder
 from minav_core.policy import Actor, ActorSpec
+from minav_core.ship import LOCALIZER_KEYS
 from minav_core.sim.robot import SimRobot
 from minav_core.sim.world import World
 from tests.pipeline_params import tiny_params
@@ -68,14 +69,10 @@ def _map_artifact(directory: Path) -> Path:
     meta = {"step": 0, "mode": "map", "encoder": encoder.info, "thresholds": {"reward": 0.99, "success": 0.5},
             "robot": {"vx_max": r.vx_max, "vy_max": r.vy_max, "w_max": r.w_max, "control_hz": r.control_hz,
                       "smooth_hz": r.smooth_hz}, "world": params.world.name,
-            "state_norm": fit_state_norm(data.pose), "localizer": {k: getattr(cfg, k) for k in MAP_RUNTIME_KEYS},
+            "state_norm": fit_state_norm(data.pose), "localizer": {k: getattr(cfg, k) for k in LOCALIZER_KEYS},
             "map": {"bank": bank, "poses": torch.from_numpy(data.pose), "thumbs": thumbnails(data.frames, cfg.thumbnail_size)},
             "arrival": {"rule": "map", "distance": 0.5, "heading_deg": 45.0}}
     return save_policy(directory, policy, meta)
-
-
-MAP_RUNTIME_KEYS = ("top_k", "gate", "gain", "max_misses", "lookahead", "link", "goal_candidates", "goal_thumbnail_weight",
-                    "goal_average_radius", "goal_average_temperature", "thumbnail_size")
 
 
 @pytest.fixture(scope="module")
@@ -214,7 +211,7 @@ def test_an_artifact_without_an_arrival_rule_is_refused_in_one_line(artifact, tm
     config = json.loads((old / "config.json").read_text())
     del config["arrival"]
     (old / "config.json").write_text(json.dumps(config))
-    with pytest.raises(CheckpointError, match="no arrival rule .* re-ship it with `dvc repro fqe-select`"):
+    with pytest.raises(CheckpointError, match="no arrival rule .* re-ship it with `dvc repro ship`"):
         Navigator(old)
 
 

@@ -147,3 +147,29 @@ def test_killing_dvc_repro_kills_its_stage_and_the_rerun_cleans_up(repo):
         assert out.exists() and not tmp.exists()
     finally:
         write_params(repo, tiny_params())
+
+
+def test_a_run_time_setting_reships_without_retraining_or_rescoring(repo):
+    """map.gate (a localizer setting) in a finished run: train and fqe-select stay up to date in
+    `dvc status`, ship (then evaluate, which reads its artifact) reruns, and the artifact
+    carries the new gate beside the same weights."""
+    import json
+
+    import yaml
+
+    run(repo, "dvc", "repro", "ship")
+    policy = repo / "data/select/policy"
+    weights = (policy / "model.safetensors").read_bytes()
+    assert json.loads(run(repo, "dvc", "status", "--json", "ship").stdout) == {}
+    write_params(repo, tiny_params(map={"gate": 0.5}))
+    try:
+        status = json.loads(run(repo, "dvc", "status", "--json").stdout)
+        assert "ship" in status and "fqe-audit" in status, status
+        assert not {"train", "fqe-select", "map", "distance"} & set(status), status
+        assert ran_stages(run(repo, "dvc", "repro", "ship").stdout) == {"check-params", "ship"}
+        config = json.loads((policy / "config.json").read_text())
+        assert config["localizer"]["gate"] == 0.5 and (policy / "model.safetensors").read_bytes() == weights
+        evaluate = yaml.safe_load((repo / "dvc.yaml").read_text())["stages"]["evaluate"]
+        assert "data/select/policy" in evaluate["deps"]
+    finally:
+        write_params(repo, tiny_params())

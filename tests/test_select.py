@@ -1,9 +1,12 @@
-"""fqe-select and the shipped artifact.
+"""fqe-select, ship, fqe-audit and the shipped artifact.
 
-- selection picks the highest FQE score, and the shipped directory is that checkpoint;
+- selection picks the highest FQE score, and ship's directory is that checkpoint with the
+  run-time settings of params (a changed setting re-ships the same weights);
 - the artifact round-trips through `Navigator`: the same commands as the actor run by hand
   on the same encoder features, and `reached` is the similarity proxy;
-- a corrupt or missing checkpoint stops fqe-select with one line naming it.
+- a corrupt or missing checkpoint stops fqe-select with one line naming it, a choice that names
+  a checkpoint the run does not hold stops ship;
+- fqe-audit gives the Spearman of FQE against measured success rates, and says when it measured none.
 """
 
 from __future__ import annotations
@@ -24,8 +27,11 @@ from minav_core.deploy import Navigator, PolicyRuntime
 from minav_core.encoders import load_encoder
 from minav_core.goals import apply_center
 from minav_core.policy import Actor, ActorSpec, pose_features
-from stages import fqe_select
+from minav_core.ship import CHOICE, ship
+from stages import fqe_audit, fqe_select
+from stages import ship as ship_stage
 from tests._corridor import CENTRES, write_corridor
+from tests.pipeline_params import tiny_params
 
 HISTORY = 2
 STEPS = (10, 20, 30)
@@ -69,7 +75,7 @@ def test_select_best_takes_the_highest_finite_score():
         fqe_select.select_best([1, 2], [float("nan"), float("inf")])
 
 
-def test_fqe_select_ships_the_highest_scoring_checkpoint(corridor):
+def test_fqe_select_chooses_the_highest_scoring_checkpoint_and_ship_ships_it(corridor):
     fqe_select.main(corridor / "params.yaml")
     table = np.genfromtxt(corridor / "plots/fqe_scores.csv", delimiter=",", names=True)
     metrics = json.loads((corridor / "metrics/fqe.json").read_text())
@@ -78,12 +84,68 @@ def test_fqe_select_ships_the_highest_scoring_checkpoint(corridor):
     assert metrics["selected_step"] == int(table["step"][best])
     assert math.isclose(metrics["selected_fqe"], table["fqe_score"][best], rel_tol=1e-6)
     assert len(set(np.round(table["fqe_score"], 6))) == len(STEPS)  # the checkpoints were told apart
-    shipped, source = corridor / "data/select/policy", corridor / f"data/train/checkpoints/step_{metrics['selected_step']:06d}"
+    choice = json.loads((corridor / CHOICE).read_text())
+    assert choice["selected"] == f"step_{metrics['selected_step']:06d}" and choice["step"] == metrics["selected_step"]
+    assert [c["fqe_score"] for c in choice["checkpoints"]] == pytest.approx(list(table["fqe_score"]), rel=1e-6)
+    assert not (corridor / "data/select/policy").exists()  # fqe-select chooses, ship ships
+    assert (corridor / "plots/fqe_scores.png").stat().st_size > 0
+
+    ship_stage.main(corridor / "params.yaml")
+    shipped, source = corridor / "data/select/policy", corridor / f"data/train/checkpoints/{choice['selected']}"
     assert filecmp.cmpfiles(shipped, source, ["model.safetensors"], shallow=False)[0] == ["model.safetensors"]
     shipped_config = json.loads((shipped / "config.json").read_text())
     assert shipped_config == json.loads((source / "config.json").read_text()) | {"arrival": shipped_config["arrival"]}
-    assert shipped_config["arrival"]["rule"] == "similarity"  # the corridor's policy has no map: the proxy
-    assert (corridor / "plots/fqe_scores.png").stat().st_size > 0
+    assert shipped_config["arrival"] == {**SIMILARITY, "rule": "similarity"}  # the corridor's policy has no map: the proxy
+    raw = yaml.safe_load((corridor / "params.yaml").read_text())
+    raw["arrival"] = {"rule": "map", "distance": 0.25, "heading_deg": 30.0}
+    (corridor / "params.yaml").write_text(yaml.safe_dump(raw))
+    ship_stage.main(corridor / "params.yaml")  # a run-time setting changed: the same weights, re-shipped with it
+    assert json.loads((shipped / "config.json").read_text())["arrival"] == {"rule": "similarity", "distance": 0.25,
+                                                                           "heading_deg": 30.0}
+    assert filecmp.cmpfiles(shipped, source, ["model.safetensors"], shallow=False)[0] == ["model.safetensors"]
+
+
+@pytest.mark.parametrize("damage, expected", [
+    ("missing", "data/select/choice.json: not found (run fqe-select first)"),
+    ("other run", "data/select/choice.json: chose 'step_000099' among 1 checkpoints, but data/train/checkpoints holds "
+                  "step_000010, step_000020, step_000030: re-run fqe-select"),
+    ("malformed", "data/select/choice.json: expected {'selected': name"),
+])
+def test_ship_refuses_a_choice_that_is_not_of_this_run(corridor, capsys, damage, expected):
+    if damage != "missing":
+        CHOICE.parent.mkdir(parents=True)
+        CHOICE.write_text("[1]" if damage == "malformed" else
+                          json.dumps({"selected": "step_000099", "step": 99,
+                                      "checkpoints": [{"name": "step_000099", "step": 99, "fqe_score": 0.5}]}))
+    with pytest.raises(SystemExit) as exc:
+        ship_stage.main(corridor / "params.yaml")
+    err = capsys.readouterr().err.strip()
+    assert exc.value.code == 1 and len(err.splitlines()) == 1 and expected in err, err
+    assert not (corridor / "data/select/policy").exists()
+
+
+def test_a_map_policy_ships_the_localizer_of_params_and_refuses_other_thumbnails(tmp_path):
+    """A map-mode checkpoint (trained without run-time settings) gets params' localizer and
+    waypoints settings and map arrival rule; a thumbnail size other than its map's is refused."""
+    from minav_core.config import Params
+    from minav_core.ship import LOCALIZER_KEYS, runtime_settings
+    from minav_core.thumbnails import thumbnails
+
+    poses = torch.tensor([[0.3 * i, 0.1 * i, 0.05 * i] for i in range(6)])
+    frames = np.random.default_rng(0).integers(0, 256, (6, 32, 32, 3), dtype=np.uint8)
+    meta = _meta(10, 4, {"id": "corridor-bumps"}, mode="map", state_norm={"center": [0.0, 0.0], "scale": 1.0},
+                 map={"bank": torch.randn(6, 8), "poses": poses, "thumbs": thumbnails(frames, 4)})
+    ckpt = save_policy(tmp_path / "ckpt", _actor(4, seed=5), meta)
+    params = Params.model_validate(tiny_params(map={"gate": 0.7, "lookahead": 1.5, "thumbnail_size": 4}))
+    settings = runtime_settings(params, "map")
+    config = json.loads((ship(ckpt, settings, tmp_path / "policy") / "config.json").read_text())
+    assert config["arrival"] == params.arrival.model_dump() and config["arrival"]["rule"] == "map"
+    assert set(config["localizer"]) == set(LOCALIZER_KEYS)
+    assert (config["localizer"]["gate"], config["localizer"]["lookahead"], config["localizer"]["thumbnail_size"]) == (0.7, 1.5, 4)
+    other = runtime_settings(Params.model_validate(tiny_params(map={"thumbnail_size": 8})), "map")
+    with pytest.raises(CheckpointError, match=rf"{ckpt}: its map's thumbnails have 48 values, map.thumbnail_size 8 gives 192"):
+        ship(ckpt, other, tmp_path / "other")
+    assert not (tmp_path / "other").exists()
 
 
 def test_fqe_scores_are_deterministic(corridor):
@@ -193,7 +255,7 @@ def test_artifact_round_trips_through_navigator(tmp_path, similarity_frames):
     if similarity_frames is not None:  # the proxy scores the newest frames only (absent: the whole stack)
         meta["thresholds"]["similarity_frames"] = similarity_frames
     ckpt = save_policy(tmp_path / "data/train/checkpoints/step_000010", actor, meta)
-    shipped = fqe_select.ship(ckpt, SIMILARITY, tmp_path / "data/select/policy")
+    shipped = ship(ckpt, {"arrival": SIMILARITY}, tmp_path / "data/select/policy")
 
     # By hand: float16-rounded embeddings (as the shards store them), centred, stacked
     # (the first frame repeated), the actor loaded back from the artifact.
@@ -245,7 +307,8 @@ def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict, thumbs=None):
     meta = _meta(10, 4, encoder.info, mode="map", state_norm=norm,
                  map={"bank": bank, "poses": poses, "thumbs": None if thumbs is None else thumbs(frames)},
                  localizer={"top_k": 3, "gate": 1.0, "gain": 0.5, "max_misses": 4, **localizer})
-    shipped = fqe_select.ship(save_policy(tmp_path / "ckpt", actor, meta), SIMILARITY, tmp_path / "policy")
+    shipped = ship(save_policy(tmp_path / "ckpt", actor, meta), {"arrival": SIMILARITY, "localizer": meta["localizer"]},
+                   tmp_path / "policy")
     nav = Navigator(shipped)
     stored = nav.runtime.map["bank"]  # float16 in the artifact
     assert torch.allclose(stored, bank, atol=2e-3) and torch.equal(nav.runtime.map["poses"], poses)
@@ -308,26 +371,36 @@ def test_a_map_artifact_gives_its_actor_the_waypoint_on_the_path_to_the_goal(tmp
 
 
 def test_measured_success_rates_give_the_ranking_and_its_ceiling(corridor, monkeypatch):
-    """With fqe.measure_sr the metrics carry the Spearman of FQE against the checkpoints' success
-    rates and the ceiling of such a ranking at that many episodes (navmetrics.spearman_ceiling).
+    """With fqe.measure_sr fqe-audit's metrics carry the Spearman of FQE against the checkpoints'
+    success rates and the ceiling of such a ranking at that many episodes (navmetrics.spearman_ceiling).
     The corridor has no simulator: each checkpoint's episodes are given (successes 2, 5, 8 of 10)."""
     import pandas as pd
 
     from minav_core.navmetrics import spearman_ceiling
 
+    fqe_select.main(corridor / "params.yaml")
+    fqe_audit.main(corridor / "params.yaml")  # fqe.measure_sr false: nothing measured, and it says so
+    assert json.loads((corridor / "metrics/fqe_audit.json").read_text()) == {"measured": False}
+    assert pd.read_csv(corridor / "plots/fqe_audit.csv").empty and (corridor / "plots/fqe_vs_sr.png").stat().st_size > 0
     raw = yaml.safe_load((corridor / "params.yaml").read_text())
     raw["fqe"]["measure_sr"] = True
     (corridor / "params.yaml").write_text(yaml.safe_dump(raw))
+    seen = {}
 
-    def episodes(params, dirs, task_sets, arrival):
+    def episodes(params, dirs, task_sets, settings, processes):
+        seen.update(dirs=[d.name for d in dirs], settings=settings)
         one = lambda k: pd.DataFrame({"declared_step": 10, "there_at_declared": [True] * k + [False] * (10 - k),  # noqa: E731
                                       "first_there_step": 8, "limit_steps": 60, "control_hz": 2.0, "ref_time_s": 4.0,
                                       "path_m": 2.0, "shortest_m": 2.0, "final_distance_m": 1.0})
         return {d.name: one(k) for d, k in zip(dirs, (2, 5, 8))}
 
-    monkeypatch.setattr(fqe_select, "sr_episodes", episodes)
-    fqe_select.main(corridor / "params.yaml")
-    metrics = json.loads((corridor / "metrics/fqe.json").read_text())
-    assert metrics["sr_episodes"] == 10 and metrics["best_sr_step"] == STEPS[2]
+    monkeypatch.setattr(fqe_audit, "sr_episodes", episodes)
+    fqe_audit.main(corridor / "params.yaml")
+    metrics = json.loads((corridor / "metrics/fqe_audit.json").read_text())
+    selected = json.loads((corridor / "metrics/fqe.json").read_text())["selected_step"]
+    assert seen["dirs"] == [f"step_{s:06d}" for s in STEPS] and seen["settings"]["arrival"]["rule"] == "similarity"
+    assert metrics["measured"] and metrics["sr_episodes"] == 10 and metrics["best_sr_step"] == STEPS[2]
+    assert metrics["selected_step"] == selected and metrics["selected_sr"] == [0.2, 0.5, 0.8][STEPS.index(selected)]
     assert metrics["spearman_sr_ceiling"] == pytest.approx(spearman_ceiling([0.2, 0.5, 0.8], 10))
     assert -1 <= metrics["spearman_fqe_sr"] <= 1
+    assert list(pd.read_csv(corridor / "plots/fqe_audit.csv")["success_rate"]) == [0.2, 0.5, 0.8]

@@ -1,6 +1,6 @@
 """Shipping: the selected artifact runs on a robot without the repository (issue 49).
 
-- fqe-select's `ship` copies the encoder into the artifact (encoder/), and the artifact, copied
+- the ship stage's `ship` copies the encoder into the artifact (encoder/), and the artifact, copied
   into an empty folder outside the repository as `dvc artifacts get` does, runs `Navigator` from
   there in a process that has none of the pipeline's packages (tests/_robot_side.py), with the
   commands of the artifact in the repository; `minav navigate --robot ros2` gets as far as ROS 2
@@ -29,19 +29,21 @@ from minav_core.deploy import Navigator
 from minav_core.drivers.settings import GuardConfig, artifact_robot
 from minav_core.encoders import load_encoder
 from minav_core.policy import Actor, ActorSpec
-from stages.fqe_select import ship
+from minav_core.ship import ship
 from tests._robot_side import ROOT, robot_side
 
-DEFAULT_POLICY = ROOT / "tests/assets/default_policy"
-
-
+DEFAULT_POLICY = ROOT / "tests/assets/default_policy"  # scripts/make_test_asset.py
+RUNTIME = ("arrival", "localizer")  # what ship attaches (minav_core/ship.py)
+SETTINGS = {k: v for k, v in read_config(DEFAULT_POLICY).items() if k in RUNTIME}  # the default policy's own
 SIMILARITY = {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0}  # an image-mode artifact's arrival rule
 
+
 def _checkpoint(directory, source=DEFAULT_POLICY):
-    """The default policy as train writes its checkpoints: config.json + model.safetensors, no encoder/."""
+    """The default policy as train writes its checkpoints: config.json + model.safetensors, no
+    encoder/ and no run-time settings."""
     directory.mkdir(parents=True)
     shutil.copy(source / "model.safetensors", directory)
-    config = read_config(source)
+    config = {k: v for k, v in read_config(source).items() if k not in RUNTIME}
     config["encoder"] = {k: v for k, v in config["encoder"].items() if k != "bundle"}
     write_config(directory, config)
     return directory
@@ -49,9 +51,9 @@ def _checkpoint(directory, source=DEFAULT_POLICY):
 
 @pytest.fixture(scope="module")
 def shipped(tmp_path_factory):
-    """The default policy shipped by fqe-select's own code, then fetched into an empty folder."""
+    """The default policy shipped by the ship stage's own code, then fetched into an empty folder."""
     repo = tmp_path_factory.mktemp("repo")
-    artifact = ship(_checkpoint(repo / "data/train/checkpoints/step_007000"), SIMILARITY, repo / "data/select/policy")
+    artifact = ship(_checkpoint(repo / "data/train/checkpoints/step_007000"), SETTINGS, repo / "data/select/policy")
     robot = tmp_path_factory.mktemp("robot")
     shutil.copytree(artifact, robot / "robot_policy")  # what `dvc artifacts get ... -o robot_policy/` writes
     return robot / "robot_policy"
@@ -221,7 +223,7 @@ def test_a_builtin_encoder_is_rebuilt_from_its_recipe_and_checked(tmp_path):
     actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0,
                             layer_norm=False, last_init=0.5))
     meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
-    policy = ship(save_policy(tmp_path / "ckpt", actor, meta), SIMILARITY, tmp_path / "policy")
+    policy = ship(save_policy(tmp_path / "ckpt", actor, meta), {"arrival": SIMILARITY}, tmp_path / "policy")
     assert not (policy / "encoder").exists()
     assert Navigator(policy).runtime.encoder.info["sha256"] == encoder.info["sha256"]
     config = read_config(policy)
@@ -240,7 +242,7 @@ def test_shipping_refuses_an_encoder_that_changed_since_training(tmp_path):
     config["encoder"]["files"] = {**config["encoder"]["files"], "model.safetensors": "0" * 64}
     write_config(ckpt, config)
     with pytest.raises(CheckpointError) as err:
-        ship(ckpt, SIMILARITY, tmp_path / "policy")
+        ship(ckpt, {"arrival": SIMILARITY}, tmp_path / "policy")
     message = _one_line(err)
     named, _, rest = message.partition(": sha256 ")
     assert Path(named).resolve() == ROOT / "minav_core/assets/sim_encoder/model.safetensors"
@@ -256,14 +258,14 @@ from minav_core.config import EncodeConfig
 from minav_core.deploy import Navigator
 from minav_core.encoders import load_encoder
 from minav_core.policy import Actor, ActorSpec
-from stages.fqe_select import ship
+from minav_core.ship import ship
 import numpy as np
 
 encoder = load_encoder(EncodeConfig(model="minav-test/tiny-vit", feature="cls", input_height=32, input_width=32, device="cpu"))
 actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0, layer_norm=False,
                         last_init=0.5))
 meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
-policy = ship(save_policy(Path("ckpt"), actor, meta), {"rule": "similarity"}, Path("policy"))
+policy = ship(save_policy(Path("ckpt"), actor, meta), {"arrival": {"rule": "similarity"}}, Path("policy"))
 shutil.rmtree(sys.argv[1])  # the hub cache is gone: the artifact's own copy must do
 frame = np.zeros((32, 32, 3), np.uint8)
 nav = Navigator(policy)
