@@ -167,7 +167,7 @@ fqe:
   start_states: 512     # scored start states: episode-start frames
   eval_goals: 64        # scored goals: uniform from the valid goal set
   future_goals: 0.5     # fitting goals: this share from the geometric future
-  measure_sr: false     # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
+  measure_sr: false     # fqe-audit: evaluate every checkpoint in simulation (Spearman FQE vs SR)
   sr_task_sets: 1       # measure_sr: 200-episode task sets per checkpoint
   seed: 0
 

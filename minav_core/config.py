@@ -300,7 +300,7 @@ class PursuitConfig(Section):
 
 
 class FQEConfig(Section):
-    """fqe-select: fitted Q evaluation of every checkpoint (fqe.py), the best shipped. The fits' goals
+    """fqe-select: fitted Q evaluation of every checkpoint (fqe.py), the best chosen. The fits' goals
     mix the geometric future and uniform goals (future_goals); the score's goals are uniform."""
 
     steps: int = Field(1000, ge=1)  # FQE gradient steps per checkpoint, each from a copy of the anchor
@@ -314,7 +314,7 @@ class FQEConfig(Section):
     start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
     eval_goals: int = Field(64, ge=1)  # scored goals: drawn uniformly from the valid goal set
     future_goals: float = Field(0.5, ge=0, le=1)  # share of fitting goals from the geometric future (train.geom_p), rest uniform
-    measure_sr: bool = False  # also evaluate every checkpoint in simulation (Spearman FQE vs SR)
+    measure_sr: bool = False  # fqe-audit: also evaluate every checkpoint in simulation (Spearman FQE vs SR)
     sr_task_sets: int = Field(1, ge=1, le=10)  # measure_sr: task sets per checkpoint, set k drawn with evaluate.seed + 1000 k
     seed: int = Field(0, ge=0)  # seeds the FQE fits, start states and goals
 

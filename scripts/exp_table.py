@@ -41,7 +41,8 @@ WORLDS = ["simple", "standard", "complex", "medium", "large", "custom"]  # colum
 # and what only changes the measurement: the cell then shows its episode count)
 LADDER_KEYS = {"world.name", "train.mode", "train.reward", "encode.model", "encode.feature",
                "encode.grid", "fqe.measure_sr", "fqe.sr_task_sets", "evaluate.goals", "evaluate.baselines"}
-COLUMNS = [  # (header, metrics file, key, format)
+AUDIT = ("metrics/fqe_audit.json", "metrics/fqe.json")  # runs from before the fqe-audit stage kept these in fqe.json
+COLUMNS = [  # (header, metrics file or files tried in order, key, format)
     ("SR", "metrics/eval.json", "success_rate", "{:.1%}"),
     ("STL", "metrics/eval.json", "stl", "{:.1%}"),
     ("proxy SR", "metrics/eval.json", "similarity_success_rate", "{:.1%}"),
@@ -49,9 +50,9 @@ COLUMNS = [  # (header, metrics file, key, format)
     ("BC SR", "metrics/eval.json", "bc_success_rate", "{:.1%}"),
     ("episodes", "metrics/eval.json", "episodes", "{:.0f}"),
     ("selected step", "metrics/fqe.json", "selected_step", "{:.0f}"),
-    ("best checkpoint SR", "metrics/fqe.json", "best_sr", "{:.1%}"),  # only with fqe.measure_sr
-    ("Spearman FQE-SR", "metrics/fqe.json", "spearman_fqe_sr", "{:.2f}"),
-    ("Spearman ceiling", "metrics/fqe.json", "spearman_sr_ceiling", "{:.2f}"),  # what a ranker knowing the true rates would score
+    ("best checkpoint SR", AUDIT, "best_sr", "{:.1%}"),  # only with fqe.measure_sr
+    ("Spearman FQE-SR", AUDIT, "spearman_fqe_sr", "{:.2f}"),
+    ("Spearman ceiling", AUDIT, "spearman_sr_ceiling", "{:.2f}"),  # what a ranker knowing the true rates would score
     ("frames", "metrics/collect.json", "frames", "{:.0f}"),
 ]
 # eval.json carries the tasks' mean shortest path since T* became the robot's geodesic
@@ -130,8 +131,9 @@ def rows_from_exp_show(data: list[dict]) -> list[dict[str, str]]:
         row = {"experiment": name,
                "changed": "; ".join(f"{k}={_short(v)}" for k, v in sorted(changed.items())) or "-",
                "encoder": encoder_name(params)}
-        for header, path, key, fmt in COLUMNS:
-            value = metrics.get(path, {}).get(key)
+        for header, paths, key, fmt in COLUMNS:
+            found = [metrics.get(path, {}).get(key) for path in ((paths,) if isinstance(paths, str) else paths)]
+            value = next((v for v in found if v is not None), None)
             row[header] = "-" if value is None else fmt.format(value)
         if row["STL"] != "-" and REFERENCE_KEY not in metrics["metrics/eval.json"]:
             row["STL"] += OLD_REFERENCE
