@@ -144,7 +144,7 @@ def test_kill_during_train_then_rerun_matches(repo):
     params["train"].update(seed=1)
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     ran = _ran_stages(_run(repo, "dvc", "repro"))
-    assert {"train", "fqe-select", "evaluate"} <= ran
+    assert {"train", "fqe-select", "ship", "evaluate"} <= ran
     assert not any(name.split("@")[0] in {"collect", "encode", "filter-goals", "coverage"} for name in ran), ran
     reference = {"train": _deterministic(repo / "metrics/train.json"), "eval": _deterministic(repo / "metrics/eval.json"),
                  "outs": _lock_outs(repo, "train")}
@@ -196,7 +196,7 @@ def test_image_mode_reruns_train_onward_and_ships_the_papers_policy(repo):
     params["train"].update(mode="image", reward="similarity", steps=40)
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     ran = _ran_stages(_run(repo, "dvc", "repro"))
-    assert {"distance", "train", "fqe-select", "evaluate"} <= ran and "map" not in ran, ran
+    assert {"distance", "train", "fqe-select", "ship", "evaluate"} <= ran and "map" not in ran, ran
     assert not any(name.split("@")[0] in {"collect", "encode", "filter-goals"} for name in ran), ran
     config = json.loads((repo / "data/select/policy/config.json").read_text())
     assert config["mode"] == "image" and not config["has_map"]
