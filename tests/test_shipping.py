@@ -51,9 +51,12 @@ def _checkpoint(directory, source=DEFAULT_POLICY):
 
 @pytest.fixture(scope="module")
 def shipped(tmp_path_factory):
-    """The default policy shipped by the ship stage's own code, then fetched into an empty folder."""
+    """The default policy shipped by the ship stage's own code, then fetched into an empty folder;
+    it stops by the similarity proxy, which a goal image held for a full history passes wherever
+    the robot's map places it."""
     repo = tmp_path_factory.mktemp("repo")
-    artifact = ship(_checkpoint(repo / "data/train/checkpoints/step_007000"), SETTINGS, repo / "data/select/policy")
+    settings = SETTINGS | {"arrival": SETTINGS["arrival"] | {"rule": "similarity"}}
+    artifact = ship(_checkpoint(repo / "data/train/checkpoints/step_007000"), settings, repo / "data/select/policy")
     robot = tmp_path_factory.mktemp("robot")
     shutil.copytree(artifact, robot / "robot_policy")  # what `dvc artifacts get ... -o robot_policy/` writes
     return robot / "robot_policy"
@@ -75,7 +78,7 @@ torch.set_num_threads(1)
 from minav_core.deploy import Navigator
 nav = Navigator("robot_policy")
 z = np.load("frames.npz")
-steps = [nav.act(frame, z["goal"]) for frame in z["frames"]]
+steps = [nav.act(frame, z["goal"], None if i == 0 else z["odometry"][i]) for i, frame in enumerate(z["frames"])]
 print(json.dumps({"encoder": nav.runtime.encoder.info["id"], "commands": [c.tolist() for c, _ in steps],
                   "reached": [bool(r) for _, r in steps]}))
 """
@@ -93,27 +96,33 @@ def test_the_shipped_artifact_carries_its_encoder(shipped):
 
 
 def test_the_shipped_artifact_runs_outside_the_repository_without_the_pipeline(shipped, monkeypatch):
-    """From the fetched folder, in a process without mujoco, zarr, dvc, pandas or scipy: the same
-    commands as the artifact in the repository, and the goal held for a full history is reached."""
+    """From the fetched folder, in a process without mujoco, zarr, dvc or pandas (scipy only for
+    a map-mode artifact: the `map-mode` extra): the same commands as the artifact run with the whole
+    install, and the goal held for a full history is reached. The robot's odometry is exact."""
     from minav_core.config import CameraConfig, RobotConfig, WorldConfig
+    from minav_core.posegraph import relative_pose
     from minav_core.sim.robot import SimBatch
     from minav_core.sim.world import World
 
     robot = shipped.parent
     monkeypatch.chdir(robot)
     world = World.from_config(WorldConfig())  # the default policy's world and camera
+    poses = world.sample_free_poses(np.random.default_rng(0), 4, clearance=0.5)
+    poses = np.concatenate([poses[1:], np.repeat(poses[:1], 4, 0)])  # three other places, then the goal's
     with SimBatch(world, RobotConfig(), CameraConfig(), n=1) as sim:
-        views = sim.render_at(world.sample_free_poses(np.random.default_rng(0), 4, clearance=0.5))
-    goal = views[0]
-    frames = np.concatenate([views[1:], np.repeat(goal[None], 4, 0)])  # three other places, then the goal
-    np.savez(robot / "frames.npz", frames=frames, goal=goal)
-    out = robot_side(["-c", RUN_NAVIGATOR], cwd=robot)
+        frames = sim.render_at(poses)
+    goal = frames[-1]
+    odometry = np.zeros((len(poses), 3))  # row i: the motion from pose i - 1 to pose i (row 0 unused)
+    odometry[1:] = relative_pose(torch.from_numpy(poses[:-1]), torch.from_numpy(poses[1:])).numpy()
+    np.savez(robot / "frames.npz", frames=frames, goal=goal, odometry=odometry)
+    map_mode = read_config(shipped)["mode"] == "map"
+    out = robot_side(["-c", RUN_NAVIGATOR], cwd=robot, allow=("scipy",) if map_mode else ())
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert result["encoder"] == "robot_policy/encoder"  # its own copy, not the repository's
-    nav = Navigator(DEFAULT_POLICY)
-    for frame, command, reached in zip(frames, result["commands"], result["reached"]):
-        expected, expected_reached = nav.act(frame, goal)
+    nav = Navigator(shipped)
+    for i, (frame, command, reached) in enumerate(zip(frames, result["commands"], result["reached"])):
+        expected, expected_reached = nav.act(frame, goal, None if i == 0 else odometry[i])
         np.testing.assert_allclose(command, expected, atol=1e-5)
         assert reached == expected_reached
     assert result["reached"][-1] and not result["reached"][0]
