@@ -3,7 +3,7 @@
 config.json's "encoder" (the encoder's `info`, as the embeddings were made) names it and records
 its sha256 (encoders/digest.py): a directory or hub encoder by its files (`files`: name ->
 sha256, and `sha256` over them), a built-in by what rebuilds it exactly (id, revision, seed) and
-the sha256 of the weights that rebuilds. Shipping (`bundle_encoder`, fqe-select) copies a
+the sha256 of the weights that rebuilds. Shipping (`bundle_encoder`, the ship stage) copies a
 directory or hub encoder's files into the artifact's `encoder/` folder and records it there
 (`bundle`); checkpoints stay without. `artifact_encoder` loads the encoder an artifact names:
 its own folder, else the id (a built-in, the installed package's shipped encoder, a hub id in

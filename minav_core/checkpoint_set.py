@@ -15,7 +15,7 @@ from pathlib import Path
 
 CHECKPOINTS = Path("data/train/checkpoints")  # train's run of the policy, which fqe-select chooses from
 BC_CHECKPOINTS = Path("data/train_bc/checkpoints")  # train --bc: the behaviour-cloning baseline's run
-SELECTED = Path("data/select/policy")  # fqe-select's shipped artifact, the policy evaluate runs
+SELECTED = Path("data/select/policy")  # the ship stage's artifact (fqe-select's choice), the policy evaluate runs
 MARKER = "complete.json"  # written last by train: {"checkpoints": [directory names]}
 STEP_DIR = re.compile(r"^step_(\d+)$")
 

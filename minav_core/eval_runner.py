@@ -1,4 +1,4 @@
-"""Scoring policies spread over worker processes: what the evaluate and fqe-select stages (and the
+"""Scoring policies spread over worker processes: what the evaluate, fqe-select and fqe-audit stages (and the
 benchmarks that time them) run.
 
 - `policy_specs`: the evaluate stage's policies (the shipped one and its baselines).

@@ -1,8 +1,8 @@
 """`minav navigate` in the simulator: the loop's stopping rules, its log and latency report.
 
 The artifact of most tests is a real, untrained one (the built-in thumbnail encoder and a
-fresh actor, saved with checkpoint.save_policy): they check the deployment loop. The last
-one runs the default pipeline's shipped policy (tests/assets/default_policy) to a goal.
+fresh actor, saved with checkpoint.save_policy): they check the deployment loop
+(tests/test_shipping.py runs the default pipeline's shipped policy, tests/assets/default_policy).
 """
 
 import json
