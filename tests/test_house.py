@@ -3,7 +3,9 @@
 - a stage imports no other stage: what two stages share lives in minav_core (or stages/common.py);
   stages/cli.py, the `minav` command, imports every stage to dispatch to it;
 - a benchmark imports no stage: it times or reuses minav_core, which the stages run;
-- minav_core and stages have no import circle, counting the imports inside functions.
+- minav_core and stages have no import circle, counting the imports inside functions;
+- in dvc.yaml, fqe-select depends on no simulator, evaluation or run-time code or params, and
+  train on no run-time setting (the ship stage attaches those: minav_core/ship.py).
 """
 
 from __future__ import annotations
@@ -134,3 +136,24 @@ def test_the_checks_see_what_they_forbid(tmp_path):
     assert import_circles(project_modules("pkg", root=tmp_path), root=tmp_path) == [["pkg.a", "pkg.b"]]
     b.write_text("import pkg\n")  # the package, not a.py: no circle
     assert import_circles(project_modules("pkg", root=tmp_path), root=tmp_path) == []
+
+
+def _dvc_stage(name: str) -> dict:
+    import yaml
+
+    return yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"][name]
+
+
+def test_selection_and_training_depend_on_no_simulator_or_run_time_setting():
+    from minav_core.ship import LOCALIZER_KEYS
+
+    run_time_code = {"minav_core/evaluate.py", "minav_core/deploy.py", "minav_core/localize.py", "minav_core/waypoints.py",
+                     "minav_core/arrival.py", "minav_core/controllers.py", "minav_core/navmetrics.py"}
+    select = _dvc_stage("fqe-select")
+    assert [d for d in select["deps"] if d.startswith("minav_core/sim") or d in run_time_code] == []
+    sections = {"world", "camera", "robot", "odometer", "evaluate", "arrival", "map", "pursuit"}
+    assert [p for p in select["params"] if p.split(".")[0] in sections or p in ("fqe", "fqe.measure_sr")] == []
+    train_params = set(_dvc_stage("train")["params"])
+    assert "map" not in train_params and not train_params & {f"map.{k}" for k in LOCALIZER_KEYS}
+    ship_params = set(_dvc_stage("ship")["params"])
+    assert {"arrival"} | {f"map.{k}" for k in LOCALIZER_KEYS} == ship_params
