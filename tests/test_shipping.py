@@ -1,6 +1,6 @@
 """Shipping: the selected artifact runs on a robot without the repository (issue 49).
 
-- fqe-select's `ship` copies the encoder into the artifact (encoder/), and the artifact, copied
+- the ship stage's `ship` copies the encoder into the artifact (encoder/), and the artifact, copied
   into an empty folder outside the repository as `dvc artifacts get` does, runs `Navigator` from
   there in a process that has none of the pipeline's packages (tests/_robot_side.py), with the
   commands of the artifact in the repository; `minav navigate --robot ros2` gets as far as ROS 2
@@ -29,19 +29,21 @@ from minav_core.deploy import Navigator
 from minav_core.drivers.settings import GuardConfig, artifact_robot
 from minav_core.encoders import load_encoder
 from minav_core.policy import Actor, ActorSpec
-from stages.fqe_select import ship
+from minav_core.ship import ship
 from tests._robot_side import ROOT, robot_side
 
-DEFAULT_POLICY = ROOT / "tests/assets/default_policy"
-
-
+DEFAULT_POLICY = ROOT / "tests/assets/default_policy"  # scripts/make_test_asset.py
+RUNTIME = ("arrival", "localizer")  # what ship attaches (minav_core/ship.py)
+SETTINGS = {k: v for k, v in read_config(DEFAULT_POLICY).items() if k in RUNTIME}  # the default policy's own
 SIMILARITY = {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0}  # an image-mode artifact's arrival rule
 
+
 def _checkpoint(directory, source=DEFAULT_POLICY):
-    """The default policy as train writes its checkpoints: config.json + model.safetensors, no encoder/."""
+    """The default policy as train writes its checkpoints: config.json + model.safetensors, no
+    encoder/ and no run-time settings."""
     directory.mkdir(parents=True)
     shutil.copy(source / "model.safetensors", directory)
-    config = read_config(source)
+    config = {k: v for k, v in read_config(source).items() if k not in RUNTIME}
     config["encoder"] = {k: v for k, v in config["encoder"].items() if k != "bundle"}
     write_config(directory, config)
     return directory
@@ -49,9 +51,12 @@ def _checkpoint(directory, source=DEFAULT_POLICY):
 
 @pytest.fixture(scope="module")
 def shipped(tmp_path_factory):
-    """The default policy shipped by fqe-select's own code, then fetched into an empty folder."""
+    """The default policy shipped by the ship stage's own code, then fetched into an empty folder;
+    it stops by the similarity proxy, which a goal image held for a full history passes wherever
+    the robot's map places it."""
     repo = tmp_path_factory.mktemp("repo")
-    artifact = ship(_checkpoint(repo / "data/train/checkpoints/step_007000"), SIMILARITY, repo / "data/select/policy")
+    settings = SETTINGS | {"arrival": SETTINGS["arrival"] | {"rule": "similarity"}}
+    artifact = ship(_checkpoint(repo / "data/train/checkpoints/step_007000"), settings, repo / "data/select/policy")
     robot = tmp_path_factory.mktemp("robot")
     shutil.copytree(artifact, robot / "robot_policy")  # what `dvc artifacts get ... -o robot_policy/` writes
     return robot / "robot_policy"
@@ -73,7 +78,7 @@ torch.set_num_threads(1)
 from minav_core.deploy import Navigator
 nav = Navigator("robot_policy")
 z = np.load("frames.npz")
-steps = [nav.act(frame, z["goal"]) for frame in z["frames"]]
+steps = [nav.act(frame, z["goal"], None if i == 0 else z["odometry"][i]) for i, frame in enumerate(z["frames"])]
 print(json.dumps({"encoder": nav.runtime.encoder.info["id"], "commands": [c.tolist() for c, _ in steps],
                   "reached": [bool(r) for _, r in steps]}))
 """
@@ -91,27 +96,33 @@ def test_the_shipped_artifact_carries_its_encoder(shipped):
 
 
 def test_the_shipped_artifact_runs_outside_the_repository_without_the_pipeline(shipped, monkeypatch):
-    """From the fetched folder, in a process without mujoco, zarr, dvc, pandas or scipy: the same
-    commands as the artifact in the repository, and the goal held for a full history is reached."""
+    """From the fetched folder, in a process without mujoco, zarr, dvc or pandas (scipy only for
+    a map-mode artifact: the `map-mode` extra): the same commands as the artifact run with the whole
+    install, and the goal held for a full history is reached. The robot's odometry is exact."""
     from minav_core.config import CameraConfig, RobotConfig, WorldConfig
+    from minav_core.posegraph import relative_pose
     from minav_core.sim.robot import SimBatch
     from minav_core.sim.world import World
 
     robot = shipped.parent
     monkeypatch.chdir(robot)
     world = World.from_config(WorldConfig())  # the default policy's world and camera
+    poses = world.sample_free_poses(np.random.default_rng(0), 4, clearance=0.5)
+    poses = np.concatenate([poses[1:], np.repeat(poses[:1], 4, 0)])  # three other places, then the goal's
     with SimBatch(world, RobotConfig(), CameraConfig(), n=1) as sim:
-        views = sim.render_at(world.sample_free_poses(np.random.default_rng(0), 4, clearance=0.5))
-    goal = views[0]
-    frames = np.concatenate([views[1:], np.repeat(goal[None], 4, 0)])  # three other places, then the goal
-    np.savez(robot / "frames.npz", frames=frames, goal=goal)
-    out = robot_side(["-c", RUN_NAVIGATOR], cwd=robot)
+        frames = sim.render_at(poses)
+    goal = frames[-1]
+    odometry = np.zeros((len(poses), 3))  # row i: the motion from pose i - 1 to pose i (row 0 unused)
+    odometry[1:] = relative_pose(torch.from_numpy(poses[:-1]), torch.from_numpy(poses[1:])).numpy()
+    np.savez(robot / "frames.npz", frames=frames, goal=goal, odometry=odometry)
+    map_mode = read_config(shipped)["mode"] == "map"
+    out = robot_side(["-c", RUN_NAVIGATOR], cwd=robot, allow=("scipy",) if map_mode else ())
     assert out.returncode == 0, out.stderr[-3000:]
     result = json.loads(out.stdout.strip().splitlines()[-1])
     assert result["encoder"] == "robot_policy/encoder"  # its own copy, not the repository's
-    nav = Navigator(DEFAULT_POLICY)
-    for frame, command, reached in zip(frames, result["commands"], result["reached"]):
-        expected, expected_reached = nav.act(frame, goal)
+    nav = Navigator(shipped)
+    for i, (frame, command, reached) in enumerate(zip(frames, result["commands"], result["reached"])):
+        expected, expected_reached = nav.act(frame, goal, None if i == 0 else odometry[i])
         np.testing.assert_allclose(command, expected, atol=1e-5)
         assert reached == expected_reached
     assert result["reached"][-1] and not result["reached"][0]
@@ -221,7 +232,7 @@ def test_a_builtin_encoder_is_rebuilt_from_its_recipe_and_checked(tmp_path):
     actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0,
                             layer_norm=False, last_init=0.5))
     meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
-    policy = ship(save_policy(tmp_path / "ckpt", actor, meta), SIMILARITY, tmp_path / "policy")
+    policy = ship(save_policy(tmp_path / "ckpt", actor, meta), {"arrival": SIMILARITY}, tmp_path / "policy")
     assert not (policy / "encoder").exists()
     assert Navigator(policy).runtime.encoder.info["sha256"] == encoder.info["sha256"]
     config = read_config(policy)
@@ -240,7 +251,7 @@ def test_shipping_refuses_an_encoder_that_changed_since_training(tmp_path):
     config["encoder"]["files"] = {**config["encoder"]["files"], "model.safetensors": "0" * 64}
     write_config(ckpt, config)
     with pytest.raises(CheckpointError) as err:
-        ship(ckpt, SIMILARITY, tmp_path / "policy")
+        ship(ckpt, {"arrival": SIMILARITY}, tmp_path / "policy")
     message = _one_line(err)
     named, _, rest = message.partition(": sha256 ")
     assert Path(named).resolve() == ROOT / "minav_core/assets/sim_encoder/model.safetensors"
@@ -256,14 +267,14 @@ from minav_core.config import EncodeConfig
 from minav_core.deploy import Navigator
 from minav_core.encoders import load_encoder
 from minav_core.policy import Actor, ActorSpec
-from stages.fqe_select import ship
+from minav_core.ship import ship
 import numpy as np
 
 encoder = load_encoder(EncodeConfig(model="minav-test/tiny-vit", feature="cls", input_height=32, input_width=32, device="cpu"))
 actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0, layer_norm=False,
                         last_init=0.5))
 meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
-policy = ship(save_policy(Path("ckpt"), actor, meta), {"rule": "similarity"}, Path("policy"))
+policy = ship(save_policy(Path("ckpt"), actor, meta), {"arrival": {"rule": "similarity"}}, Path("policy"))
 shutil.rmtree(sys.argv[1])  # the hub cache is gone: the artifact's own copy must do
 frame = np.zeros((32, 32, 3), np.uint8)
 nav = Navigator(policy)
