@@ -4,12 +4,17 @@
 # Why each default is what it is, with its measured figure: docs/decisions.md.
 
 world:
-  name: standard        # simple | standard | complex | medium | large | custom
+  name: standard        # simple | standard | complex | medium | large | custom | generated
   custom_map: []        # rows when name is custom: '#' wall, '.' free, 'o' obstacle
+  generated:            # the building when name is generated (minav_core/sim/layouts.py)
+    seed: 3000000       # fixes its map: sizes, rooms, doors, furniture (benchmark buildings: [3e6, 4e6))
+    layout: building    # building (rooms on a corridor, a hall, furniture) | rooms | maze | hall
+    area_m2: 120.0      # floor area without walls, met within 10%, m^2
   cell_size: 1.0        # metres per map cell
   wall_height: 2.0      # metres (tall walls keep distant places visible to the low camera)
   texture_seed: 0       # seeds wall/floor colours and textures
   wall_faces: shared    # shared: one material per wall cell | distinct: one per face
+  wall_materials: 0     # 0: every wall (face) its own material | n: walls share n look-alike materials
 
 camera:
   width: 128            # egocentric RGB, pixels

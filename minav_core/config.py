@@ -22,24 +22,34 @@ class Section(BaseModel):
 
 
 # ---------------------------------------------------------------- simulator
+class GeneratedWorldConfig(Section):
+    """A building generated from its seed (sim/layouts.py) when world.name is generated."""
+
+    seed: int = Field(3_000_000, ge=0)  # fixes the map: sizes, rooms, doors, furniture (benchmark buildings: [3e6, 4e6))
+    layout: Literal["building", "rooms", "maze", "hall"] = "building"  # building: rooms on a corridor, a hall, furniture
+    area_m2: float = Field(120.0, ge=16, le=1000)  # floor area (walls excluded), met within 10%, square metres
+
+
 class WorldConfig(Section):
     """The simulated world (sim/maps.py, sim/world.py): its map, scale and textures."""
 
-    name: Literal["simple", "standard", "complex", "medium", "large", "custom"] = "standard"  # a built-in map, or custom_map
+    name: Literal["simple", "standard", "complex", "medium", "large", "custom", "generated"] = "standard"  # a built-in map
     custom_map: list[str] = Field(default_factory=list)  # rows when name == custom: '#' wall, '.' free, 'o' obstacle
+    generated: GeneratedWorldConfig = GeneratedWorldConfig()  # the building when name == generated
     cell_size: float = Field(1.0, gt=0.1, le=10)  # metres per map cell
     wall_height: float = Field(2.0, gt=0.05, le=10)  # metres
     texture_seed: int = Field(0, ge=0)  # seeds the wall/floor colours and textures
     wall_faces: Literal["shared", "distinct"] = "shared"  # one material per wall cell, or one per visible face
+    wall_materials: int = Field(0, ge=0, le=1000)  # 0: every wall (face) its own material; n: walls share n look-alike ones
 
     @model_validator(mode="after")
-    def _custom_needs_map(self) -> "WorldConfig":
+    def _map_builds(self) -> "WorldConfig":
         if self.name == "custom" and not self.custom_map:
             raise ValueError("world.custom_map must list the map rows when world.name is 'custom'")
-        if self.name == "custom":
-            from minav_core.sim.maps import parse_map  # numpy only; raises one line naming world.custom_map
+        if self.name in ("custom", "generated"):
+            from minav_core.sim.maps import load_grid  # numpy/scipy only; raises one line naming the key
 
-            parse_map(list(self.custom_map))
+            load_grid(self)
         return self
 
 

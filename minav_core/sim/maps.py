@@ -9,6 +9,9 @@ At the default cell size of 1 m:
 - `complex`: ~200 m2 of rooms joined by a corridor and doorways.
 - `medium`, `large`: OGBench's PointMaze maps (8 x 8 and 9 x 12), cell for cell
   (OGBench puts its row 0 at the smallest y; here row 0 is north, a mirror image).
+
+`world.name: generated` builds a map from `world.generated` (seed, layout family, floor area)
+with sim/layouts.py instead; `world.name: custom` reads `world.custom_map`.
 """
 
 from __future__ import annotations
@@ -121,7 +124,13 @@ def parse_map(rows: list[str], key: str = "world.custom_map") -> np.ndarray:
 
 
 def load_grid(cfg) -> np.ndarray:
-    """The map of a WorldConfig: a built-in by name, or `world.custom_map` when name is custom."""
+    """The map of a WorldConfig: a built-in by name, `world.custom_map` when name is custom, or
+    the building of `world.generated` (sim/layouts.py) when name is generated."""
     if cfg.name == "custom":
         return parse_map(list(cfg.custom_map))
+    if cfg.name == "generated":
+        from .layouts import generated_map  # imports maps: loaded here, not at the top
+
+        gen = cfg.generated
+        return parse_map(generated_map(gen.seed, gen.layout, gen.area_m2, cfg.cell_size), key="world.generated")
     return parse_map(BUILTIN_MAPS[cfg.name], key=f"world.name={cfg.name}")

@@ -10,7 +10,10 @@ random repeat), on all its faces (`wall_faces` shared) or, with `wall_faces` dis
 face that borders the floor: a wall one cell thick then looks different from its two sides,
 as the two rooms of a real wall do (with shared faces a wall cell seen from opposite sides is
 the same picture, the false loop closures of `medium` and `complex`); the face panels are
-drawn only (the collision guard's rays and the walls' contacts stay the boxes'). Obstacles are
+drawn only (the collision guard's rays and the walls' contacts stay the boxes'). With
+`wall_materials` n > 0 every wall cell (or face) instead takes one of n seeded materials, as the
+repeated paint of a real building: walls far apart then look alike (the generated buildings of
+docs/buildings.md). Obstacles are
 lower boxes with their own seeded materials, the floor is a tiled checker and the sky a gradient
 box. Lights cast no shadows and the offscreen buffer has no multisampling (textures are
 mipmapped anyway): both cost far more than they show in software rendering (docs/decisions.md,
@@ -53,12 +56,13 @@ class World:
     wall_height: float
     texture_seed: int
     wall_faces: str = "shared"
+    wall_materials: int = 0  # 0: every wall cell (face) its own material; n: drawn from n shared ones
     _dist_cache: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def from_config(cls, cfg) -> "World":
         return cls(cfg.name, load_grid(cfg), float(cfg.cell_size), float(cfg.wall_height), int(cfg.texture_seed),
-                   str(cfg.wall_faces))
+                   str(cfg.wall_faces), int(cfg.wall_materials))
 
     # ------------------------------------------------------------ geometry
     @property
@@ -75,9 +79,11 @@ class World:
         return self.grid == FREE
 
     def describe(self) -> dict:
-        """JSON-ready description for shard attrs and checkpoints."""
+        """JSON-ready description for shard attrs and checkpoints (wall_materials only where set,
+        so the worlds of before it describe themselves as they did)."""
+        shared = {"wall_materials": self.wall_materials} if self.wall_materials else {}
         return {"name": self.name, "cell_size": self.cell_size, "wall_height": self.wall_height,
-                "texture_seed": self.texture_seed, "wall_faces": self.wall_faces,
+                "texture_seed": self.texture_seed, "wall_faces": self.wall_faces, **shared,
                 "map": ["".join(r) for r in self.grid]}
 
     def cell_of(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -182,9 +188,24 @@ class World:
         cs, h = self.cell_size, self.wall_height
         extent = max(xmax - xmin, ymax - ymin)
         assets, geoms = [], []
+        # a palette of look-alike wall materials (own generator: the other draws stay as without one)
+        palette_rng = np.random.default_rng([self.texture_seed, 1])
+        palette = [f"wallmat_{k}" for k in range(self.wall_materials)]
+        assets += [_random_material(palette_rng, m, furniture=False) for m in palette]
+
+        def wall_material(name: str) -> str:
+            if palette:
+                return palette[int(palette_rng.integers(len(palette)))]
+            assets.append(_random_material(rng, name, furniture=False))
+            return name
+
         for r, c, kind in self._visible_solid_cells():
             name = f"{'wall' if kind == WALL else 'obst'}_{r}_{c}"
-            assets.append(_random_material(rng, name, furniture=kind == OBSTACLE))
+            if kind == WALL:
+                material = wall_material(name)
+            else:
+                assets.append(_random_material(rng, name, furniture=True))
+                material = name
             cx, cy = self.cell_center(r, c)
             if kind == WALL:
                 half = (cs / 2, cs / 2, h / 2)
@@ -192,15 +213,15 @@ class World:
                 oh = OBSTACLE_HEIGHT_FRACTION * h
                 half = (OBSTACLE_FOOTPRINT * cs / 2, OBSTACLE_FOOTPRINT * cs / 2, oh / 2)
             geoms.append(f'<geom name="{name}" type="box" pos="{_f(cx)} {_f(cy)} {_f(half[2])}" '
-                         f'size="{_f(half[0])} {_f(half[1])} {_f(half[2])}" material="{name}" '
+                         f'size="{_f(half[0])} {_f(half[1])} {_f(half[2])}" material="{material}" '
                          f'group="{SOLID_GROUP}"/>')
             if kind == WALL and self.wall_faces == "distinct":
                 for face, (nx, ny) in self._open_faces(r, c):
-                    assets.append(_random_material(rng, face, furniture=False))
+                    face_material = wall_material(face)
                     reach = cs / 2 + FACE_OFFSET
                     size = (FACE_OFFSET if nx else cs / 2, FACE_OFFSET if ny else cs / 2, h / 2)
                     geoms.append(f'<geom name="{face}" type="box" pos="{_f(cx + nx * reach)} {_f(cy + ny * reach)} '
-                                 f'{_f(h / 2)}" size="{_f(size[0])} {_f(size[1])} {_f(size[2])}" material="{face}" '
+                                 f'{_f(h / 2)}" size="{_f(size[0])} {_f(size[1])} {_f(size[2])}" material="{face_material}" '
                                  f'contype="0" conaffinity="0" group="{FACE_GROUP}"/>')
         floor_rgb = [_hsv(rng.uniform(0, 1), rng.uniform(0.05, 0.25), v) for v in (0.55, 0.42)]
         z = robot_body_height(h)
