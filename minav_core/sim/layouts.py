@@ -137,7 +137,7 @@ def _building(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
     else:
         top, bottom = max(avail - 1, 0) if avail >= 3 else 0, 0
     corridor = 1 + top + (1 if top else 0)  # its first row
-    hall = int(rng.integers(3, max(4, w // 3))) if w >= 10 and rng.uniform() < 0.8 else 0  # its columns
+    hall = int(rng.integers(3, max(4, w // 3))) if w >= 15 and rng.uniform() < 0.8 else 0  # its columns
     left = bool(rng.uniform() < 0.5)
     c0, c1 = (hall + 2, w - 1) if hall and left else (1, w - 1 - (hall + 1 if hall else 0))
     g[corridor:corridor + cw, 1:w - 1] = FREE
