@@ -137,7 +137,8 @@ def queue_command(b: Building, seed: int, params_file: Path = ROOT / "params.yam
 
 
 def definition_markdown(buildings: list[Building]) -> str:
-    """The buildings as a table: kind, floor area, map size, look-alike materials, time limit."""
+    """The buildings as a table (kind, floor area, map size, look-alike materials, time limit),
+    then the generated ones' maps."""
     lines = ["| building | kind | floor area | map (cells) | wall materials | time limit (steps / s) | seed |",
              "|---|---|---|---|---|---|---|"]
     for b in buildings:
@@ -149,6 +150,9 @@ def definition_markdown(buildings: list[Building]) -> str:
         seed = p.world.generated.seed if b.generated else "-"
         lines.append(f"| `{b.name}` | {kind} | {area_m2(p.world):.0f} m² | {rows} x {cols} | {materials} | "
                      f"{steps} / {steps / p.robot.control_hz:g} s | {seed} |")
+    for b in buildings:  # the generated maps ('#' wall, '.' floor, 'o' furniture; north up, 1 cell = world.cell_size)
+        if b.generated:
+            lines += ["", f"`{b.name}`:", "", "```", *("".join(r) for r in load_grid(building_params(b).world)), "```"]
     return "\n".join(lines)
 
 

@@ -1,4 +1,4 @@
-"""Procedural building layouts as map rows (maps.py), from a seeded numpy generator.
+"""Procedural building layouts as map rows (maps.py reads them), from a seeded numpy generator.
 
 Families, each on a rectangle with an outer wall and one connected floor:
 
@@ -22,7 +22,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from .maps import FREE, OBSTACLE, WALL
+from .cells import FREE, OBSTACLE, WALL
 
 LAYOUTS = ("rooms", "maze", "hall")  # the pretraining families, in the order their seeds draw them
 GENERATED_LAYOUTS = ("building", *LAYOUTS)

@@ -18,8 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-WALL, FREE, OBSTACLE = "#", ".", "o"
-MAP_CHARS = frozenset(WALL + FREE + OBSTACLE)
+from .cells import FREE, MAP_CHARS, OBSTACLE, WALL
+from .layouts import generated_map
+
+__all__ = ["BUILTIN_MAPS", "FREE", "MAP_CHARS", "OBSTACLE", "WALL", "load_grid", "parse_map"]
 
 
 def _from_ogbench(rows: list[list[int]]) -> list[str]:
@@ -129,8 +131,6 @@ def load_grid(cfg) -> np.ndarray:
     if cfg.name == "custom":
         return parse_map(list(cfg.custom_map))
     if cfg.name == "generated":
-        from .layouts import generated_map  # imports maps: loaded here, not at the top
-
         gen = cfg.generated
         return parse_map(generated_map(gen.seed, gen.layout, gen.area_m2, cfg.cell_size), key="world.generated")
     return parse_map(BUILTIN_MAPS[cfg.name], key=f"world.name={cfg.name}")
