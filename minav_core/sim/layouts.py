@@ -135,7 +135,7 @@ def _building(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
         top = int(rng.integers(2, avail - 3))
         bottom = avail - top - 2
     else:
-        top, bottom = max(avail - 1, 0) if avail >= 3 else 0, 0
+        top, bottom = (avail - 1 if avail >= 3 else 0), 0  # rooms on one side only, or none
     corridor = 1 + top + (1 if top else 0)  # its first row
     hall = int(rng.integers(3, max(4, w // 3))) if w >= 15 and rng.uniform() < 0.8 else 0  # its columns
     left = bool(rng.uniform() < 0.5)
