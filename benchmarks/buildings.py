@@ -4,6 +4,7 @@
     python benchmarks/buildings.py --dry-run             # print the queue commands, run nothing
     python benchmarks/buildings.py --run --jobs 2        # queue them all, then start the queue's workers
     python benchmarks/buildings.py --dry-run --only office65 complex --seeds 0
+    python benchmarks/buildings.py --dry-run --rungs      # ... and each one's diagnostic rung runs
     python benchmarks/buildings.py --docs                # rewrite the buildings block of docs/buildings.md
 
 Buildings: the built-in `simple`, `standard` and `complex`, and generated ones (`world.name:
@@ -15,7 +16,8 @@ shipped default, so each experiment is the default pipeline in that building wit
 2 Hz) in the built-in worlds; in a generated one twice its longest held-out task's shortest path
 at robot.vx_max (`minav_core.evaluate.episode_limit`, on the tasks `evaluate` draws from
 evaluate.heldout_seed). Experiments are named `bldg-<building>-seed<k>` (scripts/buildings_table.py
-reads them back).
+reads them back); with --rungs each also gets its diagnostic rung runs, `bldg-<building>-seed<k>-<rung>`
+(`truepose`: the learner on true poses with the true reward, train.mode state).
 """
 
 from __future__ import annotations
@@ -41,7 +43,9 @@ from minav_core.sim.layouts import floor_area  # noqa: E402
 from minav_core.sim.maps import load_grid  # noqa: E402
 
 TRAINING_SEEDS = (0, 1, 2)
-EXP_NAME = re.compile(r"^bldg-(?P<building>[a-z0-9]+)-seed(?P<seed>\d+)$")
+# diagnostic rungs (--rungs), beside the default: where a building's failures lie
+RUNGS = {"truepose": {"train.mode": "state", "train.reward": "ground_truth"}}  # rung 1: the learner on true poses
+EXP_NAME = re.compile(rf"^bldg-(?P<building>[a-z0-9]+)-seed(?P<seed>\d+)(?:-(?P<rung>{'|'.join(RUNGS)}))?$")
 DOC, MARKER = ROOT / "docs/buildings.md", "buildings-definition"
 
 
@@ -127,13 +131,15 @@ def max_steps(b: Building, params_file: Path = ROOT / "params.yaml") -> int:
     return _LIMITS[key]
 
 
-def exp_name(b: Building, seed: int) -> str:
-    return f"bldg-{b.name}-seed{seed}"
+def exp_name(b: Building, seed: int, rung: str | None = None) -> str:
+    return f"bldg-{b.name}-seed{seed}" + (f"-{rung}" if rung else "")
 
 
-def queue_command(b: Building, seed: int, params_file: Path = ROOT / "params.yaml") -> list[str]:
-    sets = {**overrides(b), "evaluate.max_steps": max_steps(b, params_file), "train.seed": seed}
-    return ["dvc", "exp", "run", "--queue", "-n", exp_name(b, seed), *[a for k, v in sets.items() for a in ("-S", f"{k}={v}")]]
+def queue_command(b: Building, seed: int, params_file: Path = ROOT / "params.yaml", rung: str | None = None) -> list[str]:
+    """`dvc exp run --queue` of building b with train.seed `seed`: the default, or a diagnostic rung."""
+    sets = {**overrides(b), "evaluate.max_steps": max_steps(b, params_file), "train.seed": seed, **RUNGS.get(rung, {})}
+    return ["dvc", "exp", "run", "--queue", "-n", exp_name(b, seed, rung),
+            *[a for k, v in sets.items() for a in ("-S", f"{k}={v}")]]
 
 
 def definition_markdown(buildings: list[Building]) -> str:
@@ -164,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     mode.add_argument("--docs", action="store_true", help=f"rewrite the {MARKER} block of {DOC.relative_to(ROOT)}")
     ap.add_argument("--only", nargs="+", metavar="BUILDING", help="these buildings only (default: all)")
     ap.add_argument("--seeds", nargs="+", type=int, default=list(TRAINING_SEEDS), help="training seeds (train.seed)")
+    ap.add_argument("--rungs", action="store_true", help=f"also the diagnostic rungs ({', '.join(RUNGS)}) of each")
     ap.add_argument("--jobs", type=int, default=2, help="queue workers started by --run")
     args = ap.parse_args(argv)
     chosen = [building(n) for n in args.only] if args.only else BUILDINGS
@@ -171,7 +178,8 @@ def main(argv: list[str] | None = None) -> int:
         replace_block(DOC, MARKER, definition_markdown(chosen))
         print(f"wrote the {MARKER} block of {DOC}")
         return 0
-    commands = [queue_command(b, s) for b in chosen for s in args.seeds]
+    rungs = [None, *RUNGS] if args.rungs else [None]
+    commands = [queue_command(b, s, rung=r) for b in chosen for s in args.seeds for r in rungs]
     for cmd in commands:
         print(shlex.join(cmd))
         if args.run:

@@ -8,7 +8,8 @@ Reads the experiments benchmarks/buildings.py queued (named `bldg-<building>-see
 have an evaluation; failed or unevaluated ones are named on stderr and left out. One record
 per building and training seed: the held-out metrics of metrics/eval.json (the policy stopping
 itself), the map's error of metrics/map.json, the floor area of the experiment's own
-`world` params, its step limit as evaluated (`limit_steps`) and the commit it ran on. The
+`world` params, its step limit as evaluated (`limit_steps`), the commit it ran on, and the
+success rate of its diagnostic rung runs (benchmarks/buildings.py --rungs) where they ran. The
 table gives each building's mean over its training seeds beside the targets of issue 50
 (item 3), judged only where seeds 0-2 are all in.
 """
@@ -25,7 +26,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from buildings import BUILDINGS, EXP_NAME, TRAINING_SEEDS, area_m2  # noqa: E402
+from buildings import BUILDINGS, EXP_NAME, RUNGS, TRAINING_SEEDS, area_m2  # noqa: E402
 from machine import replace_block  # noqa: E402
 
 from minav_core.config import WorldConfig  # noqa: E402
@@ -43,6 +44,7 @@ COLUMNS = [  # (header, record key, format): means over the training seeds
     ("map error (median)", "map_error_median_m", "{:.2f} m"), ("localization error (median)",
                                                                  "localization_error_median_m", "{:.2f} m"),
     ("random SR", "random_success_rate", "{:.1%}"), ("BC SR", "bc_success_rate", "{:.1%}"),
+    ("true-pose SR (rung 1)", "truepose_success_rate", "{:.1%}"),
 ]
 
 
@@ -66,20 +68,25 @@ def record(name: str, rev: dict, commit: str) -> dict[str, Any] | None:
         world = WorldConfig.model_validate(params.get("world") or {})
     except ValueError as exc:
         raise TableError(f"experiment {name}: its world params do not validate ({str(exc).splitlines()[0]})") from None
-    seed = (params.get("train") or {}).get("seed")
-    if seed != int(match["seed"]):
-        raise TableError(f"experiment {name}: train.seed is {seed}, expected {match['seed']} from its name")
+    train = params.get("train") or {}
+    if train.get("seed") != int(match["seed"]):
+        raise TableError(f"experiment {name}: train.seed is {train.get('seed')}, expected {match['seed']} from its name")
+    for key, value in RUNGS.get(match["rung"], {}).items():
+        if train.get(key.removeprefix("train.")) != value:
+            raise TableError(f"experiment {name}: {key} is {train.get(key.removeprefix('train.'))}, expected {value} "
+                             f"for rung {match['rung']}")
     ev = metrics[EVAL]
     return {"building": match["building"], "area_m2": round(area_m2(world), 1), "generated": world.name == "generated",
             **{key: ev.get(src) for key, src in FROM_EVAL.items()},
             "map_error_median_m": (metrics.get(MAP) or {}).get("map_error_median_m"),
-            "training_seed": seed, "commit": commit, "experiment": name}
+            "training_seed": train["seed"], "commit": commit, "experiment": name, "rung": match["rung"]}
 
 
 def records(data: list[dict]) -> tuple[list[dict], list[str]]:
     """(records, names of benchmark experiments without an evaluation) of `dvc exp show --json`:
-    experiments of every baseline commit, the newest commit's run of a building and seed kept."""
-    found: dict[tuple[str, int], dict] = {}
+    experiments of every baseline commit, the newest commit's run of a building and seed kept;
+    a diagnostic rung's run gives its record's `<rung>_success_rate` (None where it did not run)."""
+    found: dict[tuple[str, int, str | None], dict] = {}
     missing = []
     for commit in data:
         if commit.get("rev") == "workspace":
@@ -93,10 +100,11 @@ def records(data: list[dict]) -> tuple[list[dict], list[str]]:
                 if rec is None:
                     missing.append(name)
                 else:
-                    found.setdefault((rec["building"], rec["training_seed"]), rec)
+                    found.setdefault((rec["building"], rec["training_seed"], rec.pop("rung")), rec)
+    recs = [r | {f"{rung}_success_rate": (found.get((b, s, rung)) or {}).get("success_rate") for rung in RUNGS}
+            for (b, s, rung), r in found.items() if rung is None]
     order = {b.name: i for i, b in enumerate(BUILDINGS)}
-    return sorted(found.values(), key=lambda r: (order.get(r["building"], len(order)), r["building"],
-                                                 r["training_seed"])), missing
+    return sorted(recs, key=lambda r: (order.get(r["building"], len(order)), r["building"], r["training_seed"])), missing
 
 
 def _mean(recs: list[dict], key: str) -> float | None:

@@ -159,6 +159,15 @@ def test_dry_run_prints_one_queue_command_per_building_and_seed_that_sets_the_bu
         assert applied.world == _world(buildings.building(name))  # the -S keys make exactly that building
 
 
+def test_rungs_add_a_diagnostic_run_beside_each_default_run(capsys):
+    assert buildings.main(["--dry-run", "--only", "standard", "--seeds", "1", "--rungs"]) == 0
+    default, rung = (shlex.split(line) for line in capsys.readouterr().out.splitlines())
+    assert default[5] == "bldg-standard-seed1" and rung[5] == "bldg-standard-seed1-truepose"
+    assert rung[:len(default)] == [*default[:5], rung[5], *default[6:]]  # the same run, then the rung's keys
+    assert rung[len(default):] == ["-S", "train.mode=state", "-S", "train.reward=ground_truth"]
+    assert buildings.EXP_NAME.match(rung[5])["rung"] == "truepose"
+
+
 def test_an_unknown_building_stops_with_one_line():
     with pytest.raises(SystemExit, match=r"no building 'office' \(expected one of simple, standard, complex"):
         buildings.main(["--dry-run", "--only", "office"])
@@ -186,6 +195,8 @@ def _exp_show(runs: dict[str, dict | None]) -> list[dict]:
             params = rev["data"]["params"]["params.yaml"]["data"]
             params["world"] = _world(buildings.building(match["building"])).model_dump()
             params["train"]["seed"] = int(match["seed"])
+            for key, value in buildings.RUNGS.get(match["rung"], {}).items():
+                params["train"][key.removeprefix("train.")] = value
         metrics = rev["data"]["metrics"]
         if values is None:
             rev["error"] = {"msg": "Experiment run failed", "type": ""}
@@ -204,7 +215,8 @@ def _run(sr: float, stl: float, **more) -> dict:
 
 def test_records_carry_every_field_per_building_and_seed():
     runs = {f"bldg-office65-seed{k}": _run(0.5 + 0.1 * k, 0.4, map=0.3 + k, limit_steps=132) for k in range(3)}
-    runs |= {"bldg-complex-seed0": _run(0.2, 0.1), "bldg-maze80-seed1": None, "s38-other-run": _run(0.9, 0.9)}
+    runs |= {"bldg-complex-seed0": _run(0.2, 0.1), "bldg-maze80-seed1": None, "s38-other-run": _run(0.9, 0.9),
+             "bldg-office65-seed1-truepose": _run(0.75, 0.5)}
     recs, missing = buildings_table.records(_exp_show(runs))
     assert missing == ["bldg-maze80-seed1"]
     assert [(r["building"], r["training_seed"]) for r in recs] == [("complex", 0), ("office65", 0), ("office65", 1),
@@ -217,6 +229,7 @@ def test_records_carry_every_field_per_building_and_seed():
     assert office["area_m2"] == pytest.approx(buildings.area_m2(_world(buildings.building("office65"))))
     assert office["success_rate"] == 0.6 and office["map_error_median_m"] == 1.3 and office["max_steps"] == 132
     assert recs[0]["area_m2"] == 202 and re.fullmatch(r"[0-9a-f]{40}", office["commit"])
+    assert office["truepose_success_rate"] == 0.75 and recs[1]["truepose_success_rate"] is None  # its rung-1 run
 
 
 def test_the_table_gives_means_over_seeds_and_says_by_how_much_targets_are_missed():
@@ -247,12 +260,17 @@ def test_main_writes_the_records_and_the_block(tmp_path):
     assert "\nold\n" not in doc.read_text() and "| `standard` | 64 m² | no | 60 steps | 1 | 30.0%" in doc.read_text()
 
 
-def test_a_run_whose_seed_disagrees_with_its_name_stops_with_one_line(tmp_path):
-    data = _exp_show({"bldg-standard-seed1": _run(0.3, 0.2)})
-    data[1]["experiments"][0]["revs"][0]["data"]["params"]["params.yaml"]["data"]["train"]["seed"] = 5
+def test_a_run_whose_params_disagree_with_its_name_stops_with_one_line(tmp_path):
+    data = _exp_show({"bldg-standard-seed1": _run(0.3, 0.2), "bldg-standard-seed0-truepose": _run(0.3, 0.2)})
+    train = [e["revs"][0]["data"]["params"]["params.yaml"]["data"]["train"] for e in data[1]["experiments"]]
     exps = tmp_path / "exps.json"
+    train[0]["seed"] = 5
     exps.write_text(json.dumps(data))
     with pytest.raises(SystemExit, match=r"^error: experiment bldg-standard-seed1: train.seed is 5, expected 1 from its name$"):
+        buildings_table.main(["--json", str(exps)])
+    train[0]["seed"], train[1]["mode"] = 1, "map"
+    exps.write_text(json.dumps(data))
+    with pytest.raises(SystemExit, match=r"bldg-standard-seed0-truepose: train.mode is map, expected state for rung truepose$"):
         buildings_table.main(["--json", str(exps)])
     exps.write_text("{not json")
     with pytest.raises(SystemExit, match="exps.json: not JSON"):
