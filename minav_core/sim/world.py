@@ -188,7 +188,7 @@ class World:
         cs, h = self.cell_size, self.wall_height
         extent = max(xmax - xmin, ymax - ymin)
         assets, geoms = [], []
-        # a palette of look-alike wall materials (own generator: the other draws stay as without one)
+        # look-alike wall materials from a generator of their own: without them the draws (and bytes) are as before
         palette_rng = np.random.default_rng([self.texture_seed, 1])
         palette = [f"wallmat_{k}" for k in range(self.wall_materials)]
         assets += [_random_material(palette_rng, m, furniture=False) for m in palette]
