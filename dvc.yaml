@@ -10,6 +10,8 @@ stages:
       - params.yaml
       - minav_core/config.py
       - minav_core/sim/maps.py
+      - minav_core/sim/layouts.py
+      - minav_core/sim/cells.py
       - stages/check_params.py
     outs:
       - data/params_valid.json:
