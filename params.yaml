@@ -97,18 +97,18 @@ distance:               # the distance embedding of frames (image mode; minav_co
   seed: 0
 
 map:                    # the pose-graph map of the recorded frames and the run-time localizer
-  closure_similarity: 0.93  # loop closure: frame pairs this similar (centred cosine) ...
-  closure_verify: 0.85  # ... whose step neighbours stay this similar
+  closure_similarity: 0.9  # loop closure: frame pairs this similar (centred cosine) ...
+  closure_verify: 0.8  # ... whose step neighbours stay this similar
   closure_window: 1     # ... over this many steps on both sides
   closure_min_gap: 20   # frames of one episode closer in time never close
-  closure_support: 1     # ... confirmed by this many closures nearby whose odometry motion agrees
-  closure_support_window: 40  # ... within this many steps
+  closure_support: 1    # ... confirmed by this many closures nearby whose odometry motion agrees
+  closure_support_window: 60  # ... within this many steps
   closure_support_move: 1.0   # ... from views this many metres ...
   closure_support_turn_deg: 90.0  # ... or degrees apart
   closure_support_tolerance: 0.3  # ... agreeing this well (metres and rad)
   closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad ...
-  closure_sigma_start: 0.3  # ... annealed from this scale by factors of about 3
-  solver: lbfgs         # lbfgs | gauss_newton (sparse normal equations)
+  closure_sigma_start: 1.0  # ... annealed from this scale by factors of about 3
+  solver: gauss_newton  # lbfgs | gauss_newton (sparse normal equations)
   iterations: 100       # solver steps at each closure scale
   top_k: 10             # localizer: similar recorded frames considered per step
   gate: 1.0             # localizer: metres from the odometry prediction a correction may lie

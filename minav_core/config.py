@@ -272,18 +272,18 @@ class MapConfig(Section):
     """The pose-graph map of the recorded frames (posegraph.py) and the run-time localizer
     (localize.py), used when train.mode is map."""
 
-    closure_similarity: float = Field(0.93, gt=0, le=1)  # cosine of a loop closure's frame pair
-    closure_verify: float = Field(0.85, gt=0, le=1)  # cosine both step neighbours of the pair must keep
+    closure_similarity: float = Field(0.9, gt=0, le=1)  # cosine of a loop closure's frame pair
+    closure_verify: float = Field(0.8, gt=0, le=1)  # cosine both step neighbours of the pair must keep
     closure_min_gap: int = Field(20, ge=1)  # frames of one episode closer than this in time never close
     closure_window: int = Field(1, ge=1)  # steps on both sides over which the pair's neighbours must keep closure_verify
     closure_support: int = Field(1, ge=0)  # closures whose neighbouring motion must confirm a closure (0: none)
-    closure_support_window: int = Field(40, ge=1)  # ... lying within this many steps of it on both sides
+    closure_support_window: int = Field(60, ge=1)  # ... lying within this many steps of it on both sides
     closure_support_move: float = Field(1.0, ge=0)  # ... from a view this many metres ...
     closure_support_turn_deg: float = Field(90.0, ge=0)  # ... or degrees apart
     closure_support_tolerance: float = Field(0.3, gt=0)  # ... with odometry motions agreeing this well (metres and rad)
     closure_sigma: float = Field(0.3, gt=0)  # metres (and rad): a closure's scale in the robust loss ...
-    closure_sigma_start: float = Field(0.3, gt=0)  # ... reached from this one over factors of about 3 (graduated non-convexity)
-    solver: Literal["lbfgs", "gauss_newton"] = "lbfgs"  # the joint optimization (gauss_newton: for long odometry tracks)
+    closure_sigma_start: float = Field(1.0, gt=0)  # ... reached from this one over factors of about 3 (graduated non-convexity)
+    solver: Literal["lbfgs", "gauss_newton"] = "gauss_newton"  # the joint optimization (gauss_newton: for long odometry tracks)
     iterations: int = Field(100, ge=0)  # solver steps at each closure scale
     top_k: int = Field(10, ge=1)  # localizer: similar recorded frames considered per step
     gate: float = Field(1.0, gt=0)  # localizer: metres from the odometry prediction a correction may lie
