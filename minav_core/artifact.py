@@ -28,15 +28,12 @@ def encoder_config(info: dict, *, model: str | None = None, device: str = "auto"
     """The EncodeConfig that rebuilds the encoder described by an info dict (`FrameEncoder.info`).
 
     `model` overrides where the weights are (a local copy of a directory-based encoder);
-    precision defaults to the one the embeddings were made with."""
-    try:
-        return EncodeConfig(model=model or info["id"], revision=info.get("revision") if model is None else None,
-                            feature=info["feature"], grid=info.get("grid", 4), input_height=info["input_height"],
-                            input_width=info["input_width"], ssd_crop=info.get("ssd_crop", 0.5),
-                            seed=info.get("seed", 0), device=device, batch_size=batch_size,
-                            precision=precision or info.get("precision", "auto"))
-    except KeyError as exc:
-        raise CheckpointError(f"encoder info lacks {exc.args[0]!r} (id, feature, input_height, input_width needed)") from None
+    precision defaults to the one the embeddings were made with. `info` is a validated
+    config.json's (artifact_config.EncoderRecord: every key present; seed: builtins only)."""
+    return EncodeConfig(model=model or info["id"], revision=info["revision"] if model is None else None,
+                        feature=info["feature"], grid=info["grid"], input_height=info["input_height"],
+                        input_width=info["input_width"], ssd_crop=info["ssd_crop"], seed=info.get("seed") or 0,
+                        device=device, batch_size=batch_size, precision=precision or info["precision"])
 
 
 def _short(digest: str | None) -> str:
@@ -63,7 +60,7 @@ def bundle_encoder(checkpoint: Path, artifact: Path) -> None:
     from minav_core.encoders.hf import model_dir
 
     config = read_config(checkpoint)
-    info = config.get("encoder") or {}
+    info = config["encoder"] or {}  # null: a state-mode policy, no encoder
     if info.get("kind") != "transformers":
         return
     if info.get("bundle"):  # shipped already: it carries its encoder (checked here)
@@ -74,7 +71,7 @@ def bundle_encoder(checkpoint: Path, artifact: Path) -> None:
         raise CheckpointError(f"{checkpoint}: cannot ship its encoder '{info['id']}': no such directory here and not "
                               "in the hub cache (config.json encoder.id)")
     files = file_digests(source)
-    problem = first_difference(source, files, info["files"]) if "files" in info else None
+    problem = first_difference(source, files, info["files"])
     if problem:
         raise CheckpointError(f"{problem}: not the encoder {checkpoint} was trained on (config.json encoder.files); "
                               "re-run encode onward, or restore that encoder")
@@ -88,7 +85,7 @@ def bundle_encoder(checkpoint: Path, artifact: Path) -> None:
 def bundled_source(policy_dir: Path, info: dict) -> str:
     """The artifact's own encoder folder, checked file by file against config.json before loading."""
     folder = Path(policy_dir) / info["bundle"]
-    expected = info.get("files") or {}
+    expected = info["files"]
     if not folder.is_dir():
         raise CheckpointError(f"{folder}: not found; the artifact ships its encoder there ({', '.join(sorted(expected))}): "
                               "fetch the artifact again")
@@ -100,10 +97,9 @@ def bundled_source(policy_dir: Path, info: dict) -> str:
 
 
 def check_encoder(policy_dir: Path, info: dict, encoder: FrameEncoder) -> None:
-    """Refuse an encoder whose sha256 is not the one config.json records (artifacts from before
-    the hash record none: not checked)."""
-    expected, found = info.get("sha256"), encoder.info.get("sha256")
-    if expected is None or found == expected:
+    """Refuse an encoder whose sha256 is not the one config.json records."""
+    expected, found = info["sha256"], encoder.info.get("sha256")
+    if found == expected:
         return
     names = differing(encoder.info.get("files") or {}, info.get("files") or {})
     where = f", differing in {', '.join(names)}" if names and "files" in encoder.info and "files" in info else ""

@@ -1,9 +1,10 @@
 """Policy checkpoints: a directory with config.json + model.safetensors (no pickle).
 
-    config.json        {"format": "minav-policy/1", "actor": ActorSpec fields, "step", "history",
+    config.json        {"format": "minav-policy/2", "actor": ActorSpec fields, "step", "history",
                         "feature_dim", "mode", "encoder", "thresholds", "robot", "world", ...,
-                        and for a critic-chosen policy "critic": CriticSpec fields,
-                        "candidates", "candidate_seed", "candidate_tie", "candidate_goal_speeds"}
+                        "critic": CriticSpec fields (null: the plain actor) and with a critic
+                        "candidates", "candidate_seed", "candidate_tie", "candidate_goal_speeds";
+                        the schema: minav_core/artifact_config.py, checked on every read and write
     model.safetensors  actor weights under "actor.*", critic weights under "critic.*" (when
                         carried), plus "center" [D] when centring is used, and for a map-mode
                         policy its localization map: "map.bank" [N, D] (the recorded frames'
@@ -30,13 +31,13 @@ import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 
+from minav_core.artifact_config import CONFIG, FORMAT, ConfigSchemaError, validate_config
 from minav_core.choice import CriticChoice
 from minav_core.critic import TwinCritic
 from minav_core.policy import Actor, ActorSpec
 from minav_core.atomic import atomic_dir
 
-FORMAT = "minav-policy/1"
-CONFIG, WEIGHTS = "config.json", "model.safetensors"
+WEIGHTS = "model.safetensors"
 
 
 class CheckpointError(ValueError):
@@ -69,6 +70,8 @@ def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict)
         tensors |= _tensors("critic", policy.critic)
         meta |= {"critic": policy.critic.spec.to_dict(), "candidates": policy.candidates, "candidate_seed": policy.seed,
                  "candidate_tie": policy.tie, "candidate_goal_speeds": policy.goal_speeds}
+    else:
+        meta["critic"] = None
     if center is not None:
         tensors["center"] = torch.as_tensor(np.asarray(center), dtype=torch.float32).contiguous()
     if local_map is not None:
@@ -79,6 +82,7 @@ def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict)
     spec = actor.spec.to_dict()
     config = {**meta, "format": FORMAT, "actor": spec, "history": spec["history"],
               "feature_dim": spec["feature_dim"], "has_center": center is not None, "has_map": local_map is not None}
+    _validated(json.loads(json.dumps(config, default=_json_default)), directory / CONFIG)  # named as it will be read
     with atomic_dir(directory) as tmp:
         tmp.mkdir(parents=True, exist_ok=True)
         save_file(tensors, str(tmp / WEIGHTS), metadata={"format": FORMAT})
@@ -86,12 +90,25 @@ def save_policy(directory: str | Path, policy: Actor | CriticChoice, meta: dict)
     return directory
 
 
+def _validated(config, path: Path) -> dict:
+    try:
+        validate_config(config, path)
+    except ConfigSchemaError as exc:
+        raise CheckpointError(str(exc)) from None
+    return config
+
+
 def write_config(directory: str | Path, config: dict) -> None:
-    """Write a policy directory's config.json (sorted keys, numpy and torch scalars as numbers)."""
-    (Path(directory) / CONFIG).write_text(json.dumps(config, indent=2, sort_keys=True, default=_json_default) + "\n")
+    """Write a policy directory's config.json (sorted keys, numpy and torch scalars as numbers),
+    refused in one line naming the key unless it matches the schema (artifact_config.py)."""
+    path = Path(directory) / CONFIG
+    text = json.dumps(config, indent=2, sort_keys=True, default=_json_default) + "\n"
+    _validated(json.loads(text), path)  # as a reader will see it
+    path.write_text(text)
 
 
 def read_config(directory: str | Path) -> dict:
+    """A policy directory's config.json, validated as a whole (CheckpointError: one line naming the key)."""
     directory = Path(directory)
     if not directory.is_dir():
         raise CheckpointError(f"{directory}: policy directory not found")
@@ -102,10 +119,7 @@ def read_config(directory: str | Path) -> dict:
         raise CheckpointError(f"{directory}: missing {CONFIG}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise CheckpointError(f"{directory}: {CONFIG} is not valid JSON ({exc})") from None
-    if not isinstance(config, dict) or config.get("format") != FORMAT:
-        got = config.get("format") if isinstance(config, dict) else type(config).__name__
-        raise CheckpointError(f"{directory}: {CONFIG} format is {got!r}, expected {FORMAT!r}")
-    return config
+    return _validated(config, path)
 
 
 def _load_module(directory: Path, module: torch.nn.Module, tensors: dict, prefix: str) -> None:
@@ -118,14 +132,10 @@ def _load_module(directory: Path, module: torch.nn.Module, tensors: dict, prefix
 
 
 def _critic_choice(directory: Path, actor: Actor, config: dict, tensors: dict) -> CriticChoice:
-    try:
-        critic = TwinCritic(**config["critic"])
-        candidates, seed = int(config["candidates"]), int(config.get("candidate_seed", 0))
-        tie = float(config.get("candidate_tie", 0.0))  # artifacts from before the tie-break: the argmax
-        speeds = config.get("candidate_goal_speeds")
-        speeds = None if speeds is None else (float(speeds[0]), float(speeds[1]))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{directory}: {CONFIG} 'critic' / 'candidates' do not describe a critic choice ({exc})") from None
+    critic = TwinCritic(**config["critic"])
+    candidates, seed, tie = config["candidates"], config["candidate_seed"], config["candidate_tie"]
+    speeds = config["candidate_goal_speeds"]
+    speeds = None if speeds is None else (float(speeds[0]), float(speeds[1]))
     _load_module(directory, critic, tensors, "critic")
     try:  # candidates, tie tolerance and goal speeds are checked where the choice is built
         return CriticChoice(actor, critic.requires_grad_(False).eval(), candidates, seed, tie, speeds)
@@ -140,10 +150,7 @@ def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tu
     localization map {"bank": [N, D], "poses": [N, 3], "thumbs": [N, T] or None} of a map-mode policy."""
     directory = Path(directory)
     config = read_config(directory)
-    try:
-        spec = ActorSpec(**config["actor"])
-    except (KeyError, TypeError) as exc:
-        raise CheckpointError(f"{directory}: {CONFIG} 'actor' does not describe an actor ({exc})") from None
+    spec = ActorSpec(**config["actor"])
     path = directory / WEIGHTS
     if not path.is_file():
         raise CheckpointError(f"{directory}: missing {WEIGHTS}")
@@ -153,12 +160,14 @@ def load_policy(directory: str | Path, device: torch.device | str = "cpu") -> tu
         raise CheckpointError(f"{directory}: {WEIGHTS} is corrupt ({exc})") from None
     actor = Actor(spec)
     _load_module(directory, actor, tensors, "actor")
-    policy = actor if "critic" not in config else _critic_choice(directory, actor, config, tensors)
+    if config["critic"] is None and any(k.startswith("critic.") for k in tensors):
+        raise CheckpointError(f"{directory}: {CONFIG} critic is null but {WEIGHTS} carries critic weights")
+    policy = actor if config["critic"] is None else _critic_choice(directory, actor, config, tensors)
     center = tensors.get("center")
-    if config.get("has_center") and center is None:
+    if config["has_center"] and center is None:
         raise CheckpointError(f"{directory}: {CONFIG} says has_center but {WEIGHTS} has no 'center' tensor")
     local_map = None
-    if config.get("has_map"):
+    if config["has_map"]:
         bank, poses = tensors.get("map.bank"), tensors.get("map.poses")
         if bank is None or poses is None or poses.shape != (bank.shape[0], 3):
             raise CheckpointError(f"{directory}: {CONFIG} says has_map but {WEIGHTS} lacks map.bank [N, D] and map.poses [N, 3]")

@@ -71,28 +71,25 @@ class PolicyRuntime:
         self.policy, self.meta = load_policy(self.policy_dir, self.device)  # Actor or CriticChoice
         self.meta |= settings or {}  # run-time settings (ship.runtime_settings) in place of the artifact's
         self.policy.requires_grad_(False)
-        self.mode = self.meta.get("mode", "image")
-        self.history = int(self.meta["history"])
-        self.center = self.meta.get("center")
-        try:
-            self.success_threshold = float(self.meta["thresholds"]["success"])
-            self.similarity_frames = int(self.meta["thresholds"].get("similarity_frames", self.history))
-        except (KeyError, TypeError, ValueError):
-            raise CheckpointError(f"{self.policy_dir}: config.json needs thresholds.success (a number) and, if given, "
-                                  "thresholds.similarity_frames (an integer)") from None
-        self.map = self.meta.get("map")
-        if self.mode == "map" and (self.map is None or not self.meta.get("state_norm") or "localizer" not in self.meta):
-            raise CheckpointError(f"{self.policy_dir}: a map-mode policy needs its map, state_norm and localizer in the artifact")
+        self.mode = self.meta["mode"]  # config.json as artifact_config.py validated it
+        self.history = self.meta["history"]
+        self.center = self.meta["center"]
+        self.success_threshold = float(self.meta["thresholds"]["success"])
+        self.similarity_frames = self.meta["thresholds"]["similarity_frames"]
+        self.map = self.meta["map"]
+        if self.mode == "map" and "localizer" not in self.meta:  # a run-time setting: ship attaches it
+            raise CheckpointError(f"{self.policy_dir}: config.json has no localizer (a map-mode checkpoint gets it when "
+                                  "shipped): re-ship it with `dvc repro ship`")
         self.encoder, self._waypoints = encoder, None
         sees_images = self.mode in ("image", "map")
-        info = self.meta.get("encoder") or {}
+        info = self.meta["encoder"]
         if encoder is None and sees_images and load_image_encoder:  # its own encoder/ folder when shipped
             self.encoder = artifact_encoder(self.policy_dir, info, model=encoder_model, device=device)
         elif encoder is not None and sees_images:
             check_encoder(self.policy_dir, info, encoder)
         if self.encoder is not None and sees_images:
             dim = self.encoder.info["dim"]
-            want = int(self.meta["feature_dim"]) if self.mode == "image" else int(self.map["bank"].shape[1])
+            want = self.meta["feature_dim"] if self.mode == "image" else int(self.map["bank"].shape[1])
             if dim != want:
                 raise CheckpointError(f"{self.policy_dir}: encoder '{self.encoder.info['id']}' gives {dim}-d features, "
                                       f"the {'actor' if self.mode == 'image' else 'map'} expects {want}")
@@ -245,9 +242,9 @@ class Navigator:
             raise CheckpointError(f"{policy_dir}: a mode={self.runtime.mode!r} policy needs ground-truth poses, "
                                   "not camera frames; Navigator runs image- and map-mode policies")
         self.batch = BatchNavigator(self.runtime, 1, controller)
-        robot = self.runtime.meta.get("robot") or {}
-        self.control_hz = float(robot.get("control_hz", 2.0))
-        self.action_ranges = {k: robot[k] for k in ("vx_max", "vy_max", "w_max") if k in robot}
+        robot = self.runtime.meta["robot"]
+        self.control_hz = float(robot["control_hz"])
+        self.action_ranges = {k: robot[k] for k in ("vx_max", "vy_max", "w_max")}
         self._goal_image: np.ndarray | None = None
         self.reset()
 

@@ -83,7 +83,7 @@ def policy_specs(p, policy: Path, bc: Path | None) -> list:
     if p.evaluate.baselines:
         arrival = meta.get("arrival")  # the BC checkpoint is not shipped: it runs with the policy's settings
         specs += [PolicySpec("bc", bc, arrival=arrival, localizer=meta.get("localizer")), PolicySpec("random", policy, "random")]
-        if meta.get("mode") == "map":
+        if meta["mode"] == "map":
             specs.append(PolicySpec("pursuit", policy, "pursuit"))
     return specs
 

@@ -189,9 +189,7 @@ class StatePolicy:
     privileged = True
 
     def __init__(self, runtime: PolicyRuntime, params: Params):
-        norm = runtime.meta.get("state_norm")
-        if not norm:
-            raise ValueError(f"{runtime.policy_dir}: a state-mode checkpoint needs state_norm in config.json")
+        norm = runtime.meta["state_norm"]  # required of a state-mode config.json
         self.runtime, self.norm, self.cfg = runtime, norm, params.evaluate
         self.controller: LearnedController | None = None
         self.stack: torch.Tensor | None = None
@@ -411,8 +409,8 @@ class Evaluator:
 
     def runtime(self, policy_dir: Path, settings: dict | None = None) -> PolicyRuntime:
         meta = read_config(policy_dir)
-        sees_images = meta.get("mode", "image") in ("image", "map")
-        return PolicyRuntime(policy_dir, encoder=self.encoder(meta.get("encoder") or {}) if sees_images else None,
+        sees_images = meta["mode"] in ("image", "map")
+        return PolicyRuntime(policy_dir, encoder=self.encoder(meta["encoder"]) if sees_images else None,
                              settings=settings)
 
     def policy(self, spec: PolicySpec):
@@ -420,7 +418,7 @@ class Evaluator:
         if runtime.mode == "state":
             return StatePolicy(runtime, self.params)
         arrival = None if spec.arrival is None else ArrivalRule.from_meta(spec.arrival, spec.name)
-        robot = runtime.meta.get("robot") or self.params.robot.model_dump()
+        robot = runtime.meta["robot"]
         controllers = {"learned": lambda n: LearnedController(runtime.policy, n),
                        "random": lambda n: RandomController(self.params.evaluate.seed, n),
                        "pursuit": lambda n: PursuitController(self.params.pursuit, robot, n)}

@@ -264,8 +264,8 @@ def load_checkpoints(dirs: Sequence[Path], data: OfflineData, params: Params,
         actor = policy.actor if isinstance(policy, CriticChoice) else policy
         expected = {"mode": data.mode, "feature_dim": data.feature_dim, "history": params.train.history}
         for key, want in expected.items():
-            if meta.get(key) != want:
-                raise CheckpointError(f"{d}: config.json {key} is {meta.get(key)!r}, the offline data needs {want!r}")
+            if meta[key] != want:
+                raise CheckpointError(f"{d}: config.json {key} is {meta[key]!r}, the offline data needs {want!r}")
         actors.append(actor.requires_grad_(False))
     return actors
 

@@ -16,14 +16,11 @@ import json
 import shutil
 from pathlib import Path
 
+from minav_core.artifact_config import LOCALIZER_KEYS  # config.json "localizer": params.map's run-time keys
 from minav_core.checkpoint import CheckpointError
 from minav_core.checkpoint_set import CHECKPOINTS, checkpoint_dirs
 
 CHOICE = Path("data/select/choice.json")  # fqe-select's output, ship's and fqe-audit's input
-# config.json "localizer": the localizer's (localize.py), the goal placement's and the waypoints' (waypoints.py)
-# settings, all params.map's; thumbnail_size is the map's (thumbnails of live goal images must match it).
-LOCALIZER_KEYS = ("top_k", "gate", "gain", "max_misses", "lookahead", "link", "goal_candidates", "goal_thumbnail_weight",
-                  "goal_average_radius", "goal_average_temperature", "thumbnail_size")
 
 
 def runtime_settings(params, mode: str) -> dict:

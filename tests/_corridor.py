@@ -25,6 +25,11 @@ WIDTH = 0.1
 # reward (the corridor has no map), 4-frame states and one-step TD. The shipped defaults
 # (TrainConfig()) are map mode, 8 frames and 4-step TD; a test's `train` overrides these.
 TRAIN = {"mode": "image", "reward": "similarity", "history": 4, "n_step": 1}
+# The record of the bumps "encoder" (embedding shards, goal stats and so checkpoints carry it as
+# they carry a real encoder's info; nothing rebuilds it from this).
+ENCODER = {"kind": "builtin", "id": "corridor-bumps", "revision": None, "seed": 0, "sha256": "0" * 64,
+           "dim": len(CENTRES), "feature": "mean", "grid": 1, "input_height": 1, "input_width": 1, "ssd_crop": 1.0,
+           "precision": "fp32", "patch_size": [1, 1], "patch_grid": [1, 1]}
 
 
 def features(x: np.ndarray) -> np.ndarray:
@@ -57,14 +62,14 @@ def write_corridor(root: Path, shards: dict[str, int], length: int = 100, seed: 
         store.write_trajectory_shard(root / f"data/traj/{name}.zarr", frames, actions, ends, pose, {"world": "corridor"},
                                      odometry=odometry)
         store.write_embedding_shard(root / f"data/emb/{name}.zarr", features(x), np.ones(len(x), np.float32),
-                                    {"id": "corridor-bumps", "dim": len(CENTRES)})
+                                    ENCODER)
         xs.append(x)
     x = np.concatenate(xs)
     (root / "data/goals").mkdir(parents=True, exist_ok=True)
     np.savez(root / "data/goals/goals.npz", goal_index=np.flatnonzero(goal_filter(x)).astype(np.int64),
              center=np.zeros(len(CENTRES), np.float32) if center is None else center.astype(np.float32))
     (root / "data/goals/stats.json").write_text(json.dumps(
-        {"reward_threshold": reward_threshold, "success_threshold": reward_threshold, "encoder": {"id": "corridor-bumps"}}))
+        {"reward_threshold": reward_threshold, "success_threshold": reward_threshold, "encoder": ENCODER}))
     params = {"collect": {"shards": [{"name": n, "seed": i, "minutes": 1} for i, n in enumerate(shards)]},
               "train": TRAIN | (train or {}), "distance": distance or {}}
     path = root / "params.yaml"

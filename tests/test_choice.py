@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from minav_core.checkpoint import CheckpointError, load_policy, save_policy
+from minav_core.checkpoint import CheckpointError, load_policy, read_config, save_policy
 from minav_core.choice import CANDIDATE_ROWS, CriticChoice
 from minav_core.config import TrainConfig, load_params
 from minav_core.critic import TwinCritic
@@ -16,6 +16,7 @@ from minav_core.dataset import load_offline_data
 from minav_core.policy import Actor, ActorSpec, FrameEmbedding, with_embedding
 from minav_core.relabel import HindsightSampler, stack_indices
 from minav_core.td3bc import TD3BC, train_loop
+from tests._artifact_meta import checkpoint_meta
 from tests._corridor import corridor_x, features, write_corridor
 
 D, K, H = 10, 4, 2  # raw feature size, embedded size, stacked frames
@@ -97,7 +98,7 @@ def test_tie_break_toward_the_goal_reads_the_pose_features(tmp_path):
     assert torch.equal(chosen[:, 1], torch.where(near, u[..., 1], torch.full_like(q, -2)).max(1).values)
     ahead = torch.cat([torch.zeros(5, (H - 1) * 4), here.expand(5, 4), torch.tensor([2.0, 0.0, 1.0, 0.0]).expand(5, 4)], 1)
     torch.testing.assert_close(policy.speed_toward_goal(ahead, u), (u[..., 0] + 1) * 0.25, atol=1e-6, rtol=0)
-    loaded = load_policy(save_policy(tmp_path / "ck", policy, {"step": 1}))[0]
+    loaded = load_policy(save_policy(tmp_path / "ck", policy, checkpoint_meta("state", step=1)))[0]
     assert loaded.goal_speeds == (0.5, 0.25) and torch.equal(loaded.act(obs), chosen)
     image = _policy()  # an actor on embedded image features has no pose to take a bearing from
     with pytest.raises(ValueError, match="toward the goal needs pose features"):
@@ -145,7 +146,7 @@ def test_choice_repeats_after_a_generator_reset_and_differs_by_seed():
 
 def test_choice_checkpoint_round_trip_and_errors(tmp_path):
     policy = _policy(candidates=16, seed=5, critics=4, tie=0.01)
-    ck = save_policy(tmp_path / "ck", policy, {"step": 3})
+    ck = save_policy(tmp_path / "ck", policy, checkpoint_meta(step=3))
     config = json.loads((ck / "config.json").read_text())
     assert config["candidates"] == 16 and config["candidate_seed"] == 5 and config["critic"]["feature_dim"] == K
     assert config["candidate_tie"] == 0.01
@@ -154,17 +155,17 @@ def test_choice_checkpoint_round_trip_and_errors(tmp_path):
     assert loaded.tie == 0.01
     policy.reset_generator()
     assert torch.equal(loaded.act(_obs()), policy.act(_obs()))
-    del config["candidate_tie"]  # an artifact from before the tie-break chooses by the plain argmax
+    del config["candidate_tie"]  # no tie tolerance: refused, not the plain argmax
     (ck / "config.json").write_text(json.dumps(config))
-    assert load_policy(ck)[0].tie == 0
+    with pytest.raises(CheckpointError, match=r"ck/config\.json: key 'candidate_tie' missing \(a policy with a critic"):
+        load_policy(ck)
     config["candidate_tie"] = 1.0
     (ck / "config.json").write_text(json.dumps(config))
-    with pytest.raises(CheckpointError, match=r"ck: config\.json does not describe a critic choice: "
-                                              r".*tie tolerance must lie in \[0, 1\), got 1.0"):
+    with pytest.raises(CheckpointError, match=r"ck/config\.json: key 'candidate_tie': must be less than 1, got 1.0$"):
         load_policy(ck)
     config["candidate_tie"] = 0.01
-    actor_only = save_policy(tmp_path / "actor", policy.actor, {"step": 3})  # no critic: the Actor loads
-    assert isinstance(load_policy(actor_only)[0], Actor)
+    actor_only = save_policy(tmp_path / "actor", policy.actor, checkpoint_meta(step=3))  # no critic: the Actor loads
+    assert isinstance(load_policy(actor_only)[0], Actor) and read_config(actor_only)["critic"] is None
 
     config["critic"]["hidden"] = 32  # weights no longer fit the described critic
     (ck / "config.json").write_text(json.dumps(config))
@@ -173,11 +174,11 @@ def test_choice_checkpoint_round_trip_and_errors(tmp_path):
     config["critic"]["hidden"], config["candidates"] = 16, 0
     (ck / "config.json").write_text(json.dumps(config))
     with pytest.raises(CheckpointError,
-                       match=r"ck: config\.json does not describe a critic choice: .*at least one candidate action, got 0"):
+                       match=r"ck/config\.json: key 'candidates': must be greater than or equal to 1, got 0$"):
         load_policy(ck)
     del config["candidates"]
     (ck / "config.json").write_text(json.dumps(config))
-    with pytest.raises(CheckpointError, match=r"ck: config\.json 'critic' / 'candidates'"):
+    with pytest.raises(CheckpointError, match=r"ck/config\.json: key 'candidates' missing"):
         load_policy(ck)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from minav_core.artifact_config import FORMAT
 from minav_core.checkpoint import CheckpointError, load_policy, save_policy
 from minav_core.choice import CriticChoice
 from minav_core.config import TrainConfig, load_params
@@ -18,6 +19,7 @@ from minav_core.policy import Actor, embedding_features
 from minav_core.relabel import Batch, HindsightSampler, stack_indices
 from minav_core import td3bc
 from minav_core.td3bc import TD3BC, TrainingDiverged, TwinCritic, lr_factor, resolve_bf16, train_loop
+from tests._artifact_meta import checkpoint_meta
 from tests._corridor import corridor_x, features, write_corridor
 
 SMALL = dict(hidden=32, layers=2, batch_size=64, history=4, precision="fp32")  # 4-frame states: obs of 4 x 6 + 6
@@ -159,11 +161,10 @@ def test_checkpoint_round_trip(tmp_path):
     tr.update(random_batch(cfg, 6))
     tr.update(random_batch(cfg, 6, seed=1))
     center = torch.linspace(-0.1, 0.1, 6)
-    meta = {"step": 2, "mode": "image", "encoder": {"id": "x"}, "thresholds": {"reward": 0.8, "success": 0.75},
-            "robot": {"vx_max": 0.5}, "world": "standard", "center": center}
+    meta = checkpoint_meta(step=2, success=0.75, center=center)
     save_policy(tmp_path / "ck", tr.actor, meta)
     cfgjson = json.loads((tmp_path / "ck/config.json").read_text())
-    assert cfgjson["format"] == "minav-policy/1" and cfgjson["history"] == 4 and cfgjson["feature_dim"] == 6
+    assert cfgjson["format"] == FORMAT and cfgjson["history"] == 4 and cfgjson["feature_dim"] == 6
     actor, loaded = load_policy(tmp_path / "ck")
     s, g = torch.randn(7, 24), torch.randn(7, 6)
     with torch.no_grad():
@@ -174,7 +175,7 @@ def test_checkpoint_round_trip(tmp_path):
 
 def test_checkpoint_errors_name_the_directory(tmp_path):
     cfg = TrainConfig(**SMALL)
-    ck = save_policy(tmp_path / "ck", TD3BC(cfg, 6).actor, {"step": 1})
+    ck = save_policy(tmp_path / "ck", TD3BC(cfg, 6).actor, checkpoint_meta(step=1))
     with pytest.raises(CheckpointError, match="nowhere.*not found"):
         load_policy(tmp_path / "nowhere")
     (ck / "model.safetensors").write_bytes((ck / "model.safetensors").read_bytes()[:100])
@@ -204,7 +205,7 @@ def test_nan_in_a_batch_stops_training_and_keeps_the_last_good_checkpoint(tmp_pa
         return b
 
     saved = []
-    save = lambda step: saved.append(save_policy(tmp_path / f"ck/step_{step:06d}", tr.actor, {"step": step}))  # noqa: E731
+    save = lambda step: saved.append(save_policy(tmp_path / f"ck/step_{step:06d}", tr.actor, checkpoint_meta(step=step)))  # noqa: E731
     with pytest.raises(TrainingDiverged, match="NaN or Inf between steps 10 and 15"):
         train_loop(tr, sample, 40, save_every=5, log_every=5, on_save=save)
     assert [d.name for d in saved] == ["step_000005", "step_000010"]
