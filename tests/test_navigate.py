@@ -20,9 +20,9 @@ from minav_core.deploy import Navigator
 from minav_core.drivers.navigate import navigate
 from minav_core.encoders import load_encoder
 from minav_core.policy import Actor, ActorSpec
-from minav_core.ship import LOCALIZER_KEYS
 from minav_core.sim.robot import SimRobot
 from minav_core.sim.world import World
+from tests._artifact_meta import checkpoint_meta, thumbnail_info
 from tests.pipeline_params import tiny_params
 
 
@@ -30,18 +30,11 @@ SIMILARITY_ARRIVAL = {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0
 
 
 def _untrained_artifact(directory: Path, choice: bool = False) -> Path:
-    params = Params.model_validate(tiny_params())
-    encoder = load_encoder(EncodeConfig(model="thumbnail", feature="grid", grid=4, input_height=32, input_width=32,
-                                        device="cpu"))
-    dim = encoder.info["dim"]
+    dim = thumbnail_info()["dim"]  # the thumbnail encoder, checkpoint_meta's default
     policy = Actor(ActorSpec(feature_dim=dim, history=2, hidden=16, layers=1, projector=0, layer_norm=False, last_init=0.5))
     if choice:  # the critic's choice among 8 random candidates: a stochastic policy
         policy = CriticChoice(policy, TwinCritic(dim, 2, 16, 1, 0, False), candidates=8, seed=0)
-    r = params.robot
-    meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.99, "success": 0.99},
-            "robot": {"vx_max": r.vx_max, "vy_max": r.vy_max, "w_max": r.w_max, "control_hz": r.control_hz,
-                      "smooth_hz": r.smooth_hz}, "world": params.world.name, "arrival": SIMILARITY_ARRIVAL}
-    return save_policy(directory, policy, meta)
+    return save_policy(directory, policy, checkpoint_meta(success=0.99, arrival=SIMILARITY_ARRIVAL))
 
 
 def _map_artifact(directory: Path) -> Path:
@@ -65,13 +58,10 @@ def _map_artifact(directory: Path) -> Path:
     actor = Actor(ActorSpec(feature_dim=4, history=2, hidden=16, layers=1, projector=0, layer_norm=False, last_init=0.5))
     policy = CriticChoice(actor, TwinCritic(4, 2, 16, 1, 0, False), candidates=8, seed=3,
                           goal_speeds=(params.robot.vx_max, params.robot.vy_max))
-    r = params.robot
-    meta = {"step": 0, "mode": "map", "encoder": encoder.info, "thresholds": {"reward": 0.99, "success": 0.5},
-            "robot": {"vx_max": r.vx_max, "vy_max": r.vy_max, "w_max": r.w_max, "control_hz": r.control_hz,
-                      "smooth_hz": r.smooth_hz}, "world": params.world.name,
-            "state_norm": fit_state_norm(data.pose), "localizer": {k: getattr(cfg, k) for k in LOCALIZER_KEYS},
-            "map": {"bank": bank, "poses": torch.from_numpy(data.pose), "thumbs": thumbnails(data.frames, cfg.thumbnail_size)},
-            "arrival": {"rule": "map", "distance": 0.5, "heading_deg": 45.0}}
+    meta = checkpoint_meta("map", encoder.info, success=0.5, state_norm=fit_state_norm(data.pose),
+                           map={"bank": bank, "poses": torch.from_numpy(data.pose),
+                                "thumbs": thumbnails(data.frames, cfg.thumbnail_size)},
+                           arrival={"rule": "map", "distance": 0.5, "heading_deg": 45.0})
     return save_policy(directory, policy, meta)
 
 

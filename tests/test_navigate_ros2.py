@@ -22,12 +22,8 @@ CAMERA = {"width": 32, "height": 32}  # tiny_params' camera, which the test arti
 
 
 def _deployable(source, target):
-    """A copy of a test artifact with the robot, camera and fit a shipped one carries."""
-    shutil.copytree(source, target)
-    config = json.loads((target / "config.json").read_text())
-    config.update(camera=CAMERA, fit="center_crop")
-    (target / "config.json").write_text(json.dumps(config))
-    return target
+    """A copy of a test artifact (it carries tiny_params' robot, camera and fit, as a shipped one does)."""
+    return shutil.copytree(source, target)
 
 
 @pytest.fixture(scope="module")

@@ -14,11 +14,13 @@ from __future__ import annotations
 import filecmp
 import json
 import math
+import shutil
 
 import numpy as np
 import pytest
 import torch
 import yaml
+from safetensors.torch import load_file, save_file
 
 from minav_core.checkpoint import CheckpointError, load_policy, save_policy
 from minav_core.checkpoint_set import MARKER, mark_complete
@@ -30,7 +32,8 @@ from minav_core.policy import Actor, ActorSpec, pose_features
 from minav_core.ship import CHOICE, ship
 from stages import fqe_audit, fqe_select
 from stages import ship as ship_stage
-from tests._corridor import CENTRES, write_corridor
+from tests._artifact_meta import checkpoint_meta
+from tests._corridor import CENTRES, ENCODER, write_corridor
 from tests.pipeline_params import tiny_params
 
 HISTORY = 2
@@ -46,10 +49,8 @@ def _actor(feature_dim: int, seed: int, last_init: float = 0.5) -> Actor:
                            layer_norm=True, last_init=last_init))
 
 
-def _meta(step: int, feature_dim: int, encoder: dict, **extra) -> dict:
-    return {"step": step, "mode": "image", "encoder": encoder, "thresholds": {"reward": 0.9, "success": 0.9},
-            "robot": {"vx_max": 0.5, "vy_max": 0.25, "w_max": 1.0, "control_hz": 2.0, "smooth_hz": 20.0},
-            "world": "corridor", **extra}
+def _meta(step: int, encoder: dict = ENCODER, mode: str = "image", **extra) -> dict:
+    return checkpoint_meta(mode, encoder, step=step, world="corridor", **extra)
 
 
 @pytest.fixture
@@ -60,7 +61,7 @@ def corridor(tmp_path, monkeypatch):
     raw["fqe"] = {"steps": 30, "batch_size": 32, "hidden": 16, "layers": 1, "start_states": 6, "eval_goals": 8}
     params.write_text(yaml.safe_dump(raw))
     saved = [save_policy(tmp_path / f"data/train/checkpoints/step_{step:06d}", _actor(len(CENTRES), seed=i),
-                         _meta(step, len(CENTRES), {"id": "corridor-bumps"})) for i, step in enumerate(STEPS)]
+                         _meta(step)) for i, step in enumerate(STEPS)]
     mark_complete(tmp_path / "data/train/checkpoints", saved)  # as a finished train run does
     monkeypatch.chdir(tmp_path)
     # one process: spawning workers costs more than these tiny fits (the next test shares them out)
@@ -190,7 +191,7 @@ def test_a_corrupt_checkpoint_is_named(corridor, capsys, damage, expected):
     elif damage == "config":
         (bad / "config.json").unlink()
     else:
-        save_policy(bad, _actor(len(CENTRES) + 1, seed=0), _meta(20, len(CENTRES), {"id": "corridor-bumps"}))
+        save_policy(bad, _actor(len(CENTRES) + 1, seed=0), _meta(20))
         cfg = json.loads((bad / "config.json").read_text())
         cfg["actor"]["feature_dim"] = cfg["feature_dim"] = len(CENTRES)
         (bad / "config.json").write_text(json.dumps(cfg))
@@ -229,7 +230,7 @@ def test_an_unfinished_or_changed_checkpoint_set_is_refused(corridor, capsys, da
 
         shutil.rmtree(root / "step_000030")
     else:
-        save_policy(root / "step_000040", _actor(len(CENTRES), seed=9), _meta(40, len(CENTRES), {"id": "corridor-bumps"}))
+        save_policy(root / "step_000040", _actor(len(CENTRES), seed=9), _meta(40))
     with pytest.raises(SystemExit) as exc:
         fqe_select.main(corridor / "params.yaml")
     assert exc.value.code == 1
@@ -251,9 +252,8 @@ def test_artifact_round_trips_through_navigator(tmp_path, similarity_frames):
     emb, _ = encoder.encode(np.concatenate([frames, goal[None]]))
     center = emb.mean(axis=0)
     actor = _actor(dim, seed=7)
-    meta = _meta(10, dim, encoder.info, center=center)
-    if similarity_frames is not None:  # the proxy scores the newest frames only (absent: the whole stack)
-        meta["thresholds"]["similarity_frames"] = similarity_frames
+    meta = _meta(10, encoder.info, center=center)
+    meta["thresholds"]["similarity_frames"] = similarity_frames or HISTORY  # the newest frames, or the whole stack
     ckpt = save_policy(tmp_path / "data/train/checkpoints/step_000010", actor, meta)
     shipped = ship(ckpt, {"arrival": SIMILARITY}, tmp_path / "data/select/policy")
 
@@ -285,12 +285,18 @@ def test_artifact_round_trips_through_navigator(tmp_path, similarity_frames):
     assert nav.act(goal, goal)[1] is True
 
 
-@pytest.mark.parametrize("thresholds", [{"reward": 0.9}, {"reward": 0.9, "success": 0.9, "similarity_frames": "four"}])
-def test_an_artifact_without_a_usable_success_test_fails_naming_its_directory(tmp_path, thresholds):
-    policy = save_policy(tmp_path / "policy", _actor(len(CENTRES), seed=0),
-                         {**_meta(10, len(CENTRES), {"id": "corridor-bumps"}), "thresholds": thresholds})
-    with pytest.raises(CheckpointError, match=rf"{policy}: config.json needs thresholds.success .*similarity_frames"):
+@pytest.mark.parametrize("change, expected", [
+    (lambda t: t.pop("success"), "key 'thresholds.success' missing (expected a number)"),
+    (lambda t: t.update(similarity_frames="four"), "key 'thresholds.similarity_frames': expected an integer, got 'four'"),
+])
+def test_an_artifact_without_a_usable_success_test_fails_naming_the_key(tmp_path, change, expected):
+    policy = save_policy(tmp_path / "policy", _actor(len(CENTRES), seed=0), _meta(10))
+    config = json.loads((policy / "config.json").read_text())
+    change(config["thresholds"])
+    (policy / "config.json").write_text(json.dumps(config))
+    with pytest.raises(CheckpointError) as err:
         PolicyRuntime(policy, load_image_encoder=False)
+    assert str(err.value) == f"{policy / 'config.json'}: {expected}"
 
 
 def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict, thumbs=None):
@@ -304,11 +310,11 @@ def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict, thumbs=None):
     bank = embed_frames(encoder, frames, None)
     norm = {"center": [0.75, 0.25], "scale": 1.0}
     actor = _actor(4, seed=5)
-    meta = _meta(10, 4, encoder.info, mode="map", state_norm=norm,
-                 map={"bank": bank, "poses": poses, "thumbs": None if thumbs is None else thumbs(frames)},
-                 localizer={"top_k": 3, "gate": 1.0, "gain": 0.5, "max_misses": 4, **localizer})
-    shipped = ship(save_policy(tmp_path / "ckpt", actor, meta), {"arrival": SIMILARITY, "localizer": meta["localizer"]},
-                   tmp_path / "policy")
+    meta = _meta(10, encoder.info, "map", state_norm=norm,
+                 map={"bank": bank, "poses": poses, "thumbs": None if thumbs is None else thumbs(frames)})
+    settings = {"arrival": SIMILARITY, "localizer": meta.pop("localizer") | {"top_k": 3, "gate": 1.0, "gain": 0.5,
+                                                                             "max_misses": 4, **localizer}}
+    shipped = ship(save_policy(tmp_path / "ckpt", actor, meta), settings, tmp_path / "policy")
     nav = Navigator(shipped)
     stored = nav.runtime.map["bank"]  # float16 in the artifact
     assert torch.allclose(stored, bank, atol=2e-3) and torch.equal(nav.runtime.map["poses"], poses)
@@ -336,11 +342,13 @@ def test_a_map_artifact_localizes_through_navigator(tmp_path):
     with pytest.raises(ValueError, match=r"Navigator.act: a map-mode policy needs odometry = \(dx, dy, dyaw\)"):
         nav.act(frames[2], frames[5])
     del meta["map"]
-    bare = save_policy(tmp_path / "bare", _actor(4, seed=5), meta)
-    with pytest.raises(CheckpointError, match=rf"{bare}: a map-mode policy needs its map"):
-        PolicyRuntime(bare, load_image_encoder=False)
-    config = json.loads((bare / "config.json").read_text())
-    (bare / "config.json").write_text(json.dumps({**config, "has_map": True}))
+    bare = tmp_path / "bare"
+    with pytest.raises(CheckpointError, match=rf"^{bare}/config.json: key 'has_map': a map-mode policy carries its map"):
+        save_policy(bare, _actor(4, seed=5), meta)
+    assert not bare.exists()  # refused before anything is written
+    shutil.copytree(nav.runtime.policy_dir, bare)  # the artifact with its map's tensors taken out
+    tensors = load_file(bare / "model.safetensors")
+    save_file({k: v for k, v in tensors.items() if not k.startswith("map.")}, bare / "model.safetensors")
     with pytest.raises(CheckpointError, match=rf"{bare}: config.json says has_map but model.safetensors lacks map.bank"):
         PolicyRuntime(bare, load_image_encoder=False)
 

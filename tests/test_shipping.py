@@ -30,6 +30,7 @@ from minav_core.drivers.settings import GuardConfig, artifact_robot
 from minav_core.encoders import load_encoder
 from minav_core.policy import Actor, ActorSpec
 from minav_core.ship import ship
+from tests._artifact_meta import checkpoint_meta
 from tests._robot_side import ROOT, robot_side
 
 DEFAULT_POLICY = ROOT / "tests/assets/default_policy"  # scripts/make_test_asset.py
@@ -231,8 +232,8 @@ def test_a_builtin_encoder_is_rebuilt_from_its_recipe_and_checked(tmp_path):
                                         seed=3, device="cpu"))
     actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0,
                             layer_norm=False, last_init=0.5))
-    meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
-    policy = ship(save_policy(tmp_path / "ckpt", actor, meta), {"arrival": SIMILARITY}, tmp_path / "policy")
+    policy = ship(save_policy(tmp_path / "ckpt", actor, checkpoint_meta(encoder=encoder.info)), {"arrival": SIMILARITY},
+                  tmp_path / "policy")
     assert not (policy / "encoder").exists()
     assert Navigator(policy).runtime.encoder.info["sha256"] == encoder.info["sha256"]
     config = read_config(policy)
@@ -273,8 +274,9 @@ import numpy as np
 encoder = load_encoder(EncodeConfig(model="minav-test/tiny-vit", feature="cls", input_height=32, input_width=32, device="cpu"))
 actor = Actor(ActorSpec(feature_dim=encoder.info["dim"], history=2, hidden=16, layers=1, projector=0, layer_norm=False,
                         last_init=0.5))
-meta = {"step": 0, "mode": "image", "encoder": encoder.info, "thresholds": {"reward": 0.9, "success": 0.9}}
-policy = ship(save_policy(Path("ckpt"), actor, meta), {"arrival": {"rule": "similarity"}}, Path("policy"))
+from tests._artifact_meta import checkpoint_meta
+policy = ship(save_policy(Path("ckpt"), actor, checkpoint_meta(encoder=encoder.info)),
+              {"arrival": {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0}}, Path("policy"))
 shutil.rmtree(sys.argv[1])  # the hub cache is gone: the artifact's own copy must do
 frame = np.zeros((32, 32, 3), np.uint8)
 nav = Navigator(policy)
