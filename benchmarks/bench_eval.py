@@ -60,6 +60,7 @@ def _fresh_policy(params, directory: Path) -> Path:
     """An untrained actor on params.encode's encoder, saved as an artifact."""
     import json
 
+    from minav_core.artifact_config import params_meta
     from minav_core.checkpoint import save_policy
     from minav_core.encoders import load_encoder
     from minav_core.td3bc import actor_spec
@@ -70,9 +71,9 @@ def _fresh_policy(params, directory: Path) -> Path:
     success = json.loads(stats.read_text())["success_threshold"] if stats.exists() else 0.75
     torch.manual_seed(0)
     actor = Actor(actor_spec(params.train, encoder.info["dim"]))
-    return save_policy(directory, actor, {"step": 0, "mode": "image", "encoder": encoder.info,
-                                          "thresholds": {"reward": success, "success": success},
-                                          "robot": params.robot.model_dump(), "world": params.world.name,
+    image = params.model_copy(update={"train": params.train.model_copy(update={"mode": "image", "reward": "similarity"})})
+    return save_policy(directory, actor, {**params_meta(image, success, success), "step": 0, "mode": "image",
+                                          "encoder": encoder.info, "state_norm": None,
                                           "arrival": {"rule": "similarity", "distance": 0.5, "heading_deg": 45.0}})
 
 
@@ -137,6 +138,7 @@ def bench_eval(params, policy: Path | None, episodes: int | None) -> None:
 
 def bench_fqe(params) -> None:
     from minav_core import fqe
+    from minav_core.artifact_config import LOCALIZER_KEYS, params_meta
     from minav_core.checkpoint import save_policy
     from minav_core.dataset import load_offline_data
     from minav_core.relabel import HindsightSampler
@@ -150,11 +152,16 @@ def bench_fqe(params) -> None:
         root = Path(tmp)
         trainer = TD3BC(cfg, data.feature_dim, device)
         sampler = HindsightSampler(data, cfg)
+        meta = {**params_meta(params, data.reward_threshold, data.success_threshold), "mode": data.mode,
+                "encoder": data.encoder, "state_norm": data.state_norm,
+                "center": None if data.center is None else data.center.cpu()}
+        if data.mode == "map":  # its localizer and map, as train saves them
+            meta |= {"localizer": {k: getattr(params.map, k) for k in LOCALIZER_KEYS},
+                     "map": {"bank": data.bank.cpu(), "poses": data.pose.cpu(),
+                             "thumbs": None if data.thumbs is None else data.thumbs.cpu()}}
 
         def save(step: int) -> None:
-            save_policy(root / f"step_{step:06d}", trainer.actor,
-                        {"step": step, "mode": data.mode, "encoder": data.encoder,
-                         "thresholds": {"reward": data.reward_threshold, "success": data.success_threshold}})
+            save_policy(root / f"step_{step:06d}", trainer.actor, {**meta, "step": step})
 
         t0 = time.perf_counter()
         train_loop(trainer, sampler.sample, cfg.steps, save_every=cfg.save_every, log_every=cfg.log_every, on_save=save)

@@ -147,6 +147,18 @@ class PolicyConfig(Section):
         return self
 
 
+def params_meta(params, reward_threshold: float, success_threshold: float) -> dict:
+    """The keys of a policy's config.json that params.yaml gives (`params`: config.Params), as
+    train's policy_meta writes them: reward, thresholds, robot, camera, fit, world, shards."""
+    train = params.train
+    return {"reward": train.reward,
+            "thresholds": {"reward": reward_threshold, "success": success_threshold,
+                           "similarity_frames": train.similarity_frames, "gt_distance": train.gt_distance,
+                           "gt_heading_deg": train.gt_heading_deg},
+            "robot": params.robot.model_dump(), "camera": params.camera.model_dump(), "fit": params.ingest.fit,
+            "world": params.world.name, "shards": params.shard_names()}
+
+
 def _phrase(annotation) -> str:
     """What a value of this type looks like, in words ('a number', 'one of 'a', 'b'')."""
     args = [a for a in typing.get_args(annotation) if a is not type(None)]

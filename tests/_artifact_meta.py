@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from functools import cache
 
-from minav_core.artifact_config import LOCALIZER_KEYS
+from minav_core.artifact_config import LOCALIZER_KEYS, params_meta
 from minav_core.config import EncodeConfig, MapConfig, Params
 from tests.pipeline_params import tiny_params
 
-REWARD = {"image": "similarity", "map": "map", "state": "ground_truth"}
 
 
 @cache
@@ -24,14 +23,10 @@ def checkpoint_meta(mode: str = "image", encoder: dict | None = None, *, success
     """What train's policy_meta gives save_policy, for tiny_params' robot, camera and world: the
     encoder (default: the thumbnail encoder's; none in state mode), a pose normalization and, in
     map mode, MapConfig's localizer; `extra` replaces or adds keys."""
-    params = Params.model_validate(tiny_params())
-    train = params.train
-    meta = {"step": 0, "mode": mode, "reward": REWARD[mode],
+    reward = {"image": "similarity", "map": "map", "state": "ground_truth"}[mode]
+    params = Params.model_validate(tiny_params(train={"mode": mode, "reward": reward}))
+    meta = {**params_meta(params, success, success), "step": 0, "mode": mode,
             "encoder": None if mode == "state" else (encoder or thumbnail_info()),
-            "thresholds": {"reward": success, "success": success, "similarity_frames": train.similarity_frames,
-                           "gt_distance": train.gt_distance, "gt_heading_deg": train.gt_heading_deg},
-            "robot": params.robot.model_dump(), "camera": params.camera.model_dump(), "fit": params.ingest.fit,
-            "world": params.world.name, "shards": params.shard_names(),
             "state_norm": None if mode == "image" else {"center": [0.0, 0.0], "scale": 1.0}}
     if mode == "map":
         meta["localizer"] = {k: getattr(MapConfig(), k) for k in LOCALIZER_KEYS}
