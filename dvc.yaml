@@ -243,6 +243,7 @@ stages:
       - minav_core/policy.py
       - minav_core/distance.py
       - minav_core/checkpoint.py
+      - minav_core/artifact_config.py
       - minav_core/critic.py
       - minav_core/choice.py
       - minav_core/device.py
@@ -286,6 +287,7 @@ stages:
       - minav_core/relabel.py
       - minav_core/td3bc.py
       - minav_core/checkpoint.py
+      - minav_core/artifact_config.py
       - minav_core/critic.py
       - minav_core/choice.py
       - minav_core/policy.py
@@ -426,6 +428,7 @@ stages:
       - minav_core/navmetrics.py
       - minav_core/policy.py
       - minav_core/checkpoint.py
+      - minav_core/artifact_config.py
       - minav_core/critic.py
       - minav_core/choice.py
       - minav_core/encoders
