@@ -97,7 +97,7 @@ class EncoderRecord(Section):
 class PolicyConfig(Section):
     """config.json of a policy directory (checkpoint.save_policy, fqe-select's ship)."""
 
-    format: Literal["minav-policy/2"]
+    format: Literal[FORMAT]
     step: int = Field(ge=0)
     mode: Literal["image", "state", "map"]
     reward: Literal["similarity", "ground_truth", "map"]
@@ -178,18 +178,28 @@ def _phrase(annotation) -> str:
     return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}.get(annotation, str(annotation))
 
 
-def _field(model: type[BaseModel], loc: tuple):
-    """The field a pydantic error location names (None when it names none)."""
-    info = None
+def _unwrap(annotation):
+    """The type under Optional (X | None -> X)."""
+    args = [a for a in typing.get_args(annotation) if a is not type(None)]
+    optional = typing.get_origin(annotation) in (typing.Union, types.UnionType) and len(args) == 1
+    return args[0] if optional else annotation
+
+
+def _field(model: type[BaseModel], loc: tuple) -> tuple[object, str | None]:
+    """(type, description) of what a pydantic error location names ((None, None): nothing known)."""
+    annotation, description = None, None
     for part in loc:
-        if isinstance(part, int) or model is None:
+        inner = _unwrap(annotation)
+        if isinstance(part, int):  # an item of a list
+            annotation, description = (typing.get_args(inner) or (None,))[0], None
             continue
-        info = model.model_fields.get(part)
+        if not (isinstance(inner, type) and issubclass(inner, BaseModel)) and annotation is not None:
+            return None, None
+        info = (model if annotation is None else inner).model_fields.get(part)
         if info is None:
-            return None
-        inner = [a for a in (typing.get_args(info.annotation) or (info.annotation,)) if a is not type(None)]
-        model = next((a for a in inner if isinstance(a, type) and issubclass(a, BaseModel)), None)
-    return info
+            return None, None
+        annotation, description = info.annotation, info.description
+    return annotation, description
 
 
 TYPE_ERRORS = re.compile(r"(_type|_parsing|_from_float|literal_error|missing)$")
@@ -205,10 +215,10 @@ def one_line(path: Path, err: ValidationError) -> str:
         return f"{path}: {msg}"
     got = repr(first["input"])
     got = got if len(got) <= 60 else got[:57] + "..."
-    info = _field(PolicyConfig, loc)
-    what = None if info is None else _phrase(info.annotation)
+    annotation, description = _field(PolicyConfig, loc)
+    what = None if annotation is None else _phrase(annotation)
     if first["type"] == "missing":
-        return f"{path}: key '{key}' missing (expected {info.description or what})"
+        return f"{path}: key '{key}' missing (expected {description or what or 'a value'})"
     if first["type"] == "extra_forbidden":
         return f"{path}: key '{key}' is not a key of {FORMAT} (a typo, or written by another version?)"
     if first["type"] == "value_error":
