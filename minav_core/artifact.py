@@ -66,7 +66,7 @@ def bundle_encoder(checkpoint: Path, artifact: Path) -> None:
     if info.get("bundle"):  # shipped already: it carries its encoder (checked here)
         bundled_source(checkpoint, info)
         return
-    source = model_dir(info["id"], info.get("revision"))
+    source = model_dir(info["id"], info["revision"])
     if source is None:
         raise CheckpointError(f"{checkpoint}: cannot ship its encoder '{info['id']}': no such directory here and not "
                               "in the hub cache (config.json encoder.id)")
@@ -104,7 +104,7 @@ def check_encoder(policy_dir: Path, info: dict, encoder: FrameEncoder) -> None:
     names = differing(encoder.info.get("files") or {}, info.get("files") or {})
     where = f", differing in {', '.join(names)}" if names and "files" in encoder.info and "files" in info else ""
     raise CheckpointError(f"{policy_dir}: encoder '{encoder.info.get('id')}' has sha256 {_short(found)}, the artifact "
-                          f"expects {_short(expected)} ('{info.get('id')}', config.json encoder.sha256{where})")
+                          f"expects {_short(expected)} ('{info['id']}', config.json encoder.sha256{where})")
 
 
 def artifact_encoder(policy_dir: str | Path, info: dict, *, model: str | None = None,
