@@ -138,7 +138,7 @@ def bench_eval(params, policy: Path | None, episodes: int | None) -> None:
 
 def bench_fqe(params) -> None:
     from minav_core import fqe
-    from minav_core.artifact_config import LOCALIZER_KEYS, params_meta
+    from minav_core.artifact_config import params_meta
     from minav_core.checkpoint import save_policy
     from minav_core.dataset import load_offline_data
     from minav_core.relabel import HindsightSampler
@@ -155,10 +155,9 @@ def bench_fqe(params) -> None:
         meta = {**params_meta(params, data.reward_threshold, data.success_threshold), "mode": data.mode,
                 "encoder": data.encoder, "state_norm": data.state_norm,
                 "center": None if data.center is None else data.center.cpu()}
-        if data.mode == "map":  # its localizer and map, as train saves them
-            meta |= {"localizer": {k: getattr(params.map, k) for k in LOCALIZER_KEYS},
-                     "map": {"bank": data.bank.cpu(), "poses": data.pose.cpu(),
-                             "thumbs": None if data.thumbs is None else data.thumbs.cpu()}}
+        if data.mode == "map":  # its map, as train saves it
+            meta["map"] = {"bank": data.bank.cpu(), "poses": data.pose.cpu(),
+                           "thumbs": None if data.thumbs is None else data.thumbs.cpu()}
 
         def save(step: int) -> None:
             save_policy(root / f"step_{step:06d}", trainer.actor, {**meta, "step": step})

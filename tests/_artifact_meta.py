@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from functools import cache
 
-from minav_core.artifact_config import LOCALIZER_KEYS, params_meta
-from minav_core.config import EncodeConfig, MapConfig, Params
+from minav_core.artifact_config import params_meta
+from minav_core.config import EncodeConfig, Params
 from tests.pipeline_params import tiny_params
 
 
@@ -21,13 +21,11 @@ def thumbnail_info() -> dict:
 
 def checkpoint_meta(mode: str = "image", encoder: dict | None = None, *, success: float = 0.9, **extra) -> dict:
     """What train's policy_meta gives save_policy, for tiny_params' robot, camera and world: the
-    encoder (default: the thumbnail encoder's; none in state mode), a pose normalization and, in
-    map mode, MapConfig's localizer; `extra` replaces or adds keys."""
+    encoder (default: the thumbnail encoder's; none in state mode) and a pose normalization; no
+    run-time settings (ship's: arrival, localizer); `extra` replaces or adds keys."""
     reward = {"image": "similarity", "map": "map", "state": "ground_truth"}[mode]
     params = Params.model_validate(tiny_params(train={"mode": mode, "reward": reward}))
     meta = {**params_meta(params, success, success), "step": 0, "mode": mode,
             "encoder": None if mode == "state" else (encoder or thumbnail_info()),
             "state_norm": None if mode == "image" else {"center": [0.0, 0.0], "scale": 1.0}}
-    if mode == "map":
-        meta["localizer"] = {k: getattr(MapConfig(), k) for k in LOCALIZER_KEYS}
     return meta | extra

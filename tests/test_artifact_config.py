@@ -29,9 +29,9 @@ TRAIN = {"steps": 10, "save_every": 10, "log_every": 5, "batch_size": 16, "hidde
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    """(checkpoint, artifact): a 10-step train run on the corridor, shipped by fqe-select's ship."""
+    """(checkpoint, artifact): a 10-step train run on the corridor, shipped by ship (minav_core/ship.py)."""
+    from minav_core.ship import ship
     from stages import distance, train
-    from stages.fqe_select import ship
 
     root = tmp_path_factory.mktemp("trained")
     params = write_corridor(root, {"a": 2}, length=40, train=TRAIN, distance={"dim": 0})
@@ -40,7 +40,7 @@ def trained(tmp_path_factory):
         distance.main(params)
         train.main(params)
     checkpoint = root / "data/train/checkpoints/step_000010"
-    return checkpoint, ship(checkpoint, SIMILARITY, root / "data/select/policy")
+    return checkpoint, ship(checkpoint, {"arrival": SIMILARITY}, root / "data/select/policy")
 
 
 def test_a_trained_checkpoint_and_its_shipped_artifact_validate(trained):
@@ -54,8 +54,10 @@ def test_a_trained_checkpoint_and_its_shipped_artifact_validate(trained):
 
 
 def test_the_default_policy_asset_validates():
+    """scripts/make_test_asset.py's map-mode artifact: its run-time settings attached, the package encoder named."""
     config = PolicyConfig.model_validate(read_config(DEFAULT_POLICY), strict=True)
-    assert config.encoder.bundle == "encoder" and config.encoder.files and config.arrival.rule == "similarity"
+    assert config.mode == "map" and config.has_map and config.localizer is not None and config.arrival.rule == "map"
+    assert config.encoder.kind == "transformers" and config.encoder.files and config.encoder.bundle is None
 
 
 def _drop(key):
@@ -72,6 +74,7 @@ def _set(key, value):
     return change
 
 
+REMAKE = "re-make it with `dvc repro ship` (train onward when its checkpoints are of that version too)"
 CASES = [
     (_drop("critic"), "key 'critic' missing (expected the critic's spec, or null for the plain actor)"),
     (_drop("mode"), "key 'mode' missing (expected one of 'image', 'state', 'map')"),
@@ -86,16 +89,19 @@ CASES = [
     (_set("mode", "images"), "key 'mode': expected one of 'image', 'state', 'map', got 'images'"),
     (_set("fit", None), "key 'fit': expected one of 'center_crop', 'stretch', got None"),
     (_set("has_center", "yes"), "key 'has_center': expected true or false, got 'yes'"),
-    (_set("history", 3), "keys 'history' and 'feature_dim' (3, 192) must be the actor's (4, 192)"),
-    (_set("mode", "map"), "key 'state_norm' is null, but a mode 'map' policy reads pose features"),
+    (_set("history", 3), "keys 'history' and 'feature_dim' (3, 4) must be the actor's (8, 4)"),
+    (_set("state_norm", None), "key 'state_norm' is null, but a mode 'map' policy reads pose features"),
+    (_set("mode", "image"), "key 'has_map': a map-mode policy carries its map, another mode none "
+                            "(mode 'image', has_map True)"),
+    (_set("localizer.gate", "1 m"), "key 'localizer.gate': expected a number, got '1 m'"),
     (_set("arrival.rule", "near"), "key 'arrival.rule': expected one of 'map', 'similarity', 'map_and_similarity', "
                                    "got 'near'"),
     (_set("robot.smooth_hz", 3.0), "key 'robot': robot.smooth_hz (3) must be a whole multiple of robot.control_hz"),
     (_set("speed", 1.0), f"key 'speed' is not a key of {FORMAT} (a typo, or written by another version?)"),
     (_set("format", "minav-policy/1"), f"format 'minav-policy/1' is not supported; this version reads '{FORMAT}': "
-                                       "re-ship the policy with `dvc repro fqe-select` (after train)"),
+                                       f"{REMAKE}"),
     (_set("format", "minav-policy/3"), f"format 'minav-policy/3' is not supported; this version reads '{FORMAT}': "
-                                       "re-ship the policy with `dvc repro fqe-select` (after train)"),
+                                       f"{REMAKE}"),
 ]
 
 
@@ -139,9 +145,18 @@ def test_writers_are_refused_before_anything_is_written(tmp_path, artifact):
     assert (artifact / "config.json").read_text() == before
 
 
-def test_a_checkpoint_without_arrival_loads_but_does_not_navigate(trained):
-    """A training checkpoint is valid without an arrival rule; deployment refuses it in one line."""
+def test_a_checkpoint_without_run_time_settings_loads_but_does_not_navigate(trained, artifact):
+    """A training checkpoint is valid without its arrival rule and localizer (ship attaches them);
+    deployment refuses it in one line."""
     checkpoint, _ = trained
     assert "arrival" not in read_config(checkpoint)
-    with pytest.raises(CheckpointError, match=rf"^{checkpoint}: config.json has no arrival rule .*`dvc repro fqe-select`$"):
+    with pytest.raises(CheckpointError, match=rf"^{checkpoint}: config.json has no arrival rule .*`dvc repro ship`$"):
         PolicyRuntime(checkpoint, load_image_encoder=False).arrival()
+    config = json.loads((artifact / "config.json").read_text())
+    del config["localizer"]
+    (artifact / "config.json").write_text(json.dumps(config))
+    assert read_config(artifact)["mode"] == "map"
+    with pytest.raises(CheckpointError) as err:
+        Navigator(artifact)
+    assert str(err.value) == (f"{artifact}: config.json has no localizer (a map-mode checkpoint gets it when shipped): "
+                              "re-ship it with `dvc repro ship`")

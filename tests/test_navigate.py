@@ -22,6 +22,7 @@ from minav_core.encoders import load_encoder
 from minav_core.policy import Actor, ActorSpec
 from minav_core.sim.robot import SimRobot
 from minav_core.sim.world import World
+from minav_core.ship import LOCALIZER_KEYS
 from tests._artifact_meta import checkpoint_meta, thumbnail_info
 from tests.pipeline_params import tiny_params
 
@@ -59,6 +60,7 @@ def _map_artifact(directory: Path) -> Path:
     policy = CriticChoice(actor, TwinCritic(4, 2, 16, 1, 0, False), candidates=8, seed=3,
                           goal_speeds=(params.robot.vx_max, params.robot.vy_max))
     meta = checkpoint_meta("map", encoder.info, success=0.5, state_norm=fit_state_norm(data.pose),
+                           localizer={k: getattr(cfg, k) for k in LOCALIZER_KEYS},
                            map={"bank": bank, "poses": torch.from_numpy(data.pose),
                                 "thumbs": thumbnails(data.frames, cfg.thumbnail_size)},
                            arrival={"rule": "map", "distance": 0.5, "heading_deg": 45.0})

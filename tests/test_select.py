@@ -24,12 +24,12 @@ from safetensors.torch import load_file, save_file
 
 from minav_core.checkpoint import CheckpointError, load_policy, save_policy
 from minav_core.checkpoint_set import MARKER, mark_complete
-from minav_core.config import EncodeConfig
+from minav_core.config import EncodeConfig, Params
 from minav_core.deploy import Navigator, PolicyRuntime
 from minav_core.encoders import load_encoder
 from minav_core.goals import apply_center
 from minav_core.policy import Actor, ActorSpec, pose_features
-from minav_core.ship import CHOICE, ship
+from minav_core.ship import CHOICE, runtime_settings, ship
 from stages import fqe_audit, fqe_select
 from stages import ship as ship_stage
 from tests._artifact_meta import checkpoint_meta
@@ -134,7 +134,7 @@ def test_a_map_policy_ships_the_localizer_of_params_and_refuses_other_thumbnails
 
     poses = torch.tensor([[0.3 * i, 0.1 * i, 0.05 * i] for i in range(6)])
     frames = np.random.default_rng(0).integers(0, 256, (6, 32, 32, 3), dtype=np.uint8)
-    meta = _meta(10, 4, {"id": "corridor-bumps"}, mode="map", state_norm={"center": [0.0, 0.0], "scale": 1.0},
+    meta = _meta(10, mode="map", state_norm={"center": [0.0, 0.0], "scale": 1.0},
                  map={"bank": torch.randn(6, 8), "poses": poses, "thumbs": thumbnails(frames, 4)})
     ckpt = save_policy(tmp_path / "ckpt", _actor(4, seed=5), meta)
     params = Params.model_validate(tiny_params(map={"gate": 0.7, "lookahead": 1.5, "thumbnail_size": 4}))
@@ -312,8 +312,9 @@ def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict, thumbs=None):
     actor = _actor(4, seed=5)
     meta = _meta(10, encoder.info, "map", state_norm=norm,
                  map={"bank": bank, "poses": poses, "thumbs": None if thumbs is None else thumbs(frames)})
-    settings = {"arrival": SIMILARITY, "localizer": meta.pop("localizer") | {"top_k": 3, "gate": 1.0, "gain": 0.5,
-                                                                             "max_misses": 4, **localizer}}
+    defaults = runtime_settings(Params.model_validate(tiny_params()), "map")["localizer"]
+    settings = {"arrival": SIMILARITY, "localizer": defaults | {"top_k": 3, "gate": 1.0, "gain": 0.5, "max_misses": 4,
+                                                                **localizer}}
     shipped = ship(save_policy(tmp_path / "ckpt", actor, meta), settings, tmp_path / "policy")
     nav = Navigator(shipped)
     stored = nav.runtime.map["bank"]  # float16 in the artifact
