@@ -41,7 +41,7 @@ def main(params: Path = Path("params.yaml")) -> None:
         return
     selected, choice = read_choice()
     dirs = [selected.parent / c["name"] for c in sorted(choice["checkpoints"], key=lambda c: c["step"])]
-    settings = runtime_settings(p, read_config(selected).get("mode", "image"))
+    settings = runtime_settings(p, read_config(selected)["mode"])
     episodes = sr_episodes(params, dirs, p.fqe.sr_task_sets, settings, usable_cores())
     table, metrics = audit(choice, episodes)
     _write_table(table)

@@ -22,7 +22,7 @@ def main(params: Path = Path("params.yaml")) -> None:
     p = params_of(params)
     require_writable(SELECTED)
     checkpoint, choice = read_choice()
-    settings = runtime_settings(p, read_config(checkpoint).get("mode", "image"))
+    settings = runtime_settings(p, read_config(checkpoint)["mode"])
     ship(checkpoint, settings, SELECTED)
     print(f"ship: step {choice['step']} ({checkpoint}) -> {SELECTED}, arrival rule {settings['arrival']['rule']}"
           + ("" if "localizer" not in settings else f", localizer gate {settings['localizer']['gate']} m"))
