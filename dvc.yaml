@@ -334,6 +334,7 @@ stages:
       - data/train/checkpoints
       - minav_core/ship.py
       - minav_core/checkpoint.py
+      - minav_core/artifact_config.py
       - minav_core/checkpoint_set.py
       - minav_core/artifact.py
       - minav_core/atomic.py
@@ -376,6 +377,7 @@ stages:
       - minav_core/navmetrics.py
       - minav_core/policy.py
       - minav_core/checkpoint.py
+      - minav_core/artifact_config.py
       - minav_core/critic.py
       - minav_core/choice.py
       - minav_core/encoders
