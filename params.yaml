@@ -226,9 +226,15 @@ ros2:                   # live ROS 2 topics for collect-robot and navigate --rob
   image_topic: /camera/image_raw
   image_type: raw       # raw | compressed
   command_topic: /cmd_vel
-  scan_topic: /scan     # LaserScan for the collision guard (never the policy)
+  command_type: twist   # twist | twist_stamped (Jazzy's diff_drive_controller)
+  command_frame_id: base_link  # twist_stamped: header.frame_id
+  guard_type: laserscan # laserscan | pointcloud2 | none (unguarded: only when you mean it; warns)
+  scan_topic: /scan     # the guard's LaserScan or PointCloud2 (never the policy)
   scan_yaw_deg: 0.0     # scanner zero angle from the robot's forward axis
   scan_x_offset: 0.0    # scanner ahead of the body centre, metres
+  cloud_z_min: -0.1     # pointcloud2: obstacle points between these heights in the sensor frame, metres
+  cloud_z_max: 0.5
+  cloud_range_min: 0.0  # pointcloud2: closer points are the robot's own body, metres
   sensor_timeout: 1.0   # seconds: older frames or scans stop the robot
   odometry_topic: /odom # nav_msgs/Odometry (null: none; map-mode policies need it)
   node_name: minav

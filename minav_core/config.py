@@ -401,10 +401,16 @@ class Ros2Config(Section):
 
     image_topic: str = "/camera/image_raw"  # live camera topic the driver subscribes to
     image_type: Literal["raw", "compressed"] = "raw"  # sensor_msgs/Image or sensor_msgs/CompressedImage
-    command_topic: str = "/cmd_vel"  # geometry_msgs/Twist published at robot.smooth_hz
-    scan_topic: str = "/scan"  # sensor_msgs/LaserScan feeding the collision guard (never the policy)
+    command_topic: str = "/cmd_vel"  # velocity commands published at robot.smooth_hz
+    command_type: Literal["twist", "twist_stamped"] = "twist"  # geometry_msgs/Twist or TwistStamped (Jazzy's diff_drive)
+    command_frame_id: str = "base_link"  # TwistStamped header.frame_id
+    guard_type: Literal["laserscan", "pointcloud2", "none"] = "laserscan"  # the guard's sensor; none: unguarded (warns)
+    scan_topic: str = "/scan"  # the guard's LaserScan or PointCloud2 topic (never the policy's)
     scan_yaw_deg: float = Field(0.0, ge=-180, le=180)  # yaw of the scanner's zero angle from the robot's forward axis
     scan_x_offset: float = 0.0  # scanner position ahead of the body centre, metres
+    cloud_z_min: float = -0.1  # PointCloud2: points from this height in the sensor frame (below: the floor) ...
+    cloud_z_max: float = 0.5  # ... to this one (above: over the body) are obstacles, metres
+    cloud_range_min: float = Field(0.0, ge=0)  # PointCloud2: points closer to the sensor are the robot itself, metres
     sensor_timeout: float = Field(1.0, gt=0)  # seconds: an older frame, scan or odometry counts as missing; the driver stops
     odometry_topic: str | None = "/odom"  # nav_msgs/Odometry the driver reads (null: none; map-mode policies refuse to run)
     node_name: str = Field("minav", pattern=r"^[A-Za-z][A-Za-z0-9_]*$")  # rclpy node name

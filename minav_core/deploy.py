@@ -248,6 +248,10 @@ class Navigator:
         robot = self.runtime.meta.get("robot") or {}
         self.control_hz = float(robot.get("control_hz", 2.0))
         self.action_ranges = {k: robot[k] for k in ("vx_max", "vy_max", "w_max") if k in robot}
+        camera = self.runtime.meta.get("camera") or {}
+        # the image size training saw and how frames reached it: every frame is prepared the same way
+        self.image_size = (int(camera["width"]), int(camera["height"])) if "width" in camera else None
+        self.fit = self.runtime.meta.get("fit", "center_crop")
         self._goal_image: np.ndarray | None = None
         self.reset()
 
@@ -265,10 +269,16 @@ class Navigator:
         self.batch.reset(np.zeros(1, np.int64), np.array([stream]))
 
     def _check(self, name: str, image: np.ndarray) -> np.ndarray:
+        """A uint8 RGB image, fitted to the artifact's camera size as import and the drivers fit frames
+        (`fit_frame`: centre-crop to the aspect ratio, then resize; or the artifact's stretch)."""
         image = np.asarray(image)
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
             raise ValueError(f"Navigator.act: {name} must be uint8 [H, W, 3], got {image.dtype} {list(image.shape)}")
-        return image
+        if self.image_size is None:  # an artifact without its camera: frames go to the encoder as they are
+            return image
+        from minav_core.importers.images import fit_frame
+
+        return fit_frame(image, *self.image_size, self.fit)
 
     def act(self, frame: np.ndarray, goal_image: np.ndarray, odometry=None) -> tuple[np.ndarray, bool]:
         frame, goal_image = self._check("frame", frame), self._check("goal_image", goal_image)

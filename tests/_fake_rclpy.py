@@ -17,7 +17,9 @@ from dataclasses import dataclass, field
 class Bus:
     latched: dict = field(default_factory=dict)  # topic -> the message a new subscriber receives
     subscribed: dict = field(default_factory=dict)  # topic -> message type name
-    published: list = field(default_factory=list)  # (topic, vx, vy, wz) of every Twist published
+    published: list = field(default_factory=list)  # (topic, vx, vy, wz) of every Twist or TwistStamped published
+    headers: list = field(default_factory=list)  # (stamp, frame_id) of every TwistStamped published
+    publisher_types: dict = field(default_factory=dict)  # topic -> message type name
 
 
 class _Vector:
@@ -27,6 +29,22 @@ class _Vector:
 class Twist:
     def __init__(self):
         self.linear, self.angular = _Vector(), _Vector()
+
+
+class TwistStamped:
+    def __init__(self):
+        self.header, self.twist = type("Header", (), {"stamp": None, "frame_id": ""})(), Twist()
+
+
+class _Clock:
+    """A node's clock: now().to_msg() is a builtin_interfaces/Time stand-in counting up."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def now(self):
+        self.calls += 1
+        return types.SimpleNamespace(to_msg=lambda n=self.calls: types.SimpleNamespace(sec=n, nanosec=0))
 
 
 def _message_types(module: str, *names: str) -> types.ModuleType:
@@ -44,9 +62,19 @@ def install(monkeypatch, latched: dict | None = None) -> Bus:
             self.name = name
 
         def create_publisher(self, msg_type, topic, qos):
+            bus.publisher_types[topic] = msg_type.__name__
+
             def publish(msg):
-                bus.published.append((topic, msg.linear.x, msg.linear.y, msg.angular.z))
+                if not isinstance(msg, msg_type):
+                    raise TypeError(f"{topic} publishes {msg_type.__name__}, not {type(msg).__name__}")
+                twist = msg.twist if isinstance(msg, TwistStamped) else msg
+                if isinstance(msg, TwistStamped):
+                    bus.headers.append((msg.header.stamp.sec, msg.header.frame_id))
+                bus.published.append((topic, twist.linear.x, twist.linear.y, twist.angular.z))
             return types.SimpleNamespace(publish=publish)
+
+        def get_clock(self):
+            return _Clock()
 
         def create_subscription(self, msg_type, topic, callback, qos):
             bus.subscribed[topic] = msg_type.__name__
@@ -77,11 +105,12 @@ def install(monkeypatch, latched: dict | None = None) -> Bus:
     qos = types.ModuleType("rclpy.qos")
     qos.qos_profile_sensor_data = object()
     geometry = types.ModuleType("geometry_msgs.msg")
-    geometry.Twist = Twist
+    geometry.Twist, geometry.TwistStamped = Twist, TwistStamped
     modules = {"rclpy": rclpy, "rclpy.executors": executors, "rclpy.qos": qos,
                "geometry_msgs": types.ModuleType("geometry_msgs"), "geometry_msgs.msg": geometry,
                "sensor_msgs": types.ModuleType("sensor_msgs"),
-               "sensor_msgs.msg": _message_types("sensor_msgs.msg", "Image", "CompressedImage", "LaserScan"),
+               "sensor_msgs.msg": _message_types("sensor_msgs.msg", "Image", "CompressedImage", "LaserScan",
+                                                 "PointCloud2"),
                "nav_msgs": types.ModuleType("nav_msgs"), "nav_msgs.msg": _message_types("nav_msgs.msg", "Odometry")}
     for name, module in modules.items():
         monkeypatch.setitem(sys.modules, name, module)

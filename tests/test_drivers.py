@@ -21,7 +21,8 @@ from minav_core.control import VelocitySmoother, action_to_velocity, velocity_to
 from minav_core.drivers.base import DriverError
 from minav_core.drivers.collect import collect_with_robot, write_driver_shard
 from minav_core.drivers.robot import DriverRobot
-from minav_core.drivers.ros2 import Ros2Io, fill_twist, laserscan_nearest_ahead, scan_nearest_ahead
+from minav_core.drivers.ranges import laserscan_points, pointcloud2_points, pointcloud2_xyz
+from minav_core.drivers.ros2 import Ros2Io, fill_twist
 from minav_core import store
 from minav_core.posegraph import relative_pose
 from tests.pipeline_params import ROOT, tiny_params
@@ -94,23 +95,67 @@ def _compressed_msg(rgb):
 
 
 # ---------------------------------------------------------------- pure message handling
-def test_scan_nearest_ahead_keeps_the_fan_and_drops_invalid_readings():
-    assert scan_nearest_ahead(_ring({90: 0.2}), -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60) == pytest.approx(5.0)
-    assert scan_nearest_ahead(_ring({20: 0.4}), -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60) == pytest.approx(0.4)
-    assert scan_nearest_ahead(_ring({-25: 0.7}), -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60) == pytest.approx(0.7)
+def _ahead(ranges, angle_min=-np.pi, fov=2 * np.pi, direction_deg=0.0, **mount):
+    return laserscan_points(_scan(ranges, angle_min, fov), **mount).nearest(np.radians(direction_deg), 60)
+
+
+def test_scan_points_keep_the_fan_and_drop_invalid_readings():
+    assert _ahead(_ring({90: 0.2})) == pytest.approx(5.0)
+    assert _ahead(_ring({20: 0.4})) == pytest.approx(0.4)
+    assert _ahead(_ring({-25: 0.7})) == pytest.approx(0.7)
+    assert _ahead(_ring({90: 0.2}), direction_deg=80) == pytest.approx(0.2)  # the fan follows the motion
     r = _ring({0: np.nan, 5: 0.01, 10: np.inf, 15: 12.0})  # NaN, below range_min, no return, beyond max
-    assert scan_nearest_ahead(r, -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60) == pytest.approx(5.0)
-    assert scan_nearest_ahead(np.full(8, np.inf), -np.pi, np.pi / 4, 0.05, 10, fov_deg=60) == np.inf
+    assert _ahead(r) == pytest.approx(5.0)
+    assert _ahead(np.full(8, np.inf)) == np.inf
+    assert laserscan_points(_scan(_ring({170: 0.3}))).nearest_any() == pytest.approx(0.3)
 
 
 def test_scan_mounting_yaw_and_offset():
     # a scanner mounted backwards: its bearing 180 degrees is the robot's forward direction
-    backwards = _ring({-180: 0.5, 0: 0.2})
-    assert scan_nearest_ahead(backwards, -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60, yaw_deg=180) == pytest.approx(0.5)
+    assert _ahead(_ring({-180: 0.5, 0: 0.2}), yaw_deg=180) == pytest.approx(0.5)
     # 0.1 m ahead of the centre, an obstacle 0.3 m straight ahead of the scanner is 0.4 m from the centre
-    assert scan_nearest_ahead(_ring({0: 0.3}), -np.pi, 2 * np.pi / 360, 0.05, 10, fov_deg=60,
-                              x_offset=0.1) == pytest.approx(0.4)
-    assert laserscan_nearest_ahead(_scan(_ring({0: 0.3})), 60, x_offset=0.1) == pytest.approx(0.4)
+    assert _ahead(_ring({0: 0.3}), x_offset=0.1) == pytest.approx(0.4)
+
+
+def test_a_fan_the_scanner_does_not_see_reads_as_blocked():
+    front = np.full(180, 5.0)  # a 180 degree scanner, -90 to +90 degrees
+    assert _ahead(front, angle_min=-np.pi / 2, fov=np.pi) == pytest.approx(5.0)
+    assert _ahead(front, angle_min=-np.pi / 2, fov=np.pi, direction_deg=55) == pytest.approx(5.0)
+    assert _ahead(front, angle_min=-np.pi / 2, fov=np.pi, direction_deg=90) == 0.0  # sideways is half unseen
+    assert _ahead(front, angle_min=-np.pi / 2, fov=np.pi, direction_deg=-90) == 0.0
+
+
+def _cloud(xyz, extra_field: bool = True):
+    """sensor_msgs/PointCloud2 of float32 x, y, z (and an intensity field between y and z)."""
+    xyz = np.asarray(xyz, np.float32).reshape(-1, 3)
+    field = TS.types["sensor_msgs/msg/PointField"]
+    names = ["x", "y", "intensity", "z"] if extra_field else ["x", "y", "z"]
+    fields = [field(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate(names)]
+    columns = {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2], "intensity": np.ones(len(xyz), np.float32)}
+    data = np.column_stack([columns[n] for n in names]).astype(np.float32).tobytes()
+    header = TS.types["std_msgs/msg/Header"](stamp=TS.types["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                                             frame_id="lidar")
+    return TS.types["sensor_msgs/msg/PointCloud2"](header=header, height=1, width=len(xyz), fields=fields,
+                                                   is_bigendian=False, point_step=4 * len(names),
+                                                   row_step=4 * len(names) * len(xyz),
+                                                   data=np.frombuffer(data, np.uint8), is_dense=False)
+
+
+def test_pointcloud_points_at_body_height_are_the_obstacles():
+    cloud = _cloud([[0.5, 0.0, -0.3],  # the floor
+                    [0.6, 0.05, 0.9],  # above the body
+                    [0.05, 0.0, 0.0],  # the robot's own head, closer than range_min
+                    [np.nan, 0.0, 0.0],
+                    [0.8, 0.1, 0.1],  # an obstacle ahead
+                    [0.0, -0.6, 0.2]])  # one on the right
+    points = pointcloud2_points(cloud, z_min=-0.2, z_max=0.5, range_min=0.1)
+    assert points.nearest(0.0, 60) == pytest.approx(np.hypot(0.8, 0.1))
+    assert points.nearest(-np.pi / 2, 60) == pytest.approx(0.6) and points.nearest(np.pi / 2, 60) == np.inf
+    np.testing.assert_allclose(pointcloud2_xyz(_cloud([[1, 2, 3]], extra_field=False)), [[1, 2, 3]])
+    with pytest.raises(ValueError, match="PointCloud2 without field"):
+        pointcloud2_xyz(TS.types["sensor_msgs/msg/PointCloud2"](
+            header=cloud.header, height=1, width=0, fields=[], is_bigendian=False, point_step=0, row_step=0,
+            data=np.zeros(0, np.uint8), is_dense=True))
 
 
 def test_fill_twist_sets_only_the_planar_components():
@@ -124,16 +169,19 @@ def test_fill_twist_sets_only_the_planar_components():
 def test_ros2_io_decodes_frames_and_forgets_stale_readings():
     clock = TestClock()
     io_ = Ros2Io(Ros2Config(sensor_timeout=1.0), ROBOT, publish=lambda *v: None, clock=clock)
-    assert io_.latest_frame() is None and io_.nearest_ahead() is None
+    assert io_.latest_frame() is None and io_.latest_ranges() is None
     rgb = np.random.default_rng(0).integers(0, 255, (48, 64, 3), dtype=np.uint8)
     io_.on_image(_image_msg(rgb))
     io_.on_scan(_scan(_ring({0: 0.8})))
     np.testing.assert_array_equal(io_.latest_frame(), rgb)
-    assert io_.nearest_ahead() == pytest.approx(0.8)
+    assert io_.latest_ranges().nearest(0.0, 60) == pytest.approx(0.8)
     io_.on_image(_compressed_msg(rgb))
     np.testing.assert_array_equal(io_.latest_frame(), rgb)
     clock.sleep_until(clock.t + 1.5)  # nothing new for longer than sensor_timeout
-    assert io_.latest_frame() is None and io_.nearest_ahead() is None
+    assert io_.latest_frame() is None and io_.latest_ranges() is None
+    cloud_io = Ros2Io(Ros2Config(guard_type="pointcloud2"), ROBOT, publish=lambda *v: None, clock=clock)
+    cloud_io.on_scan(_cloud([[0.7, 0.0, 0.0]]))
+    assert cloud_io.latest_ranges().nearest(0.0, 60) == pytest.approx(0.7)
 
 
 def test_ros2_io_reads_the_odometry_pose_and_forgets_a_stale_one():
@@ -230,10 +278,84 @@ def test_caller_latency_eats_into_the_period_instead_of_stretching_it():
         clock.sleep_until(clock.t + 0.12)  # encoding + policy take 120 ms
         robot.send(np.array([0.0, 0.0, 0.0]))
         robot.step()
-    assert clock.t == pytest.approx(100.12 + 4 * 0.5)  # 2 Hz kept: the first step starts late, then on schedule
+    assert clock.t == pytest.approx(100.0 + 4 * 0.5)  # 2 Hz kept: each period starts at its observation
     times = np.array([p[0] for p in hw.published])
-    assert len(times) == 10 + 3 * 8  # later steps skip the two ticks that passed during the 120 ms
+    assert len(times) == 4 * 8  # every step skips the two ticks that passed during the 120 ms
     assert np.all(np.diff(times) > 0)
+
+
+def test_a_command_older_than_one_period_is_never_executed():
+    clock = TestClock()
+    frame = np.zeros((32, 32, 3), np.uint8)
+    hw = Hardware(clock, image=frame, scan=_ring())
+    hw.keep_sensors_fresh(110, frame, _ring())
+    robot = hw.robot()
+    robot.observe()
+    robot.send(np.array([1.0, 0.0, 0.0]))
+    robot.step()
+    assert robot.stale_steps == 0 and max(p[1] for p in hw.published) > 0
+    robot.observe()
+    clock.sleep_until(clock.t + 0.51)  # the policy took longer than a period
+    robot.send(np.array([1.0, 0.0, 1.0]))
+    before = len(hw.published)
+    robot.step()
+    assert hw.published[before:] == [(clock.t, 0.0, 0.0, 0.0)]  # one stop, at once, instead of the old command
+    assert robot.stale_steps == 1 and robot.executed.tolist() == [-1.0, 0.0, 0.0]
+    robot.observe()  # a fresh frame: its command runs again
+    robot.send(np.array([1.0, 0.0, 0.0]))
+    robot.step()
+    assert robot.stale_steps == 1 and hw.published[-1][1] > 0
+
+
+def _one_step(obstacles: dict, action, scan=None) -> tuple[np.ndarray, DriverRobot]:
+    """Published (vx, vy, wz) of every tick of one step of `action` among `obstacles` ({bearing: range})."""
+    clock = TestClock()
+    frame = np.zeros((32, 32, 3), np.uint8)
+    scan = _ring(obstacles) if scan is None else scan
+    hw = Hardware(clock, image=frame, scan=scan)
+    hw.keep_sensors_fresh(110, frame, scan)
+    robot = hw.robot()
+    robot.send(np.asarray(action, float))
+    robot.step()
+    return np.array([p[1:] for p in hw.published]), robot
+
+
+def test_guard_stops_sideways_motion_towards_an_obstacle_on_the_side():
+    left = {90: 0.35}  # inside guard_distance + radius on the left
+    sway_left, robot = _one_step(left, [-1.0, 1.0, 0.0])
+    assert np.all(sway_left == 0.0) and robot.guard_hits == 10
+    sway_right, robot = _one_step(left, [-1.0, -1.0, 0.0])
+    assert np.all(sway_right[:, 1] < 0) and robot.guard_hits == 0
+    ahead, robot = _one_step(left, [1.0, 0.0, 0.0])  # the obstacle is outside the forward fan
+    assert np.all(ahead[:, 0] > 0) and robot.guard_hits == 0
+
+
+def test_a_front_scanner_lets_the_robot_drive_ahead_but_never_sideways_blind():
+    front = np.full(180, 5.0)
+    scan = _scan(front, angle_min=-np.pi / 2, fov=np.pi)
+    clock = TestClock()
+    hw = Hardware(clock, image=np.zeros((32, 32, 3), np.uint8))
+    hw.io.on_scan(scan)
+    robot = hw.robot()
+    robot.send(np.array([-1.0, 1.0, 0.0]))
+    robot.step()
+    assert all(p[2] == 0.0 for p in hw.published) and robot.guard_hits == 10
+
+
+def test_guard_stops_turning_where_an_obstacle_is_inside_the_body_radius():
+    turns, robot = _one_step({100: 0.1}, [-1.0, 0.0, 1.0])  # 0.1 m < radius 0.15 m: a turn would sweep into it
+    assert np.all(turns == 0.0) and robot.guard_hits == 10
+    turns, robot = _one_step({100: 0.3}, [-1.0, 0.0, 1.0])  # outside the footprint: turning goes on
+    assert np.all(turns[:, 2] > 0) and robot.guard_hits == 0
+
+
+def test_an_unguarded_robot_drives_without_a_range_sensor():
+    clock = TestClock()
+    hw = Hardware(clock, image=np.zeros((32, 32, 3), np.uint8))
+    robot = DriverRobot(hw.io, hw.io, None, ROBOT, CAMERA, clock=clock)
+    robot.send(np.array([1.0, 0.0, 0.0]))
+    robot.step()  # no scan ever arrived: with a guard this would stop with "no range reading"
+    assert len(hw.published) == 10 and hw.published[-1][1] > 0
 
 
 def test_missing_camera_stops_the_robot_with_one_line():
@@ -270,8 +392,8 @@ def test_stale_odometry_stops_the_robot_like_a_stale_frame():
     robot = hw.robot(odometer=hw.io, sensor_timeout=0.5, description="test base")
     robot.observe()
     robot.send(np.array([1.0, 0.0, 0.0]))
-    for _ in range(3):  # 1.5 s: the odometry pose is older than the 1 s sensor timeout
-        robot.step()
+    robot.step()
+    clock.sleep_until(clock.t + 1.0)  # 1.5 s: the odometry pose is older than the 1 s sensor timeout
     with pytest.raises(DriverError, match=r"^test base: no odometry message within 0.5 s$"):
         robot.observe()
     assert hw.published[-1][1:] == (0.0, 0.0, 0.0)
@@ -347,9 +469,12 @@ def test_collection_through_the_ros_message_path_records_the_guarded_command():
     assert stopped is None and data.frames.shape == (12, 32, 32, 3)
     _, noises = episode_noise(_params().collect, 1, 12)
     sent = np.concatenate(noises)
-    np.testing.assert_allclose(data.actions[:, 0], -1.0)  # forward motion never executed
-    np.testing.assert_allclose(data.actions[:, 1:], sent[:, 1:], atol=1e-6)
-    assert max(abs(p[1]) for p in hw.published) == 0.0
+    vx, vy, _ = action_to_velocity(sent, ROBOT)
+    towards_wall = (vx > 0) & (np.abs(np.arctan2(vy, vx)) <= np.radians(30))  # the wall is in the motion's fan
+    assert 0 < towards_wall.sum() < 12
+    expected = np.where(towards_wall[:, None], [-1.0, 0.0, 0.0], sent)  # translation stopped, as the simulator does
+    expected[:, 2] = sent[:, 2]  # turning goes on
+    np.testing.assert_allclose(data.actions, expected, atol=1e-6)
     assert clock.t == pytest.approx(100 + 12 * 0.5)
     assert data.odometry is None  # this robot reads no odometry
 

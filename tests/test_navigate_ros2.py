@@ -105,3 +105,79 @@ def test_an_image_policy_needs_no_odometry(image_policy, tmp_path, monkeypatch):
     bus = _fake_rclpy.install(monkeypatch, _latched(odometry=False))
     _run(tmp_path, monkeypatch, image_policy, "ros2:\n  sensor_timeout: 30\n", max_steps=1)
     assert "/odom" not in bus.subscribed and len((tmp_path / "nav.jsonl").read_text().splitlines()) == 2
+
+
+def test_twist_stamped_commands_carry_a_stamp_and_the_frame(monkeypatch):
+    bus = _fake_rclpy.install(monkeypatch, _latched())
+    cfg = Ros2Config(command_type="twist_stamped", command_frame_id="base_footprint", odometry_topic=None)
+    robot, connection = connect_ros2(cfg, RobotConfig(), CameraConfig(**CAMERA))
+    robot.observe()
+    robot.send(np.array([1.0, 0.0, 0.5]))
+    robot.step()
+    connection.close()
+    assert bus.publisher_types == {"/cmd_vel": "TwistStamped"}
+    assert len(bus.headers) == len(bus.published) == 11  # ten ticks and the stop on close
+    assert [h[1] for h in bus.headers] == ["base_footprint"] * 11 and bus.headers[-1][0] > bus.headers[0][0]
+    assert bus.published[0][1] > 0 and bus.published[-1][1:] == (0.0, 0.0, 0.0)
+
+
+def test_a_pointcloud_guard_subscribes_to_pointcloud2(monkeypatch):
+    from tests.test_drivers import _cloud
+
+    latched = _latched() | {"/lidar/points": _cloud([[0.3, 0.0, 0.1]])}  # an obstacle right ahead
+    bus = _fake_rclpy.install(monkeypatch, latched)
+    cfg = Ros2Config(guard_type="pointcloud2", scan_topic="/lidar/points", odometry_topic=None)
+    robot, connection = connect_ros2(cfg, RobotConfig(), CameraConfig(**CAMERA))
+    assert bus.subscribed == {"/camera/image_raw": "Image", "/lidar/points": "PointCloud2"}
+    robot.send(np.array([1.0, 0.0, 0.0]))
+    robot.step()
+    connection.close()
+    assert robot.guard_hits == 10 and all(p[1] == 0.0 for p in bus.published)
+
+
+def test_an_unguarded_robot_is_only_one_asked_for_and_it_warns(monkeypatch, capsys):
+    bus = _fake_rclpy.install(monkeypatch, _latched())
+    robot, connection = connect_ros2(Ros2Config(guard_type="none", odometry_topic=None), RobotConfig(),
+                                     CameraConfig(**CAMERA))
+    assert "/scan" not in bus.subscribed and robot.ranges is None and "/scan" not in robot.description
+    assert capsys.readouterr().err.startswith("warning: ros2.guard_type is none: the robot drives with no collision guard")
+    connection.close()
+
+
+def test_ctrl_c_during_navigation_stops_the_robot(image_policy, tmp_path, monkeypatch):
+    from minav_core.deploy import Navigator
+    from minav_core.drivers.navigate import navigate
+
+    bus = _fake_rclpy.install(monkeypatch, _latched(odometry=False))
+    robot, connection = connect_ros2(Ros2Config(odometry_topic=None, sensor_timeout=30), RobotConfig(),
+                                     CameraConfig(**CAMERA))
+    navigator = Navigator(image_policy)
+    calls = {"n": 0}
+    act = navigator.act
+
+    def operator_presses_ctrl_c_at_the_third_step(*args, **kw):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return act(*args, **kw)
+
+    monkeypatch.setattr(navigator, "act", operator_presses_ctrl_c_at_the_third_step)
+    with pytest.raises(KeyboardInterrupt):
+        navigate(robot, navigator, np.zeros((32, 32, 3), np.uint8), max_steps=10)
+    assert any(p[1] != 0 for p in bus.published) and bus.published[-1][1:] == (0.0, 0.0, 0.0)
+    connection.close()
+
+
+def test_navigator_fits_a_frame_of_another_size_as_import_and_the_driver_do(image_policy):
+    from minav_core.deploy import Navigator
+    from minav_core.importers.images import fit_frame
+
+    wide = np.random.default_rng(1).integers(0, 256, (48, 96, 3), dtype=np.uint8)
+    goal = np.random.default_rng(2).integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    fitted = fit_frame(wide, 32, 32, "center_crop")
+    commands = []
+    for frame in (wide, fitted, np.ascontiguousarray(wide[:, ::3][:, :32])):  # the last: a different view
+        navigator = Navigator(image_policy)
+        commands.append(navigator.act(frame, goal)[0])
+    np.testing.assert_array_equal(commands[0], commands[1])
+    assert not np.array_equal(commands[0], commands[2])

@@ -1,4 +1,4 @@
-"""What a real robot offers a driver: a camera, a velocity-commanded base, a range sensor, a clock,
+"""What a real robot offers a driver: a camera, a velocity-commanded base, a range sensor (the guard's), a clock,
 and where it has one, an odometer.
 
 A middleware adapter (ROS 2 in `ros2.py`) implements these small protocols;
@@ -11,6 +11,8 @@ import time
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from minav_core.drivers.ranges import RangePoints
 
 
 class DriverError(ValueError):
@@ -31,9 +33,9 @@ class VelocityBase(Protocol):
 
 @runtime_checkable
 class RangeSensor(Protocol):
-    def nearest_ahead(self) -> float | None:
-        """Distance from the body centre to the nearest obstacle in the guard fan, metres (inf if clear);
-        None before the first reading."""
+    def latest_ranges(self) -> RangePoints | None:
+        """The newest obstacle points in the body frame (bearing, distance from the centre, what the
+        sensor sees); None before the first reading."""
 
 
 @runtime_checkable

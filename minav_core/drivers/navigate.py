@@ -82,6 +82,8 @@ def navigate(robot, navigator, goal_image: np.ndarray, max_steps: int,
                 record["executed"] = [round(float(c), 5) for c in np.asarray(executed).reshape(3)]
             if hasattr(robot, "guard_hits"):
                 record["guard_hits"] = int(np.sum(robot.guard_hits))
+            if getattr(robot, "stale_steps", 0):
+                record["stale_steps"] = int(robot.stale_steps)  # commands too old to execute so far: stopped
             records.append(record)
             if on_step is not None:
                 on_step(record)

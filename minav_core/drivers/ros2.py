@@ -1,17 +1,17 @@
-"""ROS 2 adapter: camera topic in, Twist out, LaserScan for the guard, Odometry for the robot's
-motion; rclpy only inside `connect_ros2`.
+"""ROS 2 adapter: camera topic in, Twist or TwistStamped out, LaserScan or PointCloud2 for the
+guard, Odometry for the robot's motion; rclpy only inside `connect_ros2`.
 
 The message handling is plain Python on message objects (rclpy's or rosbags'): an image
-message -> RGB frame, a LaserScan -> nearest distance ahead in the guard fan, a velocity
--> Twist fields, a nav_msgs/Odometry -> its pose (x, y, yaw). `Ros2Io` keeps the latest
-frame, scan and odometry pose with their arrival time and is the `Camera`, `VelocityBase`,
+message -> RGB frame, a LaserScan or PointCloud2 -> body-frame obstacle points (ranges.py), a
+velocity -> Twist fields, a nav_msgs/Odometry -> its pose (x, y, yaw). `Ros2Io` keeps the latest
+frame, obstacle points and odometry pose with their arrival time and is the `Camera`, `VelocityBase`,
 `RangeSensor` and `Odometer` of a `DriverRobot`; `connect_ros2` wires it to a live rclpy
 node spun in a background thread (subscribing to odometry where `ros2.odometry_topic` names it).
 """
 
 from __future__ import annotations
 
-import math
+import sys
 import threading
 from typing import Callable
 
@@ -19,39 +19,32 @@ import numpy as np
 
 from minav_core.config import CameraConfig, Ros2Config, RobotConfig
 from minav_core.drivers.base import Clock, DriverError, MonotonicClock
+from minav_core.drivers.ranges import RangePoints, laserscan_points, pointcloud2_points
 from minav_core.importers.images import FitMode, image_message_to_rgb
 from minav_core.importers.odometry import odometry_message_pose
 
 
 # ---------------------------------------------------------------- pure message handling
-def scan_nearest_ahead(ranges, angle_min: float, angle_increment: float, range_min: float, range_max: float,
-                       fov_deg: float, yaw_deg: float = 0.0, x_offset: float = 0.0) -> float:
-    """Nearest return within +-fov/2 of the robot's heading, as a distance from the body centre (inf if clear).
-
-    Readings outside [range_min, range_max] or NaN are invalid and ignored; +inf means no return.
-    The scanner sits x_offset ahead of the centre with its zero angle at yaw_deg from the heading.
-    """
-    r = np.asarray(ranges, dtype=np.float64)
-    theta = np.radians(yaw_deg) + angle_min + angle_increment * np.arange(r.size)
-    theta = (theta + math.pi) % (2 * math.pi) - math.pi  # bearing from the robot's heading
-    valid = np.isfinite(r) & (r >= range_min) & (r <= range_max) & (np.abs(theta) <= math.radians(fov_deg) / 2)
-    if not valid.any():
-        return math.inf
-    x, y = x_offset + r[valid] * np.cos(theta[valid]), r[valid] * np.sin(theta[valid])
-    return float(np.min(np.hypot(x, y)))
-
-
-def laserscan_nearest_ahead(msg, fov_deg: float, yaw_deg: float = 0.0, x_offset: float = 0.0) -> float:
-    """sensor_msgs/LaserScan -> `scan_nearest_ahead`."""
-    return scan_nearest_ahead(msg.ranges, msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max,
-                              fov_deg, yaw_deg, x_offset)
-
-
 def fill_twist(msg, vx: float, vy: float, wz: float):
     """Write a robot-frame velocity into a geometry_msgs/Twist (all other components zero); -> msg."""
     msg.linear.x, msg.linear.y, msg.linear.z = float(vx), float(vy), 0.0
     msg.angular.x, msg.angular.y, msg.angular.z = 0.0, 0.0, float(wz)
     return msg
+
+
+def fill_twist_stamped(msg, vx: float, vy: float, wz: float, stamp, frame_id: str):
+    """The same into a geometry_msgs/TwistStamped with its header (stamp: a builtin_interfaces/Time); -> msg."""
+    msg.header.stamp, msg.header.frame_id = stamp, frame_id
+    fill_twist(msg.twist, vx, vy, wz)
+    return msg
+
+
+def guard_points(msg, cfg: Ros2Config) -> RangePoints:
+    """The guard's message (LaserScan or PointCloud2, as cfg.guard_type says) -> body-frame obstacle points."""
+    if cfg.guard_type == "pointcloud2":
+        return pointcloud2_points(msg, cfg.scan_yaw_deg, cfg.scan_x_offset, cfg.cloud_z_min, cfg.cloud_z_max,
+                                  cfg.cloud_range_min)
+    return laserscan_points(msg, cfg.scan_yaw_deg, cfg.scan_x_offset)
 
 
 # ---------------------------------------------------------------- the adapter state
@@ -68,7 +61,7 @@ class Ros2Io:
         self.clock = clock or MonotonicClock()
         self._lock = threading.Lock()
         self._image: tuple[float, object] | None = None  # (arrival time, message): decoded only when read
-        self._scan: tuple[float, float] | None = None  # (arrival time, nearest distance ahead)
+        self._scan: tuple[float, RangePoints] | None = None  # (arrival time, the guard's obstacle points)
         self._odometry: tuple[float, tuple[float, float, float]] | None = None  # (arrival time, pose)
 
     def on_image(self, msg) -> None:
@@ -76,10 +69,9 @@ class Ros2Io:
             self._image = (self.clock.now(), msg)
 
     def on_scan(self, msg) -> None:
-        nearest = laserscan_nearest_ahead(msg, self.robot_cfg.guard_fov_deg, self.cfg.scan_yaw_deg,
-                                          self.cfg.scan_x_offset)
+        points = guard_points(msg, self.cfg)
         with self._lock:
-            self._scan = (self.clock.now(), nearest)
+            self._scan = (self.clock.now(), points)
 
     def on_odometry(self, msg) -> None:
         pose = odometry_message_pose(msg)
@@ -98,7 +90,7 @@ class Ros2Io:
         return None if msg is None else image_message_to_rgb(msg)
 
     # RangeSensor
-    def nearest_ahead(self) -> float | None:
+    def latest_ranges(self) -> RangePoints | None:
         with self._lock:
             return self._fresh(self._scan)
 
@@ -114,15 +106,15 @@ class Ros2Io:
 
 # ---------------------------------------------------------------- live wiring (needs a ROS 2 install)
 class Ros2Connection:
-    """An rclpy node with the image, scan (and odometry) subscriptions and the Twist publisher, spinning in a thread."""
+    """An rclpy node with the image, guard (and odometry) subscriptions and the velocity publisher, spinning in a thread."""
 
     def __init__(self, cfg: Ros2Config, robot_cfg: RobotConfig):
         try:
             import rclpy
-            from geometry_msgs.msg import Twist
+            from geometry_msgs.msg import Twist, TwistStamped
             from rclpy.executors import SingleThreadedExecutor
             from rclpy.qos import qos_profile_sensor_data
-            from sensor_msgs.msg import CompressedImage, Image, LaserScan
+            from sensor_msgs.msg import CompressedImage, Image, LaserScan, PointCloud2
             if cfg.odometry_topic:
                 from nav_msgs.msg import Odometry
         except ImportError as exc:
@@ -131,11 +123,24 @@ class Ros2Connection:
             rclpy.init()
         self._rclpy = rclpy
         self.node = rclpy.create_node(cfg.node_name)
-        publisher = self.node.create_publisher(Twist, cfg.command_topic, 10)
-        self.io = Ros2Io(cfg, robot_cfg, lambda vx, vy, wz: publisher.publish(fill_twist(Twist(), vx, vy, wz)))
+        if cfg.command_type == "twist_stamped":
+            publisher = self.node.create_publisher(TwistStamped, cfg.command_topic, 10)
+            clock = self.node.get_clock()
+
+            def publish(vx, vy, wz):
+                publisher.publish(fill_twist_stamped(TwistStamped(), vx, vy, wz, clock.now().to_msg(),
+                                                     cfg.command_frame_id))
+        else:
+            publisher = self.node.create_publisher(Twist, cfg.command_topic, 10)
+
+            def publish(vx, vy, wz):
+                publisher.publish(fill_twist(Twist(), vx, vy, wz))
+        self.io = Ros2Io(cfg, robot_cfg, publish)
         image_type = Image if cfg.image_type == "raw" else CompressedImage
         self.node.create_subscription(image_type, cfg.image_topic, self.io.on_image, qos_profile_sensor_data)
-        self.node.create_subscription(LaserScan, cfg.scan_topic, self.io.on_scan, qos_profile_sensor_data)
+        if cfg.guard_type != "none":
+            guard_type = PointCloud2 if cfg.guard_type == "pointcloud2" else LaserScan
+            self.node.create_subscription(guard_type, cfg.scan_topic, self.io.on_scan, qos_profile_sensor_data)
         if cfg.odometry_topic:
             self.node.create_subscription(Odometry, cfg.odometry_topic, self.io.on_odometry, qos_profile_sensor_data)
         self.executor = SingleThreadedExecutor()
@@ -154,12 +159,17 @@ class Ros2Connection:
 def connect_ros2(cfg: Ros2Config, robot_cfg: RobotConfig, camera_cfg: CameraConfig, fit: FitMode = "center_crop"):
     """-> (DriverRobot on the live topics, the connection to close afterwards). The pipeline passes
     params.yaml's sections; `minav navigate` the artifact's robot and camera and a robot file's topics.
-    The robot reads odometry where cfg.odometry_topic names a topic."""
+    The robot reads odometry where cfg.odometry_topic names a topic; with cfg.guard_type none it
+    drives unguarded, after a warning on stderr."""
     from minav_core.drivers.robot import DriverRobot
 
     conn = Ros2Connection(cfg, robot_cfg)
-    topics = ", ".join(t for t in (cfg.image_topic, cfg.scan_topic, cfg.odometry_topic) if t)
-    robot = DriverRobot(conn.io, conn.io, conn.io, robot_cfg, camera_cfg, fit=fit,
+    guarded = cfg.guard_type != "none"
+    if not guarded:
+        print("warning: ros2.guard_type is none: the robot drives with no collision guard; nothing stops it "
+              "before an obstacle", file=sys.stderr)
+    topics = ", ".join(t for t in (cfg.image_topic, cfg.scan_topic if guarded else None, cfg.odometry_topic) if t)
+    robot = DriverRobot(conn.io, conn.io, conn.io if guarded else None, robot_cfg, camera_cfg, fit=fit,
                         sensor_timeout=cfg.sensor_timeout, description=f"ros2 ({topics} -> {cfg.command_topic})",
                         odometer=conn.io if cfg.odometry_topic else None)
     return robot, conn

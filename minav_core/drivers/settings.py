@@ -6,16 +6,23 @@ fit (its config.json, as it was trained), and the robot file's ROS 2 topics and 
       image_topic: /camera/image_raw
       image_type: raw              # raw | compressed
       command_topic: /cmd_vel
-      scan_topic: /scan
+      command_type: twist          # twist | twist_stamped (ROS 2 Jazzy's diff_drive_controller)
+      command_frame_id: base_link  # twist_stamped: header.frame_id
+      guard_type: laserscan        # laserscan | pointcloud2 (a Go2's LiDAR) | none (unguarded, with a warning)
+      scan_topic: /scan            # the guard's LaserScan or PointCloud2
       scan_yaw_deg: 0.0            # the scanner's zero angle from the robot's forward axis
       scan_x_offset: 0.0           # metres ahead of the body centre
+      cloud_z_min: -0.1            # pointcloud2: obstacles between these heights in the sensor frame, metres
+      cloud_z_max: 0.5
+      cloud_range_min: 0.0         # pointcloud2: closer points are the robot's own body
       sensor_timeout: 1.0          # seconds: an older frame, scan or odometry stops the robot
       odometry_topic: /odom        # nav_msgs/Odometry (null: none; a map-mode policy then refuses to start)
       node_name: minav
     guard:                         # default: the artifact's (the robot it was trained for)
-      guard_distance: 0.3          # stop forward motion this close to an obstacle ahead, metres
-      guard_fov_deg: 60.0          # width of the scan fan the guard reads, degrees
-      radius: 0.15                 # the body's radius, metres (the guard keeps guard_distance from it)
+      guard_distance: 0.3          # stop translation this close to an obstacle in its direction, metres
+      guard_fov_deg: 60.0          # width of the fan around the direction of motion the guard reads, degrees
+      radius: 0.15                 # the footprint's circumscribed radius, metres (the guard keeps guard_distance
+                                   # from it; an obstacle inside it stops turning)
 """
 
 from __future__ import annotations
