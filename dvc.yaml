@@ -19,10 +19,10 @@ stages:
           persist: true  # a failed check leaves it (and so everything downstream) as it was
 
   collect:
-    foreach: ${collect.shards}
+    foreach: ${collect.shards}  # a mapping name -> {seed, minutes}: the stages are collect@<name>
     do:
       # seed and minutes in the command: changing one shard's entry reruns only that shard
-      cmd: stages/python -m stages.cli collect ${item.name} --seed ${item.seed} --minutes ${item.minutes}
+      cmd: stages/python -m stages.cli collect ${key} --seed ${item.seed} --minutes ${item.minutes}
       deps:
         - data/params_valid.json
         - minav_core/sim
@@ -44,13 +44,13 @@ stages:
         - collect.ou_sigma
         - collect.frame_chunk
       outs:
-        - data/traj/${item.name}.zarr
+        - data/traj/${key}.zarr
 
   ingest:
     # real-robot logs (ROS bags or frame folders) -> the same trajectory shards, without pose
-    foreach: ${ingest.shards}
+    foreach: ${ingest.shards}  # name -> {source}: ingest@<name>
     do:
-      cmd: stages/python -m stages.cli ingest ${item.source} --name ${item.name}
+      cmd: stages/python -m stages.cli ingest ${item.source} --name ${key}
       deps:
         - data/params_valid.json
         - ${item.source}
@@ -79,7 +79,7 @@ stages:
         - ingest.base_frame
         - ingest.odometry_csv
       outs:
-        - data/traj/${item.name}.zarr:
+        - data/traj/${key}.zarr:
             persist: true  # written atomically by the importer: a failed re-import keeps the last shard
 
   coverage:
@@ -93,6 +93,7 @@ stages:
       - stages/coverage.py
     params:
       - collect.shards
+      - ingest.shards
       - world
     metrics:
       - metrics/collect.json:
@@ -104,10 +105,10 @@ stages:
   encode:
     foreach: ${collect.shards}
     do:
-      cmd: stages/python -m stages.cli encode ${item.name}
+      cmd: stages/python -m stages.cli encode ${key}
       deps:
         - data/params_valid.json
-        - data/traj/${item.name}.zarr
+        - data/traj/${key}.zarr
         - minav_core/encoders
         - minav_core/device.py
         - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
@@ -118,16 +119,16 @@ stages:
       params:
         - encode
       outs:
-        - data/emb/${item.name}.zarr
+        - data/emb/${key}.zarr
 
   encode-real:
     # the encode stage for imported shards (DVC cannot iterate over two lists in one stage)
     foreach: ${ingest.shards}
     do:
-      cmd: stages/python -m stages.cli encode ${item.name}
+      cmd: stages/python -m stages.cli encode ${key}
       deps:
         - data/params_valid.json
-        - data/traj/${item.name}.zarr
+        - data/traj/${key}.zarr
         - minav_core/encoders
         - minav_core/device.py
         - minav_core/assets/sim_encoder  # the shipped encoder: new weights re-encode
@@ -138,7 +139,7 @@ stages:
       params:
         - encode
       outs:
-        - data/emb/${item.name}.zarr
+        - data/emb/${key}.zarr
 
   filter-goals:
     cmd: stages/python -m stages.cli filter-goals

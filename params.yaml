@@ -46,11 +46,11 @@ odometer:               # the simulated wheel odometry: what the map, localizer 
   seed: 0               # seeds the odometers (with each shard's or episode's own seed)
 
 collect:
-  shards:               # one immutable Zarr store each; adding one collects only it
-    - {name: s0, seed: 0, minutes: 30}
-    - {name: s1, seed: 1, minutes: 30}
-    - {name: s2, seed: 2, minutes: 30}
-    - {name: s3, seed: 3, minutes: 30}
+  shards:               # name: {seed, minutes}; one immutable Zarr store each (stage collect@<name>); adding one collects only it
+    s0: {seed: 0, minutes: 30}
+    s1: {seed: 1, minutes: 30}
+    s2: {seed: 2, minutes: 30}
+    s3: {seed: 3, minutes: 30}
   episode_steps: 300    # policy steps per episode (a new noise sequence) ...
   episode_start: continue  # ... driving on from where the last ended (random: a teleport)
   noise: pink_uniform   # pink_uniform | pink_gaussian | white_uniform | white_gaussian | ou
@@ -208,7 +208,7 @@ evaluate:
   heldout: true
 
 ingest:                 # real-robot logs imported as trajectory shards (see README "Real robot")
-  shards: []            # [{name: lab0, source: bags/lab0}, ...]: ROS 1/2 bags or frame folders
+  shards: {}            # name: {source}, e.g. lab0: {source: bags/lab0} (stage ingest@lab0): ROS 1/2 bags or frame folders
   image_topic: /camera/image_raw   # sensor_msgs/Image or CompressedImage
   command_topic: /cmd_vel          # geometry_msgs/Twist or TwistStamped
   match_tolerance: 0.1  # seconds between a policy tick and its frame (< half a period)

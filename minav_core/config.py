@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 
 class ParamsError(ValueError):
@@ -102,6 +102,24 @@ class OdometerConfig(Section):
     seed: int = Field(0, ge=0)  # seeds every robot's odometer draws (with the shard's or the episode's own seed)
 
 
+def shards_by_name(value, handler):
+    """A shard list from params.yaml's mapping form {name: {key: value}} (DVC's foreach then names
+    the stages <stage>@<name>), or the list of {name, ...} a caller builds in code. An entry's bad
+    value names it: '<section>.shards: <name>.<key>: ...'."""
+    if not isinstance(value, dict):
+        return handler(value)
+    entries = list(value.items())
+    bad = next((name for name, spec in entries if not isinstance(spec, dict)), None)
+    if bad is not None:
+        raise ValueError(f"{bad}: expected a mapping of the shard's keys, got {value[bad]!r}")
+    try:
+        return handler([{"name": str(name), **spec} for name, spec in entries])
+    except ValidationError as err:
+        first = err.errors()[0]
+        where = ".".join([str(entries[first["loc"][0]][0]), *map(str, first["loc"][1:])])
+        raise ValueError(f"{where}: {first['msg']}") from None
+
+
 class ShardConfig(Section):
     """One simulated exploration shard (the collect stage's foreach)."""
 
@@ -116,7 +134,7 @@ NoiseKind = Literal["pink_uniform", "pink_gaussian", "white_uniform", "white_gau
 class CollectConfig(Section):
     """Autonomous exploration: the shards to collect and the noise that drives the robot."""
 
-    shards: list[ShardConfig] = Field(default_factory=list)  # one immutable trajectory store each (simulator)
+    shards: list[ShardConfig] = Field(default_factory=list)  # {name: {seed, minutes}}: one trajectory store each (simulator)
     episode_steps: int = Field(300, ge=8)  # policy steps per episode before a reset
     episode_start: Literal["random", "continue"] = "continue"  # continue: on from where the last episode ended; random: teleport
     noise: NoiseKind = "pink_uniform"  # exploration noise process
@@ -124,6 +142,11 @@ class CollectConfig(Section):
     ou_theta: float = Field(0.15, gt=0, le=1)  # Ornstein-Uhlenbeck mean reversion per step
     ou_sigma: float = Field(0.3, gt=0)  # Ornstein-Uhlenbeck noise scale per step
     frame_chunk: int = Field(256, ge=1)  # frames per Zarr chunk (few MB each)
+
+    @field_validator("shards", mode="wrap")
+    @classmethod
+    def _by_name(cls, value, handler):
+        return shards_by_name(value, handler)
 
     @model_validator(mode="after")
     def _unique_names(self) -> "CollectConfig":
@@ -374,7 +397,7 @@ class IngestShard(Section):
 class IngestConfig(Section):
     """Importing recorded real-robot logs (importers/): topics, time matching, episode cuts, frame fit."""
 
-    shards: list[IngestShard] = Field(default_factory=list)  # recorded datasets to import (the ingest stage's foreach)
+    shards: list[IngestShard] = Field(default_factory=list)  # {name: {source}}: recorded logs to import (ingest@<name>)
     image_topic: str = "/camera/image_raw"  # bag topic of sensor_msgs/Image or sensor_msgs/CompressedImage
     command_topic: str = "/cmd_vel"  # bag topic of geometry_msgs/Twist (or TwistStamped) velocity commands
     match_tolerance: float = Field(0.1, gt=0)  # seconds: a frame must lie this close to its policy tick (< half a period)
@@ -387,6 +410,11 @@ class IngestConfig(Section):
     odometry_frame: str = "odom"  # /tf fallback: transforms from this frame ...
     base_frame: str = "base_link"  # ... to this one are the robot's odometry poses
     odometry_csv: str | None = "odometry.csv"  # folder import: CSV with t (s) or t_ns, x, y (m), yaw (rad); optional
+
+    @field_validator("shards", mode="wrap")
+    @classmethod
+    def _by_name(cls, value, handler):
+        return shards_by_name(value, handler)
 
     @model_validator(mode="after")
     def _unique_names(self) -> "IngestConfig":

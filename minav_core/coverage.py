@@ -8,7 +8,9 @@ all. With BIN_CONSTANT = 1 there are about as many bins as samples, so eta is ne
 only when the samples spread evenly over the whole box, and 0 when they pile into one bin.
 
 States are the ground-truth positions (x, y) (P = 2), actions the 3-d normalized
-commands (P = 3), and state-action pairs their concatenation (P = 5).
+commands (P = 3), and state-action pairs their concatenation (P = 5). An imported shard has
+no ground truth: its states are the positions its own odometry integrates to (`odometry_track`,
+drifting as the odometry does), so its entropies are its own, never pooled with another's frame.
 """
 
 from __future__ import annotations
@@ -47,3 +49,16 @@ def coverage_metrics(pose: np.ndarray, actions: np.ndarray) -> dict[str, float]:
         "action_entropy": normalized_entropy(a),
         "state_action_entropy": normalized_entropy(np.concatenate([xy, a], axis=1)),
     }
+
+
+def odometry_track(odometry: np.ndarray) -> np.ndarray:
+    """A shard's odometry rows [N, 3] (row t: the motion from frame t to t + 1 in frame t's axes)
+    -> the poses [N, 3] of its frames in one frame from frame 0, integrated through every row."""
+    z = np.asarray(odometry, dtype=np.float64)
+    pose = np.zeros((len(z), 3))
+    for t in range(len(z) - 1):
+        x, y, yaw = pose[t]
+        c, s = np.cos(yaw), np.sin(yaw)
+        pose[t + 1] = (x + c * z[t, 0] - s * z[t, 1], y + s * z[t, 0] + c * z[t, 1],
+                       np.arctan2(np.sin(yaw + z[t, 2]), np.cos(yaw + z[t, 2])))
+    return pose

@@ -85,8 +85,9 @@ def _metrics(rev: dict) -> dict[str, dict]:
 def _short(value: Any) -> str:
     if isinstance(value, str) and value.startswith("/"):
         return f"…/{Path(value).name}"  # a machine's own path says nothing to another reader
-    if isinstance(value, list) and all(isinstance(v, dict) and "name" in v for v in value):
-        return f"{len(value)} shards, {sum(float(v.get('minutes', 0)) for v in value) / 60:g} h"
+    shards = value.values() if isinstance(value, dict) else value  # collect.shards: name -> {seed, minutes}
+    if isinstance(value, (list, dict)) and value and all(isinstance(v, dict) and "minutes" in v for v in shards):
+        return f"{len(value)} shards, {sum(float(v.get('minutes', 0)) for v in shards) / 60:g} h"
     return json.dumps(value) if isinstance(value, (list, dict)) else str(value)
 
 

@@ -152,6 +152,7 @@ def setting(params: Path) -> tuple[str, float | None]:
         return "standard", None
     world = str((raw.get("world") or {}).get("name", "standard"))
     shards = (raw.get("collect") or {}).get("shards") or []
+    shards = shards.values() if isinstance(shards, dict) else shards  # the mapping form name -> {seed, minutes}
     minutes = sum(float(s.get("minutes", 0)) for s in shards if isinstance(s, dict))
     return world, (minutes / 60 if minutes else None)
 

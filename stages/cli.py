@@ -9,7 +9,7 @@ from __future__ import annotations
 import typer
 
 from stages import (check_params, collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_audit,
-                    fqe_select, ingest, navigate, ship, train)
+                    fqe_select, ingest, navigate, profile, ship, train)
 from stages import map as map_stage
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -31,6 +31,7 @@ app.command("evaluate", help="Evaluate the selected policy and baselines in simu
 app.command("ingest", help="Import a recorded real-robot log (ROS bag or frames folder) -> data/traj/<name>.zarr.")(ingest.main)
 app.command("collect-robot",
             help="Collect an exploration shard through a robot driver (ROS 2 or the simulator).")(collect_robot.main)
+app.command("profile", help="Write a params profile (profiles/robot.yaml) into params.yaml, validated.")(profile.main)
 app.command("navigate", help="Drive a robot to a goal image with a shipped policy, at the policy rate.")(navigate.main)
 
 

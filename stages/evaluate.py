@@ -41,6 +41,28 @@ def _flat(prefix: str, summary: dict) -> dict:
     return {f"{prefix}{k}": (None if isinstance(v, float) and math.isnan(v) else v) for k, v in summary.items()}
 
 
+def _skip(p) -> None:
+    """No simulated shard: the policy learnt a real robot's world, which the simulator is not. Say so
+    in one line and write the declared outputs with that reason (dvc.yaml's metrics and plots)."""
+    from minav_core.sim.draw import save_figure
+
+    import matplotlib.pyplot as plt
+
+    reason = (f"no simulator evaluation: collect.shards is empty, so the policy was trained on imported shards "
+              f"({', '.join(s.name for s in p.ingest.shards)}) of a world the simulator's {p.world.name} is not; "
+              "evaluate it on the robot (minav navigate --robot ros2)")
+    EPISODES.parent.mkdir(parents=True, exist_ok=True)
+    tmp = EPISODES.with_name(EPISODES.name + ".tmp")
+    tmp.write_text("skipped\n" + reason.replace(",", ";") + "\n")
+    tmp.replace(EPISODES)
+    fig, ax = plt.subplots(figsize=(6, 1.5))
+    ax.axis("off")
+    ax.text(0.5, 0.5, "no simulator evaluation:\nthe policy was trained on imported shards only", ha="center", va="center")
+    save_figure(fig, TRAJ_PLOT)
+    write_metrics(METRICS, {"skipped": reason})
+    print(f"evaluate: {reason}")
+
+
 @stage
 def main(params: Path = Path("params.yaml"),
          policy: Annotated[Path, typer.Option(help="policy artifact to evaluate")] = POLICY,
@@ -56,6 +78,8 @@ def main(params: Path = Path("params.yaml"),
     from minav_core.evaluate import summarize
 
     p = params_of(params)
+    if not p.collect.shards:
+        return _skip(p)
     ArrivalRule.from_meta(read_config(policy).get("arrival"), str(policy))  # fails before the simulator starts
     if p.evaluate.baselines:
         if not bc.exists():

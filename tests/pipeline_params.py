@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def tiny_params(**overrides) -> dict:
     raw = yaml.safe_load((ROOT / "params.yaml").read_text())
     raw["camera"].update(width=32, height=32)
-    raw["collect"].update(shards=[{"name": "s0", "seed": 0, "minutes": 0.5}], episode_steps=20, frame_chunk=16)
+    raw["collect"].update(shards={"s0": {"seed": 0, "minutes": 0.5}}, episode_steps=20, frame_chunk=16)
     raw["encode"].update(model="random-cnn", feature="grid", input_height=32, input_width=32, batch_size=32)
     raw["distance"].update(dim=4, steps=20, width=16, batch_size=32)
     raw["train"].update(steps=40, batch_size=32, save_every=20, hidden=32, layers=2)

@@ -40,8 +40,8 @@ def _state(repo: Path) -> dict:
 def repo(tmp_path_factory) -> Path:
     """Collected and encoded once, by the venv's dvc with the venv off PATH."""
     repo = make_repo(tmp_path_factory.mktemp("gate"), tiny_params())
-    log = run(repo, str(VENV_DVC), "repro", "encode@0", PATH=BARE_PATH)
-    assert {"check-params", "collect@0", "encode@0"} <= ran_stages(log.stdout)
+    log = run(repo, str(VENV_DVC), "repro", "encode@s0", PATH=BARE_PATH)
+    assert {"check-params", "collect@s0", "encode@s0"} <= ran_stages(log.stdout)
     return repo
 
 
@@ -80,7 +80,7 @@ def test_an_unknown_section_and_bad_yaml_stop_repro_too(repo):
     assert out.returncode != 0 and ran_stages(out.stdout) == set() and "line 2, column 1" in out.stderr
     write_params(repo, tiny_params())
     assert _state(repo) == before
-    assert ran_stages(run(repo, "dvc", "repro", "encode@0").stdout) == set()  # valid again: nothing reruns
+    assert ran_stages(run(repo, "dvc", "repro", "encode@s0").stdout) == set()  # valid again: nothing reruns
 
 
 def test_stale_temporaries_are_ignored_by_dvc(repo):
@@ -91,7 +91,7 @@ def test_stale_temporaries_are_ignored_by_dvc(repo):
     try:
         out = run(repo, "dvc", "check-ignore", "data/traj/s9.zarr.tmp", "data/traj/s0.json.tmp", check=False)
         assert out.stdout.split() == ["data/traj/s9.zarr.tmp", "data/traj/s0.json.tmp"], out.stdout + out.stderr
-        assert run(repo, "dvc", "status", "encode@0").stdout.strip() == "Data and pipelines are up to date."
+        assert run(repo, "dvc", "status", "encode@s0").stdout.strip() == "Data and pipelines are up to date."
     finally:
         shutil.rmtree(repo / "data/traj/s9.zarr.tmp")
         (repo / "data/traj/s0.json.tmp").unlink()
@@ -106,13 +106,13 @@ def test_a_failed_reimport_keeps_the_previous_shard(repo):
     frame_s = 1000.0 + np.arange(0, 10.0, 0.25)
     cmd_s = 1000.0 + np.arange(0, 10.0, 0.5)
     folder = _write_folder(repo / "logs/lab0", frame_s, cmd_s, _commands(cmd_s, np.random.default_rng(0)))
-    params = tiny_params(ingest={"shards": [{"name": "lab0", "source": "logs/lab0"}], "min_episode_steps": 4})
+    params = tiny_params(ingest={"shards": {"lab0": {"source": "logs/lab0"}}, "min_episode_steps": 4})
     write_params(repo, params)
     try:
-        run(repo, "dvc", "repro", "ingest@0")
+        run(repo, "dvc", "repro", "ingest@lab0")
         shard = _tree_digest(repo / "data/traj/lab0.zarr")
         (folder / "commands.csv").write_text("t,vx,vy,wz\n0,0,0,0\n0.5,fast,0,0\n")  # a re-import that fails
-        out = run(repo, "dvc", "repro", "ingest@0", check=False)
+        out = run(repo, "dvc", "repro", "ingest@lab0", check=False)
         assert out.returncode != 0 and "commands.csv" in out.stderr, out.stderr
         assert _tree_digest(repo / "data/traj/lab0.zarr") == shard
     finally:
@@ -122,11 +122,11 @@ def test_a_failed_reimport_keeps_the_previous_shard(repo):
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="PR_SET_PDEATHSIG and /proc are Linux's")
 def test_killing_dvc_repro_kills_its_stage_and_the_rerun_cleans_up(repo):
     params = tiny_params()
-    params["collect"]["shards"].append({"name": "s2", "seed": 2, "minutes": 2.0})
+    params["collect"]["shards"]["s2"] = {"seed": 2, "minutes": 2.0}
     write_params(repo, params)
     tmp, out = repo / "data/traj/s2.zarr.tmp", repo / "data/traj/s2.zarr"
     try:
-        proc = subprocess.Popen(["dvc", "repro", "collect@1"], cwd=repo, env=env(), stdout=subprocess.DEVNULL,
+        proc = subprocess.Popen(["dvc", "repro", "collect@s2"], cwd=repo, env=env(), stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, start_new_session=True)
         deadline = time.time() + 300
         # zarr's mode "w" clears the fresh <name>.tmp before its first write: wait for that write
@@ -143,7 +143,7 @@ def test_killing_dvc_repro_kills_its_stage_and_the_rerun_cleans_up(repo):
             os.killpg(proc.pid, signal.SIGKILL)
         assert not left, "the stage outlived the dvc repro that started it"
         assert tmp.exists() and not out.exists()
-        assert ran_stages(run(repo, "dvc", "repro", "collect@1").stdout) == {"collect@1"}
+        assert ran_stages(run(repo, "dvc", "repro", "collect@s2").stdout) == {"collect@s2"}
         assert out.exists() and not tmp.exists()
     finally:
         write_params(repo, tiny_params())

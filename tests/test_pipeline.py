@@ -39,7 +39,7 @@ def repo(tmp_path_factory) -> Path:
 
 def test_full_repro_then_noop(repo):
     log = _run(repo, "dvc", "repro")
-    assert {"collect@0", "encode@0", "train", "evaluate"} <= _ran_stages(log)
+    assert {"collect@s0", "encode@s0", "train", "evaluate"} <= _ran_stages(log)
     for metrics in ["collect", "goals", "train", "fqe", "eval"]:
         assert (repo / "metrics" / f"{metrics}.json").exists()
     assert (repo / "data/select/policy/model.safetensors").exists()
@@ -75,18 +75,18 @@ def test_the_shipped_artifact_runs_outside_the_repository(repo, tmp_path):
 
 def test_adding_a_shard_runs_only_that_shard(repo):
     params = yaml.safe_load((repo / "params.yaml").read_text())
-    params["collect"]["shards"].append({"name": "s1", "seed": 1, "minutes": 0.5})
+    params["collect"]["shards"]["s1"] = {"seed": 1, "minutes": 0.5}
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     ran = _ran_stages(_run(repo, "dvc", "repro"))
-    assert "collect@1" in ran and "encode@1" in ran
-    assert "collect@0" not in ran and "encode@0" not in ran
+    assert "collect@s1" in ran and "encode@s1" in ran
+    assert "collect@s0" not in ran and "encode@s0" not in ran
 
 
 def test_kill_during_collect_then_rerun(repo):
     params = yaml.safe_load((repo / "params.yaml").read_text())
-    params["collect"]["shards"].append({"name": "s2", "seed": 2, "minutes": 2.0})
+    params["collect"]["shards"]["s2"] = {"seed": 2, "minutes": 2.0}
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    proc = subprocess.Popen(["dvc", "repro", "collect@2"], cwd=repo, env=_env(),
+    proc = subprocess.Popen(["dvc", "repro", "collect@s2"], cwd=repo, env=_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     tmp = repo / "data/traj/s2.zarr.tmp"
     deadline = time.time() + KILL_WAIT_S
@@ -95,7 +95,7 @@ def test_kill_during_collect_then_rerun(repo):
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not (repo / "data/traj/s2.zarr").exists()
-    _run(repo, "dvc", "repro", "collect@2")
+    _run(repo, "dvc", "repro", "collect@s2")
     assert (repo / "data/traj/s2.zarr").exists() and not tmp.exists()
 
 
@@ -123,17 +123,17 @@ def _deterministic(metrics_file: Path) -> dict:
 
 def test_kill_during_encode_then_rerun_matches(repo):
     _run(repo, "dvc", "repro")
-    reference = _lock_outs(repo, "encode@0")
-    proc = _start(repo, "dvc", "repro", "-f", "-s", "encode@0")
+    reference = _lock_outs(repo, "encode@s0")
+    proc = _start(repo, "dvc", "repro", "-f", "-s", "encode@s0")
     assert proc.stdout is not None
     for line in proc.stdout:  # kill once DVC has removed the old output and started the stage
-        if line.startswith("Running stage 'encode@0'"):
+        if line.startswith("Running stage 'encode@s0'"):
             time.sleep(0.5)
             break
     _kill(proc)
     assert not (repo / "data/emb/s0.zarr").exists(), "a killed encode left an embedding store in place"
     _run(repo, "dvc", "repro")
-    assert _lock_outs(repo, "encode@0") == reference
+    assert _lock_outs(repo, "encode@s0") == reference
 
 
 def test_kill_during_train_then_rerun_matches(repo):
