@@ -72,6 +72,7 @@ stages:
         - ingest.max_gap
         - ingest.min_episode_steps
         - ingest.fit
+        - ingest.bad_frames
         - ingest.frames_dir
         - ingest.commands_csv
         - ingest.odometry_topic

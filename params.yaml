@@ -215,6 +215,7 @@ ingest:                 # real-robot logs imported as trajectory shards (see REA
   max_gap: 1.0          # seconds of command silence that end an episode
   min_episode_steps: 8  # shorter runs between gaps are dropped
   fit: center_crop      # center_crop | stretch: how frames reach camera width x height
+  bad_frames: skip      # skip | stop: an undecodable frame is dropped and counted (its tick ends the episode), or stops
   frames_dir: frames    # folder import: <timestamp_ns>.png/.jpg
   commands_csv: commands.csv  # folder import: t (s) or t_ns, vx, vy, wz
   odometry_topic: /odom # nav_msgs/Odometry; a bag without it: /tf transforms ...

@@ -404,6 +404,7 @@ class IngestConfig(Section):
     max_gap: float = Field(1.0, gt=0)  # seconds: a longer silence in the command stream ends an episode
     min_episode_steps: int = Field(8, ge=2)  # policy steps: shorter runs between gaps are dropped
     fit: Literal["center_crop", "stretch"] = "center_crop"  # how frames reach camera.width x height
+    bad_frames: Literal["skip", "stop"] = "skip"  # an undecodable frame: skip it (its tick ends the episode; counted) or stop
     frames_dir: str = "frames"  # folder import: sub-folder of <timestamp_ns>.png/.jpg frames
     commands_csv: str = "commands.csv"  # folder import: CSV with t (s) or t_ns, vx, vy, wz (m/s, rad/s)
     odometry_topic: str = "/odom"  # bag topic of nav_msgs/Odometry (absent: the /tf transforms below)

@@ -144,6 +144,14 @@ def test_compressed_bag_with_stamped_fast_commands_is_cropped_and_time_averaged(
     expected = vel[: 10 * len(ticks)].reshape(len(ticks), 10, 3).mean(axis=1)
     np.testing.assert_allclose(log.alignment.velocity, expected, atol=1e-9)
     assert log.source["command_type"] == "geometry_msgs/msg/TwistStamped"
+    # clipped: counted on the recorded messages (every 7th over vx_max), not on the tick averages
+    assert log.raw_clipped_fraction == pytest.approx(np.mean(vel[:, 0] > 0.5))
+    write_imported_shard(tmp_path / "run2.zarr", log, params)
+    shard = store.open_trajectory_shard(tmp_path / "run2.zarr")
+    assert shard.attrs["clipped_fraction"] == pytest.approx(np.mean(vel[:, 0] > 0.5)) and np.mean(vel[:, 0] > 0.5) > 0.1
+    assert shard.attrs["clipped_tick_fraction"] == 0.0  # 0.9 bursts average out below vx_max within a tick
+    assert shard.attrs["source_image_size"] == [48, 64] and shard.attrs["source"]["image_sizes"] == [[48, 64]]
+    assert shard.attrs["frames_unreadable"] == 0
 
 
 def test_ros1_bag_imports_too(tmp_path):
@@ -211,13 +219,29 @@ def test_empty_bag_and_empty_topic(tmp_path):
         import_source(no_frames, _params())
 
 
-def test_unreadable_compressed_frame_names_topic_and_time(tmp_path):
+def test_unreadable_compressed_frame_stops_naming_topic_and_time_or_is_skipped_and_counted(tmp_path):
     images = [(i * NS // 10, _compressed_msg(_png(_image(i)), 0)) for i in range(60)]
     images[20] = (2 * NS, _compressed_msg(b"not a png at all", 0))  # the frame of the tick at 2.0 s
     bag = _write_bag(tmp_path / "bag", images, [(i * NS // 2, _twist((0.1, 0, 0))) for i in range(12)],
                      image_topic="/cam")
-    with pytest.raises(UnreadableImageError, match=r"topic '/cam' message at 2000000000 ns: not a decodable"):
-        import_source(bag, _params(image_topic="/cam"))
+    with pytest.raises(UnreadableImageError, match=r"topic '/cam' message at 2000000000 ns: not a decodable .*"
+                                                   r"\(ingest.bad_frames: skip imports without it\)$"):
+        import_source(bag, _params(image_topic="/cam", bad_frames="stop"))
+    log = import_source(bag, _params(image_topic="/cam"))  # skip: the default
+    assert log.frames_unreadable == 1 and np.asarray(log.alignment.episode_ends).tolist() == [4, 11]
+    assert 2 * NS not in log.alignment.tick_ns.tolist()  # the tick at 2.0 s ends the first episode
+    np.testing.assert_array_equal(log.frames, np.stack([_image(i) for i in range(0, 60, 5) if i != 20]))
+    assert log.warnings[0].startswith("skipped 1 unreadable frame(s), their ticks end episodes")
+    assert "message at 2000000000 ns" in log.warnings[0]
+
+
+def test_a_bag_without_metadata_says_to_reindex(tmp_path):
+    bag = _write_bag(tmp_path / "crashed", [(0, _raw_msg(_image(0), 0))], [(0, _twist((0.1, 0, 0)))])
+    (bag / "metadata.yaml").unlink()  # a recording killed before it closed
+    with pytest.raises(IngestError) as info:
+        import_source(bag, _params())
+    assert str(info.value) == (f"{bag}: a ROS 2 bag without metadata.yaml (crashed.db3); run "
+                               f"`ros2 bag reindex {bag}` to write it, then import again")
 
 
 def test_not_a_bag_nor_a_folder(tmp_path):
@@ -277,7 +301,21 @@ def test_folder_with_unreadable_frame_names_the_file(tmp_path):
     broken = sorted((folder / "frames").iterdir(), key=lambda p: int(p.stem))[4]  # the frame of the tick at 1.0 s
     broken.write_bytes(b"\x00garbage")
     with pytest.raises(UnreadableImageError, match=rf"{broken.name}: not a decodable PNG/JPEG image"):
+        import_source(folder, _params(bad_frames="stop"))
+    log = import_source(folder, _params(min_episode_steps=2))
+    assert log.frames_unreadable == 1 and np.asarray(log.alignment.episode_ends).tolist() == [2, 9]
+    assert log.source["image_sizes"] == [[40, 40]]
+
+
+def test_a_t_column_in_nanoseconds_is_named_in_one_line(tmp_path):
+    cmd_s = 1000.0 + np.arange(0, 5, 0.5)
+    folder = _write_folder(tmp_path / "log", 1000.0 + np.arange(0, 5, 0.25), cmd_s, np.zeros((10, 3)))
+    rows = ["t,vx,vy,wz"] + [f"{round(t * NS)},0,0,0" for t in cmd_s]  # nanoseconds under the seconds' name
+    (folder / "commands.csv").write_text("\n".join(rows) + "\n")
+    with pytest.raises(BadCommandsError) as info:
         import_source(folder, _params())
+    assert str(info.value) == (f"{folder / 'commands.csv'}: column t looks like nanoseconds (up to 1.004e+12, rows "
+                               "5e+08 apart); name it t_ns (t is in seconds)")
 
 
 # ---------------------------------------------------------------- alignment and frames

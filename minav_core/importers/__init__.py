@@ -37,7 +37,7 @@ def __getattr__(name: str):
 def import_source(source: str | Path, params: Params) -> "ImportedLog":
     """A ROS 2 bag directory (metadata.yaml), a ROS 1 .bag file, or a folder with the commands CSV."""
     from minav_core.importers.folder import import_folder, is_folder_log
-    from minav_core.importers.rosbag import import_rosbag, is_bag
+    from minav_core.importers.rosbag import check_not_unindexed, import_rosbag, is_bag
 
     path = Path(source)
     if not path.exists():
@@ -46,5 +46,6 @@ def import_source(source: str | Path, params: Params) -> "ImportedLog":
         return import_rosbag(path, params)
     if is_folder_log(path, params):
         return import_folder(path, params)
+    check_not_unindexed(path)
     raise IngestError(f"{path}: neither a ROS bag (a directory with metadata.yaml, or a .bag file) "
                       f"nor a folder with {params.ingest.commands_csv} (ingest.commands_csv)")

@@ -53,6 +53,32 @@ def _held_integral(cmd_t: np.ndarray, cmd_v: np.ndarray, cum: np.ndarray, s: np.
     return cum[k] + cmd_v[k] * (s - cmd_t[k])[:, None]
 
 
+def _long_runs(usable: np.ndarray, min_steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """bool [N] -> (indices of the True entries in runs of at least min_steps, cumulative run ends)."""
+    edges = np.diff(np.concatenate([[0], usable.astype(np.int8), [0]]))
+    run_start, run_stop = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    keep_run = run_stop - run_start >= min_steps
+    usable_ticks = np.flatnonzero(usable)
+    run_of_tick = np.searchsorted(run_start, usable_ticks, side="right") - 1
+    return usable_ticks[keep_run[run_of_tick]], np.cumsum((run_stop - run_start)[keep_run]).astype(np.int64)
+
+
+def drop_ticks(a: Alignment, bad_rows, min_steps: int) -> tuple[Alignment, np.ndarray]:
+    """The alignment without the ticks at rows `bad_rows` (e.g. their frame would not decode): each
+    ends its episode there, and the pieces shorter than min_steps go too. -> (alignment, kept rows)."""
+    usable = np.ones(len(a.tick_ns), bool)
+    usable[np.asarray(bad_rows, np.int64)] = False
+    breaks = np.zeros(len(a.tick_ns) + len(a.episode_ends), bool)  # a False between episodes splits them
+    slots = np.arange(len(a.tick_ns)) + np.searchsorted(a.episode_ends, np.arange(len(a.tick_ns)), side="right")
+    breaks[slots] = usable
+    kept_slots, ends = _long_runs(breaks, min_steps)
+    kept = np.searchsorted(slots, kept_slots)
+    return Alignment(tick_ns=a.tick_ns[kept], frame_index=a.frame_index[kept], frame_ns=a.frame_ns[kept],
+                     velocity=a.velocity[kept], episode_ends=ends, ticks_total=a.ticks_total,
+                     ticks_without_frame=a.ticks_without_frame, ticks_stale_command=a.ticks_stale_command,
+                     ticks_without_odometry=a.ticks_without_odometry), kept
+
+
 def align_streams(frame_ns: np.ndarray, cmd_ns: np.ndarray, cmd_vel: np.ndarray, *, rate_hz: float,
                   tolerance_s: float, max_gap_s: float, min_steps: int,
                   frames_label: str, commands_label: str, odometry: OdometryTrack | None = None) -> Alignment:
@@ -91,12 +117,7 @@ def align_streams(frame_ns: np.ndarray, cmd_ns: np.ndarray, cmd_vel: np.ndarray,
     has_odometry = np.ones(n_ticks, bool) if odometry is None else odometry.spans(frame_at, frame_at, max_gap_s)
 
     usable = has_frame & fresh & has_odometry
-    edges = np.diff(np.concatenate([[0], usable.astype(np.int8), [0]]))
-    run_start, run_stop = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    keep_run = run_stop - run_start >= min_steps
-    usable_ticks = np.flatnonzero(usable)
-    run_of_tick = np.searchsorted(run_start, usable_ticks, side="right") - 1
-    kept = usable_ticks[keep_run[run_of_tick]]
+    kept, episode_ends = _long_runs(usable, min_steps)
     if kept.size == 0:
         raise NoOverlapError(
             f"{frames_label} and {commands_label}: no {min_steps} consecutive policy ticks with a frame within "
@@ -108,7 +129,6 @@ def align_streams(frame_ns: np.ndarray, cmd_ns: np.ndarray, cmd_vel: np.ndarray,
     cum = np.concatenate([np.zeros((1, 3)), np.cumsum(cv[:-1] * np.diff(ct)[:, None], axis=0)])
     t0 = ticks[kept]
     velocity = (_held_integral(ct, cv, cum, t0 + period) - _held_integral(ct, cv, cum, t0)) / period
-    episode_ends = np.cumsum((run_stop - run_start)[keep_run]).astype(np.int64)
     return Alignment(
         tick_ns=origin + np.round(t0 * NS).astype(np.int64),
         frame_index=frame_index[kept].astype(np.int64),

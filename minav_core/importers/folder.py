@@ -12,18 +12,18 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
 
 from minav_core.config import Params
 from minav_core.importers.align import NS, align_streams
-from minav_core.importers.errors import BadCommandsError, EmptySourceError, IngestError, UnreadableImageError
-from minav_core.importers.images import encoded_image_to_rgb, fit_frame
+from minav_core.importers.errors import BadCommandsError, EmptySourceError, IngestError
+from minav_core.importers.images import encoded_image_to_rgb
 from minav_core.importers.odometry import OdometryTrack
-from minav_core.importers.shard import ImportedLog, imported_log
+from minav_core.importers.shard import ImportedLog, decode_frames, imported_log
 
 FRAME_SUFFIXES = (".png", ".jpg", ".jpeg")
 VELOCITY_COLUMNS = ("vx", "vy", "wz")
 POSE_COLUMNS = ("x", "y", "yaw")
+NS_LOOKING_T = 1e10  # a t (seconds) column beyond this is 317 years: nanoseconds under the wrong name
 
 
 def is_folder_log(path: Path, params: Params) -> bool:
@@ -65,6 +65,10 @@ def read_timed_csv(path: Path, columns: tuple[str, ...], what: str) -> tuple[np.
     if bad_rows.size:
         raise BadCommandsError(f"{path}: row {bad_rows[0] + 2} has a missing or non-numeric value in {', '.join(cols)}")
     t = values[time_cols[0]].to_numpy()
+    if time_cols[0] == "t" and len(t) > 1 and (np.abs(t).max() > NS_LOOKING_T or np.median(np.diff(np.sort(t))) > 1e5):
+        # seconds since 1970 stay below 1e10 until 2286 and rows are not a day apart: these are nanoseconds
+        raise BadCommandsError(f"{path}: column t looks like nanoseconds (up to {np.abs(t).max():.4g}, rows "
+                               f"{np.median(np.diff(np.sort(t))):.3g} apart); name it t_ns (t is in seconds)")
     times = np.round(t * NS).astype(np.int64) if time_cols[0] == "t" else t.astype(np.int64)
     order = np.argsort(times, kind="stable")
     return times[order], values[list(columns)].to_numpy(np.float64)[order]
@@ -85,7 +89,7 @@ def read_odometry_csv(path: Path) -> OdometryTrack | None:
 
 def import_folder(path: str | Path, params: Params) -> ImportedLog:
     path = Path(path)
-    cfg, cam = params.ingest, params.camera
+    cfg = params.ingest
     frames_dir, csv_path = path / cfg.frames_dir, path / cfg.commands_csv
     frame_ns, files = list_frames(frames_dir)
     cmd_ns, cmd_vel = read_commands_csv(csv_path)
@@ -95,14 +99,9 @@ def import_folder(path: str | Path, params: Params) -> ImportedLog:
         frame_ns, cmd_ns, cmd_vel, rate_hz=params.robot.control_hz, tolerance_s=cfg.match_tolerance,
         max_gap_s=cfg.max_gap, min_steps=cfg.min_episode_steps,
         frames_label=f"{frames_dir}", commands_label=f"{csv_path}", odometry=odometry)
-    frames = np.empty((len(alignment.frame_index), cam.height, cam.width, 3), dtype=np.uint8)
-    for row, i in enumerate(tqdm(alignment.frame_index, desc=f"read {frames_dir}", unit="frame", leave=False)):
-        try:
-            rgb = encoded_image_to_rgb(files[i].read_bytes())
-        except UnreadableImageError as exc:
-            raise UnreadableImageError(f"{files[i]}: {exc}") from None
-        frames[row] = fit_frame(rgb, cam.width, cam.height, cfg.fit)
+    images = ((str(files[i]), lambda f=files[i]: encoded_image_to_rgb(f.read_bytes())) for i in alignment.frame_index)
+    frames = decode_frames(images, len(alignment.frame_index), params, f"read {frames_dir}")
     source = {"kind": "folder", "path": str(path), "frames_dir": cfg.frames_dir, "commands_csv": cfg.commands_csv,
               "time": "file-name timestamps and the CSV time column"}
     where = f"{odometry_path}: not found (ingest.odometry_csv)" if odometry_path else f"{path}: ingest.odometry_csv is null"
-    return imported_log(frames, alignment, source, odometry, params, where)
+    return imported_log(frames, alignment, source, odometry, params, where, cmd_vel)

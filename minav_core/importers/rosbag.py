@@ -15,15 +15,14 @@ from pathlib import Path
 from typing import Iterator
 
 import numpy as np
-from tqdm import tqdm
 
 from minav_core.config import Params
 from minav_core.importers.align import align_streams
 from minav_core.importers.commands import twist_to_velocity
 from minav_core.importers.errors import EmptySourceError, IngestError, MissingTopicError, UnreadableImageError
-from minav_core.importers.images import fit_frame, image_message_to_rgb
+from minav_core.importers.images import image_message_to_rgb
 from minav_core.importers.odometry import OdometryTrack, odometry_message_pose, transform_pose
-from minav_core.importers.shard import ImportedLog, imported_log
+from minav_core.importers.shard import ImportedLog, decode_frames, imported_log
 
 IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 COMMAND_TYPES = ("geometry_msgs/msg/Twist", "geometry_msgs/msg/TwistStamped")
@@ -33,6 +32,17 @@ TF_TOPIC, TF_TYPES = "/tf", ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 
 def is_bag(path: Path) -> bool:
     return (path.is_dir() and (path / "metadata.yaml").is_file()) or (path.is_file() and path.suffix == ".bag")
+
+
+def check_not_unindexed(path: Path) -> None:
+    """A directory of ROS 2 bag storage files (.db3, .mcap) without its metadata.yaml: one line saying
+    how to restore it (a recording cut short by a crash or a kill leaves one)."""
+    if path.is_dir() and not (path / "metadata.yaml").exists():
+        storage = sorted(p.name for p in path.iterdir() if p.suffix in (".db3", ".mcap"))
+        if storage:
+            raise IngestError(f"{path}: a ROS 2 bag without metadata.yaml ({storage[0]}"
+                              f"{f' and {len(storage) - 1} more' if len(storage) > 1 else ''}); "
+                              f"run `ros2 bag reindex {path}` to write it, then import again")
 
 
 @contextlib.contextmanager
@@ -115,27 +125,27 @@ def _frame_times(reader, conns, path: Path, topic: str) -> np.ndarray:
     return times
 
 
-def _decode_frames(reader, conns, wanted: np.ndarray, params: Params, path: Path, topic: str) -> np.ndarray:
-    """Decode the messages at the sorted indices `wanted` (in read order) and fit them to the camera size."""
-    cam = params.camera
-    frames = np.empty((len(wanted), cam.height, cam.width, 3), dtype=np.uint8)
+def _decoder(reader, conn, raw):
+    """-> a function decoding one image message to RGB (UnreadableImageError if it cannot)."""
+    def decode():
+        try:
+            return image_message_to_rgb(reader.deserialize(raw, conn.msgtype))
+        except UnreadableImageError:
+            raise
+        except Exception as exc:  # a message that does not deserialize
+            raise UnreadableImageError(f"undecodable ({exc})") from None
+    return decode
+
+
+def _images(reader, conns, wanted: np.ndarray, path: Path, topic: str):
+    """(where, decode) of the messages at the sorted indices `wanted`, in read order."""
     row = 0
-    with tqdm(total=len(wanted), desc=f"decode {topic}", unit="frame", leave=False) as bar:
-        for i, (conn, t, raw) in enumerate(reader.messages(connections=conns)):
-            if row == len(wanted):
-                break
-            if i != wanted[row]:
-                continue
-            try:
-                rgb = image_message_to_rgb(reader.deserialize(raw, conn.msgtype))
-            except UnreadableImageError as exc:
-                raise UnreadableImageError(f"{path}: topic '{topic}' message at {t} ns: {exc}") from None
-            except Exception as exc:  # a message that does not deserialize
-                raise UnreadableImageError(f"{path}: topic '{topic}' message at {t} ns: undecodable ({exc})") from None
-            frames[row] = fit_frame(rgb, cam.width, cam.height, params.ingest.fit)
+    for i, (conn, t, raw) in enumerate(reader.messages(connections=conns)):
+        if row == len(wanted):
+            break
+        if i == wanted[row]:
+            yield f"{path}: topic '{topic}' message at {t} ns", _decoder(reader, conn, raw)
             row += 1
-            bar.update()
-    return frames
 
 
 def import_rosbag(path: str | Path, params: Params) -> ImportedLog:
@@ -154,10 +164,11 @@ def import_rosbag(path: str | Path, params: Params) -> ImportedLog:
             max_gap_s=cfg.max_gap, min_steps=cfg.min_episode_steps,
             frames_label=f"{path}: topic '{cfg.image_topic}'", commands_label=f"topic '{cfg.command_topic}'",
             odometry=odometry)
-        frames = _decode_frames(reader, img_conns, alignment.frame_index, params, path, cfg.image_topic)
+        frames = decode_frames(_images(reader, img_conns, alignment.frame_index, path, cfg.image_topic),
+                               len(alignment.frame_index), params, f"decode {cfg.image_topic}")
         source = {"kind": "rosbag", "path": str(path), "image_topic": cfg.image_topic,
                   "image_type": img_conns[0].msgtype, "command_topic": cfg.command_topic,
                   "command_type": cmd_conns[0].msgtype, "time": "bag receive timestamps"}
     where = (f"{path}: no messages on '{cfg.odometry_topic}' (ingest.odometry_topic) nor {cfg.odometry_frame} -> "
              f"{cfg.base_frame} transforms on {TF_TOPIC}")
-    return imported_log(frames, alignment, source, odometry, params, where)
+    return imported_log(frames, alignment, source, odometry, params, where, cmd_vel)
