@@ -238,3 +238,10 @@ def test_map_mode_runs_make_rung_4_with_their_own_baselines():
         "1.5 m along the map's paths, the choice's ties within 1 step toward the goal")
     params["train"] |= {"choice_tie_steps": 0.5, "choice_tie_break": "forward"}
     assert exp_table.rung_of(exp_table.flatten(params)).endswith("the choice's ties within 0.5 steps forward")
+
+
+def test_shards_in_either_form_read_as_count_and_hours():
+    mapping = {f"s{i}": {"seed": i, "minutes": 30} for i in range(4)}  # params.yaml's form: collect@s0 ...
+    listed = [{"name": k, **v} for k, v in mapping.items()]
+    assert exp_table._short(mapping) == exp_table._short(listed) == "4 shards, 2 h"
+    assert exp_table._short({}) == "{}"
