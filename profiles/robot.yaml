@@ -14,7 +14,7 @@ ingest:
   command_topic: /cmd_vel
   odometry_topic: /odom
 fqe:
-  measure_sr: false       # the simulator's success rate says nothing of a policy trained on another world
+  measure_sr: false       # fqe-audit: the simulator's success rate says nothing of a policy trained on another world
 # (evaluate, run anyway, writes one line saying why it does not evaluate in the simulator)
 
 # The robot, as the logs were driven (velocity ranges of the commands, the body's radius for the
