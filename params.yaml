@@ -46,11 +46,11 @@ odometer:               # the simulated wheel odometry: what the map, localizer 
   seed: 0               # seeds the odometers (with each shard's or episode's own seed)
 
 collect:
-  shards:               # one immutable Zarr store each; adding one collects only it
-    - {name: s0, seed: 0, minutes: 30}
-    - {name: s1, seed: 1, minutes: 30}
-    - {name: s2, seed: 2, minutes: 30}
-    - {name: s3, seed: 3, minutes: 30}
+  shards:               # name: {seed, minutes}; one immutable Zarr store each (stage collect@<name>); adding one collects only it
+    s0: {seed: 0, minutes: 30}
+    s1: {seed: 1, minutes: 30}
+    s2: {seed: 2, minutes: 30}
+    s3: {seed: 3, minutes: 30}
   episode_steps: 300    # policy steps per episode (a new noise sequence) ...
   episode_start: continue  # ... driving on from where the last ended (random: a teleport)
   noise: pink_uniform   # pink_uniform | pink_gaussian | white_uniform | white_gaussian | ou
@@ -208,13 +208,14 @@ evaluate:
   heldout: true
 
 ingest:                 # real-robot logs imported as trajectory shards (see README "Real robot")
-  shards: []            # [{name: lab0, source: bags/lab0}, ...]: ROS 1/2 bags or frame folders
+  shards: {}            # name: {source}, e.g. lab0: {source: bags/lab0} (stage ingest@lab0): ROS 1/2 bags or frame folders
   image_topic: /camera/image_raw   # sensor_msgs/Image or CompressedImage
   command_topic: /cmd_vel          # geometry_msgs/Twist or TwistStamped
   match_tolerance: 0.1  # seconds between a policy tick and its frame (< half a period)
   max_gap: 1.0          # seconds of command silence that end an episode
   min_episode_steps: 8  # shorter runs between gaps are dropped
   fit: center_crop      # center_crop | stretch: how frames reach camera width x height
+  bad_frames: skip      # skip | stop: an undecodable frame is dropped and counted (its tick ends the episode), or stops
   frames_dir: frames    # folder import: <timestamp_ns>.png/.jpg
   commands_csv: commands.csv  # folder import: t (s) or t_ns, vx, vy, wz
   odometry_topic: /odom # nav_msgs/Odometry; a bag without it: /tf transforms ...
@@ -226,9 +227,15 @@ ros2:                   # live ROS 2 topics for collect-robot and navigate --rob
   image_topic: /camera/image_raw
   image_type: raw       # raw | compressed
   command_topic: /cmd_vel
-  scan_topic: /scan     # LaserScan for the collision guard (never the policy)
+  command_type: twist   # twist | twist_stamped (Jazzy's diff_drive_controller)
+  command_frame_id: base_link  # twist_stamped: header.frame_id
+  guard_type: laserscan # laserscan | pointcloud2 | none (unguarded: only when you mean it; warns)
+  scan_topic: /scan     # the guard's LaserScan or PointCloud2 (never the policy)
   scan_yaw_deg: 0.0     # scanner zero angle from the robot's forward axis
   scan_x_offset: 0.0    # scanner ahead of the body centre, metres
+  cloud_z_min: -0.1     # pointcloud2: obstacle points between these heights in the sensor frame, metres
+  cloud_z_max: 0.5
+  cloud_range_min: 0.0  # pointcloud2: closer points are the robot's own body, metres
   sensor_timeout: 1.0   # seconds: older frames or scans stop the robot
   odometry_topic: /odom # nav_msgs/Odometry (null: none; map-mode policies need it)
   node_name: minav

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 
 class ParamsError(ValueError):
@@ -102,6 +102,24 @@ class OdometerConfig(Section):
     seed: int = Field(0, ge=0)  # seeds every robot's odometer draws (with the shard's or the episode's own seed)
 
 
+def shards_by_name(value, handler):
+    """A shard list from params.yaml's mapping form {name: {key: value}} (DVC's foreach then names
+    the stages <stage>@<name>), or the list of {name, ...} a caller builds in code. An entry's bad
+    value names it: '<section>.shards: <name>.<key>: ...'."""
+    if not isinstance(value, dict):
+        return handler(value)
+    entries = list(value.items())
+    bad = next((name for name, spec in entries if not isinstance(spec, dict)), None)
+    if bad is not None:
+        raise ValueError(f"{bad}: expected a mapping of the shard's keys, got {value[bad]!r}")
+    try:
+        return handler([{"name": str(name), **spec} for name, spec in entries])
+    except ValidationError as err:
+        first = err.errors()[0]
+        where = ".".join([str(entries[first["loc"][0]][0]), *map(str, first["loc"][1:])])
+        raise ValueError(f"{where}: {first['msg']}") from None
+
+
 class ShardConfig(Section):
     """One simulated exploration shard (the collect stage's foreach)."""
 
@@ -116,7 +134,7 @@ NoiseKind = Literal["pink_uniform", "pink_gaussian", "white_uniform", "white_gau
 class CollectConfig(Section):
     """Autonomous exploration: the shards to collect and the noise that drives the robot."""
 
-    shards: list[ShardConfig] = Field(default_factory=list)  # one immutable trajectory store each (simulator)
+    shards: list[ShardConfig] = Field(default_factory=list)  # {name: {seed, minutes}}: one trajectory store each (simulator)
     episode_steps: int = Field(300, ge=8)  # policy steps per episode before a reset
     episode_start: Literal["random", "continue"] = "continue"  # continue: on from where the last episode ended; random: teleport
     noise: NoiseKind = "pink_uniform"  # exploration noise process
@@ -124,6 +142,11 @@ class CollectConfig(Section):
     ou_theta: float = Field(0.15, gt=0, le=1)  # Ornstein-Uhlenbeck mean reversion per step
     ou_sigma: float = Field(0.3, gt=0)  # Ornstein-Uhlenbeck noise scale per step
     frame_chunk: int = Field(256, ge=1)  # frames per Zarr chunk (few MB each)
+
+    @field_validator("shards", mode="wrap")
+    @classmethod
+    def _by_name(cls, value, handler):
+        return shards_by_name(value, handler)
 
     @model_validator(mode="after")
     def _unique_names(self) -> "CollectConfig":
@@ -374,19 +397,25 @@ class IngestShard(Section):
 class IngestConfig(Section):
     """Importing recorded real-robot logs (importers/): topics, time matching, episode cuts, frame fit."""
 
-    shards: list[IngestShard] = Field(default_factory=list)  # recorded datasets to import (the ingest stage's foreach)
+    shards: list[IngestShard] = Field(default_factory=list)  # {name: {source}}: recorded logs to import (ingest@<name>)
     image_topic: str = "/camera/image_raw"  # bag topic of sensor_msgs/Image or sensor_msgs/CompressedImage
     command_topic: str = "/cmd_vel"  # bag topic of geometry_msgs/Twist (or TwistStamped) velocity commands
     match_tolerance: float = Field(0.1, gt=0)  # seconds: a frame must lie this close to its policy tick (< half a period)
     max_gap: float = Field(1.0, gt=0)  # seconds: a longer silence in the command stream ends an episode
     min_episode_steps: int = Field(8, ge=2)  # policy steps: shorter runs between gaps are dropped
     fit: Literal["center_crop", "stretch"] = "center_crop"  # how frames reach camera.width x height
+    bad_frames: Literal["skip", "stop"] = "skip"  # an undecodable frame: skip it (its tick ends the episode; counted) or stop
     frames_dir: str = "frames"  # folder import: sub-folder of <timestamp_ns>.png/.jpg frames
     commands_csv: str = "commands.csv"  # folder import: CSV with t (s) or t_ns, vx, vy, wz (m/s, rad/s)
     odometry_topic: str = "/odom"  # bag topic of nav_msgs/Odometry (absent: the /tf transforms below)
     odometry_frame: str = "odom"  # /tf fallback: transforms from this frame ...
     base_frame: str = "base_link"  # ... to this one are the robot's odometry poses
     odometry_csv: str | None = "odometry.csv"  # folder import: CSV with t (s) or t_ns, x, y (m), yaw (rad); optional
+
+    @field_validator("shards", mode="wrap")
+    @classmethod
+    def _by_name(cls, value, handler):
+        return shards_by_name(value, handler)
 
     @model_validator(mode="after")
     def _unique_names(self) -> "IngestConfig":
@@ -401,10 +430,16 @@ class Ros2Config(Section):
 
     image_topic: str = "/camera/image_raw"  # live camera topic the driver subscribes to
     image_type: Literal["raw", "compressed"] = "raw"  # sensor_msgs/Image or sensor_msgs/CompressedImage
-    command_topic: str = "/cmd_vel"  # geometry_msgs/Twist published at robot.smooth_hz
-    scan_topic: str = "/scan"  # sensor_msgs/LaserScan feeding the collision guard (never the policy)
+    command_topic: str = "/cmd_vel"  # velocity commands published at robot.smooth_hz
+    command_type: Literal["twist", "twist_stamped"] = "twist"  # geometry_msgs/Twist or TwistStamped (Jazzy's diff_drive)
+    command_frame_id: str = "base_link"  # TwistStamped header.frame_id
+    guard_type: Literal["laserscan", "pointcloud2", "none"] = "laserscan"  # the guard's sensor; none: unguarded (warns)
+    scan_topic: str = "/scan"  # the guard's LaserScan or PointCloud2 topic (never the policy's)
     scan_yaw_deg: float = Field(0.0, ge=-180, le=180)  # yaw of the scanner's zero angle from the robot's forward axis
     scan_x_offset: float = 0.0  # scanner position ahead of the body centre, metres
+    cloud_z_min: float = -0.1  # PointCloud2: points from this height in the sensor frame (below: the floor) ...
+    cloud_z_max: float = 0.5  # ... to this one (above: over the body) are obstacles, metres
+    cloud_range_min: float = Field(0.0, ge=0)  # PointCloud2: points closer to the sensor are the robot itself, metres
     sensor_timeout: float = Field(1.0, gt=0)  # seconds: an older frame, scan or odometry counts as missing; the driver stops
     odometry_topic: str | None = "/odom"  # nav_msgs/Odometry the driver reads (null: none; map-mode policies refuse to run)
     node_name: str = Field("minav", pattern=r"^[A-Za-z][A-Za-z0-9_]*$")  # rclpy node name

@@ -242,9 +242,12 @@ class Navigator:
             raise CheckpointError(f"{policy_dir}: a mode={self.runtime.mode!r} policy needs ground-truth poses, "
                                   "not camera frames; Navigator runs image- and map-mode policies")
         self.batch = BatchNavigator(self.runtime, 1, controller)
-        robot = self.runtime.meta["robot"]
+        robot, camera = self.runtime.meta["robot"], self.runtime.meta["camera"]
         self.control_hz = float(robot["control_hz"])
         self.action_ranges = {k: robot[k] for k in ("vx_max", "vy_max", "w_max")}
+        # the image size training saw and how frames reached it: every frame is prepared the same way
+        self.image_size = (int(camera["width"]), int(camera["height"]))
+        self.fit = self.runtime.meta["fit"]
         self._goal_image: np.ndarray | None = None
         self.reset()
 
@@ -262,10 +265,14 @@ class Navigator:
         self.batch.reset(np.zeros(1, np.int64), np.array([stream]))
 
     def _check(self, name: str, image: np.ndarray) -> np.ndarray:
+        """A uint8 RGB image, fitted to the artifact's camera size as import and the drivers fit frames
+        (`fit_frame`: centre-crop to the aspect ratio, then resize; or the artifact's stretch)."""
         image = np.asarray(image)
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
             raise ValueError(f"Navigator.act: {name} must be uint8 [H, W, 3], got {image.dtype} {list(image.shape)}")
-        return image
+        from minav_core.importers.images import fit_frame
+
+        return fit_frame(image, *self.image_size, self.fit)
 
     def act(self, frame: np.ndarray, goal_image: np.ndarray, odometry=None) -> tuple[np.ndarray, bool]:
         frame, goal_image = self._check("frame", frame), self._check("goal_image", goal_image)
