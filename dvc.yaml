@@ -327,7 +327,7 @@ stages:
           cache: false
 
   ship:
-    # the chosen checkpoint -> the artifact, with the run-time settings (arrival, localizer, waypoints):
+    # the chosen checkpoint -> the artifact, with the run-time settings (arrival, unblock, localizer, waypoints):
     # changing one re-ships (and re-evaluates) without retraining or re-running FQE
     cmd: stages/python -m stages.cli ship
     deps:
@@ -345,6 +345,7 @@ stages:
       - stages/ship.py
     params:
       - arrival
+      - unblock
       - map.top_k
       - map.gate
       - map.gain
@@ -372,6 +373,7 @@ stages:
       - minav_core/ship.py
       - minav_core/evaluate.py
       - minav_core/deploy.py
+      - minav_core/unblock.py
       - minav_core/localize.py
       - minav_core/thumbnails.py
       - minav_core/waypoints.py
@@ -425,6 +427,7 @@ stages:
       - data/goals
       - minav_core/evaluate.py
       - minav_core/deploy.py
+      - minav_core/unblock.py
       - minav_core/localize.py
       - minav_core/thumbnails.py
       - minav_core/waypoints.py

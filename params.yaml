@@ -182,9 +182,13 @@ fqe:
   seed: 0
 
 arrival:                # how the shipped policy decides it has arrived (written into the artifact)
-  rule: map             # map | similarity | map_and_similarity
+  rule: map_and_similarity  # map | similarity | map_and_similarity
   distance: 0.5         # metres between its map pose and the goal image's place
   heading_deg: 45.0     # heading difference, degrees
+
+unblock:                # a held robot slides along the obstacle (written into the artifact)
+  enabled: true         # when its odometry shows the commanded forward motion did not happen
+  progress: 0.3         # held: less than this share of the commanded forward step
 
 pursuit:                # the learning-free baseline: pure pursuit along the same waypoints
   speed: 1.0            # share of robot.vx_max

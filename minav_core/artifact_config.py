@@ -20,7 +20,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
-from minav_core.config import ArrivalConfig, CameraConfig, MapConfig, RobotConfig, Section
+from minav_core.config import ArrivalConfig, CameraConfig, MapConfig, RobotConfig, Section, UnblockConfig
 from minav_core.critic import CriticSpec
 from minav_core.policy import ActorSpec
 
@@ -121,6 +121,7 @@ class PolicyConfig(Section):
     state_norm: StateNorm | None = Field(description="the pose features' centre and scale, or null for image mode")
     localizer: required(MapConfig, LOCALIZER_KEYS) | None = None  # a shipped map-mode policy's (ship)
     arrival: required(ArrivalConfig) | None = None  # the shipped artifact's arrival rule (ship)
+    unblock: required(UnblockConfig) | None = None  # the shipped artifact's unblocking (ship; absent: off)
 
     @model_validator(mode="after")
     def _consistent(self) -> "PolicyConfig":

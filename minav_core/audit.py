@@ -24,7 +24,8 @@ def sr_episodes(params: Path, dirs: list[Path], task_sets: int, settings: dict, 
     from minav_core.evaluate import PolicySpec
 
     seed = load_params(params).evaluate.seed
-    runs = [PolicySpec(d.name, d, arrival=settings["arrival"], localizer=settings.get("localizer")) for d in dirs]
+    runs = [PolicySpec(d.name, d, arrival=settings["arrival"], localizer=settings.get("localizer"),
+                       unblock=settings.get("unblock")) for d in dirs]
     sets = [run_policies(params, runs, processes, seed=seed + TASK_SET_STRIDE * k) for k in range(task_sets)]
     return {d.name: pd.concat([s[d.name].episodes for s in sets], ignore_index=True) for d in dirs}
 

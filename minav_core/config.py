@@ -324,9 +324,17 @@ class MapConfig(Section):
 class ArrivalConfig(Section):
     """How a shipped policy decides it has arrived (arrival.py), from what it knows at run time."""
 
-    rule: Literal["map", "similarity", "map_and_similarity"] = "map"  # map: map pose near the goal's place; similarity: paper's
+    # map: the map pose near the goal's place; similarity: the paper's; map_and_similarity: both
+    rule: Literal["map", "similarity", "map_and_similarity"] = "map_and_similarity"
     distance: float = Field(0.5, gt=0)  # map rules: metres between the robot's map pose and the goal image's
     heading_deg: float = Field(45.0, gt=0, le=180)  # map rules: heading difference, degrees
+
+
+class UnblockConfig(Section):
+    """Getting a held robot moving again from its odometry (unblock.py), shipped in the artifact."""
+
+    enabled: bool = True  # slide (or turn) when the odometry shows the commanded forward motion did not happen
+    progress: float = Field(0.3, gt=0, lt=1)  # held: less than this share of the commanded forward step happened
 
 
 class PursuitConfig(Section):
@@ -461,6 +469,7 @@ class Params(Section):
     fqe: FQEConfig = FQEConfig()
     arrival: ArrivalConfig = ArrivalConfig()
     pursuit: PursuitConfig = PursuitConfig()
+    unblock: UnblockConfig = UnblockConfig()
     evaluate: EvalConfig = EvalConfig()
     ingest: IngestConfig = IngestConfig()  # optional: importing real-robot logs
     ros2: Ros2Config = Ros2Config()  # optional: live ROS 2 topics for collection and deployment

@@ -45,6 +45,7 @@ from minav_core.goals import apply_center
 from minav_core.localize import MapLocalizer
 from minav_core.policy import pose_features
 from minav_core.thumbnails import thumbnails
+from minav_core.unblock import Unblocker
 from minav_core.waypoints import Route, Waypoints
 
 
@@ -161,11 +162,13 @@ class BatchNavigator:
         self.goal_map = torch.full((n, 3), float("nan"), dtype=torch.float64)  # map mode: its place
         self.routes: list[Route | None] = [None] * n
         self.similarity = torch.full((n,), float("nan"))
+        self.unblock = Unblocker(runtime.meta.get("unblock"), runtime.meta["robot"], n)
 
     def reset(self, rows: np.ndarray, streams: np.ndarray | None = None) -> None:
         """New episodes for robots rows (their frame history and pose estimate start afresh)."""
         rows = np.asarray(rows)
         self.fresh[torch.from_numpy(rows)] = True
+        self.unblock.reset(rows)
         self.controller.start(rows, np.zeros(len(rows), np.int64) if streams is None else streams)
 
     def set_goals(self, rows: np.ndarray, goal_feat: torch.Tensor) -> None:
@@ -222,7 +225,7 @@ class BatchNavigator:
             waypoint = torch.stack([self.runtime.waypoints().waypoint(self.routes[row], self.localizer.estimate[row])
                                     for row in r.tolist()])
             goal = self.runtime.pose_features(waypoint)
-        commands = self.controller.command(np.asarray(rows), stack, goal, here, waypoint)
+        commands = self.unblock.adjust(rows, self.controller.command(np.asarray(rows), stack, goal, here, waypoint), odometry)
         arrived = self.arrival.arrived(self.similarity[r], self.runtime.success_threshold, here, self.goal_map[r])
         return commands, arrived.numpy()
 

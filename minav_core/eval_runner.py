@@ -82,7 +82,8 @@ def policy_specs(p, policy: Path, bc: Path | None) -> list:
     specs = [PolicySpec("policy", policy)]
     if p.evaluate.baselines:
         arrival = meta.get("arrival")  # the BC checkpoint is not shipped: it runs with the policy's settings
-        specs += [PolicySpec("bc", bc, arrival=arrival, localizer=meta.get("localizer")), PolicySpec("random", policy, "random")]
+        specs += [PolicySpec("bc", bc, arrival=arrival, localizer=meta.get("localizer"), unblock=meta.get("unblock")),
+                  PolicySpec("random", policy, "random")]
         if meta["mode"] == "map":
             specs.append(PolicySpec("pursuit", policy, "pursuit"))
     return specs

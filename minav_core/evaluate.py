@@ -139,18 +139,19 @@ class PolicySpec:
     """What to run: an artifact (None: the random baseline on `arrival_from`'s run time) with a
     controller (learned | random | pursuit), and the arrival rule config.json `arrival` of
     another artifact or of params (`arrival`: a dict) when its own has none or must not count;
-    likewise `localizer` (config.json "localizer", minav_core/ship.py) for an unshipped map-mode checkpoint."""
+    likewise `localizer` and `unblock` (config.json's, minav_core/ship.py) for an unshipped checkpoint."""
 
     name: str
     artifact: Path
     controller: str = "learned"
     arrival: dict | None = None
     localizer: dict | None = None
+    unblock: dict | None = None
 
     def key(self) -> tuple:
         """A hashable identity (the arrival rule and localizer settings are dicts)."""
         return (self.name, str(self.artifact), self.controller, tuple(sorted((self.arrival or {}).items())),
-                tuple(sorted((self.localizer or {}).items())))
+                tuple(sorted((self.localizer or {}).items())), tuple(sorted((self.unblock or {}).items())))
 
 
 class NavigatorPolicy:
@@ -414,7 +415,8 @@ class Evaluator:
                              settings=settings)
 
     def policy(self, spec: PolicySpec):
-        runtime = self.runtime(Path(spec.artifact), None if spec.localizer is None else {"localizer": spec.localizer})
+        settings = {k: v for k, v in (("localizer", spec.localizer), ("unblock", spec.unblock)) if v is not None}
+        runtime = self.runtime(Path(spec.artifact), settings or None)
         if runtime.mode == "state":
             return StatePolicy(runtime, self.params)
         arrival = None if spec.arrival is None else ArrivalRule.from_meta(spec.arrival, spec.name)

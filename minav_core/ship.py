@@ -25,11 +25,11 @@ CHOICE = Path("data/select/choice.json")  # fqe-select's output, ship's and fqe-
 
 def runtime_settings(params, mode: str) -> dict:
     """The config.json keys params give an artifact of `mode` at shipping: "arrival" (a policy
-    without a map can only use the similarity proxy) and, for a map-mode policy, "localizer"."""
-    arrival = params.arrival.model_dump()
+    without a map can only use the similarity proxy), "unblock" and, for a map-mode policy, "localizer"."""
+    arrival, unblock = params.arrival.model_dump(), params.unblock.model_dump()
     if mode != "map":
-        return {"arrival": arrival | {"rule": "similarity"}}
-    return {"arrival": arrival, "localizer": {k: getattr(params.map, k) for k in LOCALIZER_KEYS}}
+        return {"arrival": arrival | {"rule": "similarity"}, "unblock": unblock}
+    return {"arrival": arrival, "unblock": unblock, "localizer": {k: getattr(params.map, k) for k in LOCALIZER_KEYS}}
 
 
 def write_choice(steps: list[int], dirs: list[Path], scores: list[float], best: int, path: Path = CHOICE) -> Path:

@@ -148,12 +148,12 @@ def test_selection_and_training_depend_on_no_simulator_or_run_time_setting():
     from minav_core.ship import LOCALIZER_KEYS
 
     run_time_code = {"minav_core/evaluate.py", "minav_core/deploy.py", "minav_core/localize.py", "minav_core/waypoints.py",
-                     "minav_core/arrival.py", "minav_core/controllers.py", "minav_core/navmetrics.py"}
+                     "minav_core/arrival.py", "minav_core/controllers.py", "minav_core/navmetrics.py", "minav_core/unblock.py"}
     select = _dvc_stage("fqe-select")
     assert [d for d in select["deps"] if d.startswith("minav_core/sim") or d in run_time_code] == []
-    sections = {"world", "camera", "robot", "odometer", "evaluate", "arrival", "map", "pursuit"}
+    sections = {"world", "camera", "robot", "odometer", "evaluate", "arrival", "unblock", "map", "pursuit"}
     assert [p for p in select["params"] if p.split(".")[0] in sections or p in ("fqe", "fqe.measure_sr")] == []
     train_params = set(_dvc_stage("train")["params"])
     assert "map" not in train_params and not train_params & {f"map.{k}" for k in LOCALIZER_KEYS}
     ship_params = set(_dvc_stage("ship")["params"])
-    assert {"arrival"} | {f"map.{k}" for k in LOCALIZER_KEYS} == ship_params
+    assert {"arrival", "unblock"} | {f"map.{k}" for k in LOCALIZER_KEYS} == ship_params

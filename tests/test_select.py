@@ -95,7 +95,8 @@ def test_fqe_select_chooses_the_highest_scoring_checkpoint_and_ship_ships_it(cor
     shipped, source = corridor / "data/select/policy", corridor / f"data/train/checkpoints/{choice['selected']}"
     assert filecmp.cmpfiles(shipped, source, ["model.safetensors"], shallow=False)[0] == ["model.safetensors"]
     shipped_config = json.loads((shipped / "config.json").read_text())
-    assert shipped_config == json.loads((source / "config.json").read_text()) | {"arrival": shipped_config["arrival"]}
+    assert shipped_config == json.loads((source / "config.json").read_text()) | {"arrival": shipped_config["arrival"],
+                                                                                 "unblock": {"enabled": True, "progress": 0.3}}
     assert shipped_config["arrival"] == {**SIMILARITY, "rule": "similarity"}  # the corridor's policy has no map: the proxy
     raw = yaml.safe_load((corridor / "params.yaml").read_text())
     raw["arrival"] = {"rule": "map", "distance": 0.25, "heading_deg": 30.0}
@@ -127,7 +128,7 @@ def test_ship_refuses_a_choice_that_is_not_of_this_run(corridor, capsys, damage,
 
 def test_a_map_policy_ships_the_localizer_of_params_and_refuses_other_thumbnails(tmp_path):
     """A map-mode checkpoint (trained without run-time settings) gets params' localizer and
-    waypoints settings and map arrival rule; a thumbnail size other than its map's is refused."""
+    waypoints settings, arrival rule and unblocking; a thumbnail size other than its map's is refused."""
     from minav_core.config import Params
     from minav_core.ship import LOCALIZER_KEYS, runtime_settings
     from minav_core.thumbnails import thumbnails
@@ -140,7 +141,8 @@ def test_a_map_policy_ships_the_localizer_of_params_and_refuses_other_thumbnails
     params = Params.model_validate(tiny_params(map={"gate": 0.7, "lookahead": 1.5, "thumbnail_size": 4}))
     settings = runtime_settings(params, "map")
     config = json.loads((ship(ckpt, settings, tmp_path / "policy") / "config.json").read_text())
-    assert config["arrival"] == params.arrival.model_dump() and config["arrival"]["rule"] == "map"
+    assert config["arrival"] == params.arrival.model_dump() and config["arrival"]["rule"] == "map_and_similarity"
+    assert config["unblock"] == params.unblock.model_dump()
     assert set(config["localizer"]) == set(LOCALIZER_KEYS)
     assert (config["localizer"]["gate"], config["localizer"]["lookahead"], config["localizer"]["thumbnail_size"]) == (0.7, 1.5, 4)
     other = runtime_settings(Params.model_validate(tiny_params(map={"thumbnail_size": 8})), "map")
