@@ -25,6 +25,11 @@ class CheckpointSetError(ValueError):
     did not finish or changed since."""
 
 
+def mark_incomplete(root: Path) -> None:
+    """Remove the marker first: a run killed while it clears or rewrites the set leaves it unfinished."""
+    (root / MARKER).unlink(missing_ok=True)
+
+
 def mark_complete(root: Path, checkpoints: list[Path]) -> Path:
     """Record `checkpoints` (directories in `root`) as the finished run's set, atomically."""
     marker = root / MARKER

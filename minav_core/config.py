@@ -324,8 +324,7 @@ class MapConfig(Section):
 class ArrivalConfig(Section):
     """How a shipped policy decides it has arrived (arrival.py), from what it knows at run time."""
 
-    # map: the map pose near the goal's place; similarity: the paper's; map_and_similarity: both
-    rule: Literal["map", "similarity", "map_and_similarity"] = "map_and_similarity"
+    rule: Literal["map", "similarity", "map_and_similarity"] = "map_and_similarity"  # map pose near the goal's; paper's; both
     distance: float = Field(0.5, gt=0)  # map rules: metres between the robot's map pose and the goal image's
     heading_deg: float = Field(45.0, gt=0, le=180)  # map rules: heading difference, degrees
 

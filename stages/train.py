@@ -91,7 +91,7 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
     from tqdm import tqdm
 
     from minav_core.checkpoint import save_policy
-    from minav_core.checkpoint_set import mark_complete
+    from minav_core.checkpoint_set import mark_complete, mark_incomplete
     from minav_core.choice import CriticChoice
     from minav_core.dataset import load_offline_data
     from minav_core.device import resolve_device
@@ -116,6 +116,7 @@ def train_run(params: Path, bc: bool, progress: bool = True) -> None:
     trainer = TD3BC(cfg, sampler.obs_feat.shape[1], device)
     meta = policy_meta(p, data)
 
+    mark_incomplete(checkpoints)  # before clearing: a kill mid-way leaves an unfinished set, not a damaged finished one
     shutil.rmtree(checkpoints, ignore_errors=True)  # checkpoints of an earlier run are stale
     checkpoints.mkdir(parents=True)
     saved: list[Path] = []

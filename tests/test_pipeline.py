@@ -159,7 +159,8 @@ def test_kill_during_train_then_rerun_matches(repo):
             return False
 
     deadline = started + KILL_WAIT_S
-    while not written_by_this_run() and time.time() < deadline and proc.poll() is None:
+    marker = repo / "data/train/checkpoints/complete.json"  # train removes the last run's before clearing its set
+    while not (written_by_this_run() and not marker.exists()) and time.time() < deadline and proc.poll() is None:
         time.sleep(0.02)
     exited = proc.poll()
     _kill(proc)

@@ -23,7 +23,7 @@ import yaml
 from safetensors.torch import load_file, save_file
 
 from minav_core.checkpoint import CheckpointError, load_policy, save_policy
-from minav_core.checkpoint_set import MARKER, mark_complete
+from minav_core.checkpoint_set import MARKER, mark_complete, mark_incomplete
 from minav_core.config import EncodeConfig, Params
 from minav_core.deploy import Navigator, PolicyRuntime
 from minav_core.encoders import load_encoder
@@ -225,8 +225,9 @@ def test_an_unfinished_or_changed_checkpoint_set_is_refused(corridor, capsys, da
     from minav_core.checkpoint_set import resolve_policy
 
     root = corridor / "data/train/checkpoints"
-    if damage == "unmark":
-        (root / MARKER).unlink()
+    if damage == "unmark":  # as a train run does first, before it clears the set
+        mark_incomplete(root)
+        assert not (root / MARKER).exists()
     elif damage == "remove":
         import shutil
 
