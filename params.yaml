@@ -46,7 +46,7 @@ odometer:               # the simulated wheel odometry: what the map, localizer 
   seed: 0               # seeds the odometers (with each shard's or episode's own seed)
 
 collect:
-  shards:               # name: {seed, minutes}; one immutable Zarr store each (stage collect@<name>); adding one collects only it
+  shards:               # name: {seed, minutes}; one Zarr store each (stage collect@<name>)
     s0: {seed: 0, minutes: 30}
     s1: {seed: 1, minutes: 30}
     s2: {seed: 2, minutes: 30}
@@ -212,7 +212,7 @@ evaluate:
   heldout: true
 
 ingest:                 # real-robot logs imported as trajectory shards (see README "Real robot")
-  shards: {}            # name: {source}, e.g. lab0: {source: bags/lab0} (stage ingest@lab0): ROS 1/2 bags or frame folders
+  shards: {}            # name: {source}: ROS 1/2 bags or frame folders (stage ingest@<name>)
   image_topic: /camera/image_raw   # sensor_msgs/Image or CompressedImage
   command_topic: /cmd_vel          # geometry_msgs/Twist or TwistStamped
   match_tolerance: 0.1  # seconds between a policy tick and its frame (< half a period)

@@ -507,8 +507,8 @@ def _yaml_where(exc: yaml.YAMLError) -> str:
     return f"{where}: {problem}"
 
 
-def load_model(path: str | Path, model: type[BaseModel], what: str):
-    """Read a YAML file into a pydantic `model`; ParamsError with one line naming the key."""
+def read_mapping(path: str | Path, what: str) -> dict:
+    """A YAML file's top-level mapping; ParamsError with one line when it is missing, not YAML or no mapping."""
     path = Path(path)
     try:
         raw = yaml.safe_load(path.read_text())
@@ -517,7 +517,14 @@ def load_model(path: str | Path, model: type[BaseModel], what: str):
     except yaml.YAMLError as exc:
         raise ParamsError(f"{path}: not valid YAML{_yaml_where(exc)}") from None
     if not isinstance(raw, dict):
-        raise ParamsError(f"{path}: expected a mapping of sections at the top level")
+        raise ParamsError(f"{path}: expected a mapping of {what}, got {type(raw).__name__}")
+    return raw
+
+
+def load_model(path: str | Path, model: type[BaseModel], what: str):
+    """Read a YAML file into a pydantic `model`; ParamsError with one line naming the key."""
+    path = Path(path)
+    raw = read_mapping(path, what)
     try:
         return model.model_validate(raw)
     except ValidationError as err:

@@ -9,9 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
-from minav_core.config import ParamsError, Params, _format_error, _yaml_where
+from minav_core.config import ParamsError, Params, _format_error, read_mapping
 
 REPLACED = {"shards"}  # keys whose mapping is the list of shards: replaced, never merged
 
@@ -40,14 +38,7 @@ def apply_profile(profile: str | Path, params: str | Path = "params.yaml") -> Pa
     from ruamel.yaml import YAML
 
     profile, params = Path(profile), Path(params)
-    try:
-        overlay = yaml.safe_load(profile.read_text())
-    except FileNotFoundError:
-        raise ParamsError(f"{profile}: not found (expected a YAML file of params.yaml keys)") from None
-    except yaml.YAMLError as exc:
-        raise ParamsError(f"{profile}: not valid YAML{_yaml_where(exc)}") from None
-    if not isinstance(overlay, dict):
-        raise ParamsError(f"{profile}: expected a mapping of params.yaml sections, got {type(overlay).__name__}")
+    overlay = read_mapping(profile, "params.yaml sections")
     rt = YAML()
     rt.preserve_quotes = True
     rt.width = 4096  # keep params.yaml's long comment lines as they are
