@@ -19,14 +19,15 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
 import sys
 from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "scripts"))
 from buildings import BUILDINGS, EXP_NAME, RUNGS, TRAINING_SEEDS, area_m2  # noqa: E402
+from exp_table import load_exp_show  # noqa: E402
 from machine import replace_block  # noqa: E402
 
 from minav_core.config import WorldConfig  # noqa: E402
@@ -169,16 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--results", type=Path, default=RESULTS, help="where --docs writes the records")
     ap.add_argument("--doc", type=Path, default=DOC, help="the markdown file whose block --docs rewrites")
     args = ap.parse_args(argv)
-    if args.json:
-        text = args.json.read_text()
-    else:
-        text = subprocess.run(["dvc", "exp", "show", "--json"], check=True, capture_output=True, text=True, cwd=ROOT).stdout
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise SystemExit(f"{args.json or 'dvc exp show --json'}: not JSON ({exc})") from None
-    if not isinstance(data, list):
-        raise SystemExit(f"{args.json or 'dvc exp show --json'}: expected a list of commits, got {type(data).__name__}")
+    data = load_exp_show(args.json)
     try:
         recs, missing = records(data)
     except TableError as exc:

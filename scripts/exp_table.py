@@ -227,7 +227,8 @@ def load_exp_show(path: Path | None, num: int = 1) -> list[dict]:
     if path:
         text = path.read_text()
     else:
-        text = subprocess.run(["dvc", "exp", "show", "--json", "-n", str(num)], check=True, capture_output=True, text=True).stdout
+        text = subprocess.run(["dvc", "exp", "show", "--json", "-n", str(num)], check=True, capture_output=True, text=True,
+                              cwd=Path(__file__).resolve().parents[1]).stdout
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
