@@ -43,6 +43,54 @@ def die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
+SHELLS = {"sh", "dash", "bash", "zsh", "ksh", "mksh", "fish"}
+
+
+def die_with_dvc() -> None:
+    """die_with_parent for a stage, whose parent may be the shell that `dvc` runs its command in
+    (dash does not exec a `-c` command, and outlives a killed `dvc`): the stage also watches the
+    first ancestor that is no shell and kills itself when that process ends."""
+    parent = os.getppid()
+    die_with_parent(parent)
+    ancestor = parent
+    while _command_name(ancestor) in SHELLS and _parent_of(ancestor) > 1:
+        ancestor = _parent_of(ancestor)
+    if ancestor != parent and hasattr(os, "pidfd_open"):
+        _kill_self_when_ends(ancestor)
+
+
+def _kill_self_when_ends(pid: int) -> None:
+    import select
+    import signal
+    import threading
+
+    try:
+        fd = os.pidfd_open(pid)
+    except ProcessLookupError:  # it ended already
+        os.kill(os.getpid(), signal.SIGKILL)
+        return
+
+    def watch() -> None:
+        select.select([fd], [], [])  # a pidfd turns readable when its process ends
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    threading.Thread(target=watch, name=f"die-with-{pid}", daemon=True).start()
+
+
+def _command_name(pid: int) -> str:
+    try:
+        return open(f"/proc/{pid}/comm").read().strip()
+    except OSError:
+        return ""
+
+
+def _parent_of(pid: int) -> int:
+    try:
+        return int(open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return 0
+
+
 @contextmanager
 def worker_pool(processes: int) -> Iterator[ProcessPoolExecutor]:
     """Spawned worker processes (fresh interpreters: no forked torch threads) that die with the

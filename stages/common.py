@@ -15,7 +15,7 @@ from typing import Callable
 
 from minav_core.config import Params, ParamsError, load_params
 from minav_core.workers import (  # the worker helpers, re-exported to the stages (`x as x`)
-    die_with_parent, limit_threads as limit_threads, usable_cores as usable_cores, worker_pool as worker_pool)
+    die_with_dvc, limit_threads as limit_threads, usable_cores as usable_cores, worker_pool as worker_pool)
 
 # Errors that mean "bad input" (or an unusable path): reported as one line and exit code 1, no traceback.
 USER_ERRORS: tuple[type[BaseException], ...] = (ParamsError, OSError, ValueError)
@@ -35,7 +35,7 @@ def stage(fn: Callable) -> Callable:
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
         if os.environ.get("DVC_STAGE"):  # set by DVC for every stage command it runs
-            die_with_parent(os.getppid())
+            die_with_dvc()
         try:
             return fn(*args, **kwargs)
         except USER_ERRORS as exc:

@@ -126,8 +126,9 @@ def test_killing_dvc_repro_kills_its_stage_and_the_rerun_cleans_up(repo):
     write_params(repo, params)
     tmp, out = repo / "data/traj/s2.zarr.tmp", repo / "data/traj/s2.zarr"
     try:
-        proc = subprocess.Popen(["dvc", "repro", "collect@s2"], cwd=repo, env=env(), stdout=subprocess.DEVNULL,
-                                stderr=subprocess.DEVNULL, start_new_session=True)
+        # dvc runs a stage in $SHELL -c; dash leaves the stage its child instead of exec'ing it
+        proc = subprocess.Popen(["dvc", "repro", "collect@s2"], cwd=repo, env=env(SHELL="/bin/sh"),
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
         deadline = time.time() + 300
         # zarr's mode "w" clears the fresh <name>.tmp before its first write: wait for that write
         while not (tmp / "zarr.json").exists() and time.time() < deadline and proc.poll() is None:
