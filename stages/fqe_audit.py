@@ -18,8 +18,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from minav_core.audit import SR_COLUMNS, audit, sr_episodes
-from minav_core.checkpoint import read_config
-from minav_core.ship import read_choice, runtime_settings
 from stages.common import params_of, require_writable, stage, usable_cores, write_metrics
 
 METRICS = Path("metrics/fqe_audit.json")
@@ -30,6 +28,9 @@ SR_PLOT = Path("plots/fqe_vs_sr.png")
 @stage
 def main(params: Path = Path("params.yaml")) -> None:
     import pandas as pd
+
+    from minav_core.checkpoint import read_config
+    from minav_core.ship import read_choice, runtime_settings
 
     p = params_of(params)
     require_writable(METRICS, TABLE, SR_PLOT)

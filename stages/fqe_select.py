@@ -17,7 +17,6 @@ from pathlib import Path
 
 from minav_core.checkpoint_set import checkpoint_dirs
 from minav_core.eval_runner import score_all
-from minav_core.ship import CHOICE, write_choice
 from stages.common import params_of, require_writable, stage, usable_cores, write_metrics
 
 METRICS = Path("metrics/fqe.json")
@@ -43,6 +42,8 @@ def select_best(steps: list[int], scores: list[float]) -> int:
 def main(params: Path = Path("params.yaml")) -> None:
     import pandas as pd
     from rich.progress import Progress
+
+    from minav_core.ship import CHOICE, write_choice
 
     params_of(params)  # validated before any fit
     require_writable(CHOICE, METRICS, TABLE, SCORE_PLOT)

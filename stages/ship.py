@@ -11,14 +11,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from minav_core.checkpoint import read_config
 from minav_core.checkpoint_set import SELECTED
-from minav_core.ship import read_choice, runtime_settings, ship
 from stages.common import params_of, require_writable, stage
 
 
 @stage
 def main(params: Path = Path("params.yaml")) -> None:
+    from minav_core.checkpoint import read_config
+    from minav_core.ship import read_choice, runtime_settings, ship
+
     p = params_of(params)
     require_writable(SELECTED)
     checkpoint, choice = read_choice()

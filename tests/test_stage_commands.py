@@ -37,3 +37,12 @@ def test_every_stage_command_imports_the_copy_it_runs_in(tmp_path):
         cmd = re.sub(r"\$\{[^}]+\}", "x", cmd)  # foreach templates: any value will do
         out = subprocess.run(cmd, shell=True, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
         assert out.stdout.startswith("the copy"), f"{name}: `{cmd}` did not run the copy's code:\n{out.stdout}{out.stderr}"
+
+
+def test_the_command_loads_no_heavy_package_before_a_stage_needs_it():
+    """Every stage command imports stages.cli, which imports every stage module: torch, mujoco and
+    transformers stay inside the functions that use them, so a stage that needs none of them
+    (check-params) does not pay their start-up."""
+    probe = "import sys, stages.cli; print(sorted({'torch', 'mujoco', 'transformers'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", probe], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
