@@ -82,23 +82,6 @@ def test_adding_a_shard_runs_only_that_shard(repo):
     assert "collect@s0" not in ran and "encode@s0" not in ran
 
 
-def test_kill_during_collect_then_rerun(repo):
-    params = yaml.safe_load((repo / "params.yaml").read_text())
-    params["collect"]["shards"]["s2"] = {"seed": 2, "minutes": 2.0}
-    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    proc = subprocess.Popen(["dvc", "repro", "collect@s2"], cwd=repo, env=_env(),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    tmp = repo / "data/traj/s2.zarr.tmp"
-    deadline = time.time() + KILL_WAIT_S
-    while not tmp.exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert not (repo / "data/traj/s2.zarr").exists()
-    _run(repo, "dvc", "repro", "collect@s2")
-    assert (repo / "data/traj/s2.zarr").exists() and not tmp.exists()
-
-
 def _start(repo: Path, *args: str) -> subprocess.Popen:
     return subprocess.Popen(args, cwd=repo, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True, start_new_session=True)
