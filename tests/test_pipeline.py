@@ -1,8 +1,7 @@
 """The DVC pipeline end to end on a tiny params set, in a temporary git repository.
 
 Covers: a full `dvc repro`, a no-op rerun, adding a shard reruns only that shard's collect
-and encode, a kill -9 in the middle of collect leaves no partial shard and the rerun
-succeeds, changing a train parameter reruns train onward and nothing upstream, and a kill -9
+and encode (a kill in the middle of collect: test_params_gate.py), changing a train parameter reruns train onward and nothing upstream, and a kill -9
 during encode or train is followed by a rerun whose outputs equal those of an uninterrupted run.
 """
 
