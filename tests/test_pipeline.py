@@ -1,8 +1,9 @@
 """The DVC pipeline end to end on a tiny params set, in a temporary git repository.
 
 Covers: a full `dvc repro`, a no-op rerun, adding a shard reruns only that shard's collect
-and encode (a kill in the middle of collect: test_params_gate.py), changing a train parameter reruns train onward and nothing upstream, and a kill -9
-during encode or train is followed by a rerun whose outputs equal those of an uninterrupted run.
+and encode (a kill in the middle of collect: test_params_gate.py), changing a train parameter
+reruns train onward and nothing upstream, and a kill -9 during encode or train is followed by a
+rerun whose outputs equal those of an uninterrupted run.
 """
 
 from __future__ import annotations
@@ -119,11 +120,9 @@ def test_kill_during_encode_then_rerun_matches(repo):
 
 
 def test_kill_during_train_then_rerun_matches(repo):
+    _run(repo, "dvc", "repro")  # whatever earlier tests left first, so the next run changes train params only
     params = yaml.safe_load((repo / "params.yaml").read_text())
-    params["train"].update(steps=600, save_every=20)  # long enough to be killed mid-run
-    (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
-    _run(repo, "dvc", "repro")  # earlier tests' shards first, so the next run changes train params only
-    params["train"].update(seed=1)
+    params["train"].update(steps=600, save_every=20, seed=1)  # long enough to be killed mid-run
     (repo / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
     ran = _ran_stages(_run(repo, "dvc", "repro"))
     assert {"train", "fqe-select", "ship", "evaluate"} <= ran
