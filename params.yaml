@@ -243,3 +243,4 @@ ros2:                   # live ROS 2 topics for collect-robot and navigate --rob
   sensor_timeout: 1.0   # seconds: older frames or scans stop the robot
   odometry_topic: /odom # nav_msgs/Odometry (null: none; map-mode policies need it)
   node_name: minav
+  python: null          # the ROS 2 Python (Humble 3.10, Jazzy 3.12): rclpy in a bridge process; null: in-process

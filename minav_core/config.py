@@ -450,6 +450,7 @@ class Ros2Config(Section):
     sensor_timeout: float = Field(1.0, gt=0)  # seconds: an older frame, scan or odometry counts as missing; the driver stops
     odometry_topic: str | None = "/odom"  # nav_msgs/Odometry the driver reads (null: none; map-mode policies refuse to run)
     node_name: str = Field("minav", pattern=r"^[A-Za-z][A-Za-z0-9_]*$")  # rclpy node name
+    python: str | None = None  # the ROS 2 Python (e.g. /usr/bin/python3): rclpy runs in a bridge under it; null: in-process
 
 
 class Params(Section):

@@ -1,6 +1,6 @@
 """`minav navigate --robot ros2` and the ROS 2 wiring on a stand-in rclpy (tests/_fake_rclpy.py):
-the odometry subscription, and the check before the first command of what the artifact needs
-against what the robot gives (a map-mode policy: odometry)."""
+the odometry subscription, the check before the first command of what the artifact needs
+against what the robot gives (a map-mode policy: odometry), and the whole run through the bridge process (ros2.python)."""
 
 import json
 import shutil
@@ -38,8 +38,8 @@ def image_policy(tmp_path_factory):
     return _deployable(_untrained_artifact(root / "made"), root / "policy")
 
 
-def _latched(odometry: bool = True) -> dict:
-    frame = np.random.default_rng(0).integers(0, 256, (32, 32, 3), dtype=np.uint8)
+def _latched(odometry: bool = True, size=(32, 32)) -> dict:
+    frame = np.random.default_rng(0).integers(0, 256, (*size, 3), dtype=np.uint8)
     topics = {"/camera/image_raw": _image_msg(frame), "/scan": _scan(_ring())}
     return topics | ({"/odom": odometry_msg((0.0, 0.0, 0.0))} if odometry else {})
 
@@ -177,3 +177,16 @@ def test_navigator_fits_a_frame_of_another_size_as_import_and_the_driver_do(imag
         commands.append(navigator.act(frame, goal)[0])
     np.testing.assert_array_equal(commands[0], commands[1])
     assert not np.array_equal(commands[0], commands[2])
+
+
+def test_a_map_policy_navigates_through_the_bridge(map_policy, tmp_path, monkeypatch, capsys):
+    """`ros2.python` set: rclpy runs in the bridge process under that Python; the same run as in-process."""
+    from tests.test_ros2_bridge import PYTHONS, FakeRos, _topics
+
+    ros = FakeRos(tmp_path, _topics())
+    ros.env(monkeypatch)
+    _run(tmp_path, monkeypatch, map_policy, f"ros2:\n  sensor_timeout: 30\n  python: {PYTHONS[-1]}\n")
+    assert len((tmp_path / "nav.jsonl").read_text().splitlines()) == 3
+    published = ros.records("published")
+    assert any(p[1] != 0 for p in published) and published[-1][1:] == [0.0, 0.0, 0.0]
+    assert ros.records("events") == [["shutdown"]] and "no arrival declared in 2 steps" in capsys.readouterr().out

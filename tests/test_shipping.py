@@ -142,7 +142,8 @@ def test_navigate_on_ros2_reads_no_params_and_needs_only_the_robot_side_install(
     out = robot_side([*args, "--robot-config", "robot.yaml"], cwd=robot)
     assert out.returncode == 1 and not (robot / "params.yaml").exists()
     assert out.stderr.strip().splitlines()[-1] == \
-        "error: --robot ros2 needs a sourced ROS 2 installation with rclpy (No module named 'rclpy')", out.stderr
+        "error: --robot ros2 needs a sourced ROS 2 installation with rclpy (No module named 'rclpy'); for a ROS 2 " \
+        "built for another Python, set ros2.python to it (e.g. /usr/bin/python3)", out.stderr
     (robot / "robot.yaml").write_text("ros2:\n  image_topc: /x\n")
     out = robot_side([*args, "--robot-config", "robot.yaml"], cwd=robot)
     assert out.returncode == 1

@@ -18,6 +18,7 @@ fit (its config.json, as it was trained), and the robot file's ROS 2 topics and 
       sensor_timeout: 1.0          # seconds: an older frame, scan or odometry stops the robot
       odometry_topic: /odom        # nav_msgs/Odometry (null: none; a map-mode policy then refuses to start)
       node_name: minav
+      python: /usr/bin/python3     # ROS 2's Python (Humble 3.10, Jazzy 3.12): rclpy runs in a bridge (null: in-process)
     guard:                         # default: the artifact's (the robot it was trained for)
       guard_distance: 0.3          # stop translation this close to an obstacle in its direction, metres
       guard_fov_deg: 60.0          # width of the fan around the direction of motion the guard reads, degrees
