@@ -1,6 +1,7 @@
 """`minav navigate --robot ros2` and the ROS 2 wiring on a stand-in rclpy (tests/_fake_rclpy.py):
 the odometry subscription, the check before the first command of what the artifact needs
-against what the robot gives (a map-mode policy: odometry), and the whole run through the bridge process (ros2.python)."""
+against what the robot gives (a map-mode policy: odometry; frames no smaller than its input),
+and the whole run through the bridge process (ros2.python)."""
 
 import json
 import shutil
@@ -177,6 +178,29 @@ def test_navigator_fits_a_frame_of_another_size_as_import_and_the_driver_do(imag
         commands.append(navigator.act(frame, goal)[0])
     np.testing.assert_array_equal(commands[0], commands[1])
     assert not np.array_equal(commands[0], commands[2])
+
+
+@pytest.mark.parametrize("size, kept", [((24, 24), ""), ((20, 96), ", centre-cropped to 20x20,")])
+def test_frames_the_input_would_be_enlarged_from_stop_it_before_any_command(image_policy, tmp_path, monkeypatch, capsys,
+                                                                            size, kept):
+    bus = _fake_rclpy.install(monkeypatch, _latched(odometry=False, size=size))
+    with pytest.raises(SystemExit):
+        _run(tmp_path, monkeypatch, image_policy, "ros2:\n  sensor_timeout: 30\n")
+    assert capsys.readouterr().err == (
+        f"error: {image_policy}: ros2 (/camera/image_raw, /scan -> /cmd_vel) gives {size[1]}x{size[0]} frames{kept} "
+        "smaller than the 32x32 input (config.json camera, fit center_crop): enlarged, they would be unlike any frame "
+        "the policy was trained on\n")
+    assert all(p[1:] == (0.0, 0.0, 0.0) for p in bus.published) and not (tmp_path / "nav.jsonl").exists()
+
+
+def test_larger_frames_of_another_aspect_ratio_are_centre_cropped_and_run(image_policy, tmp_path, monkeypatch):
+    from minav_core.importers.images import fit_upscales
+
+    assert fit_upscales(40, 24, 32, 32, "stretch") == "24x40 frames smaller than the 32x32 input"
+    assert fit_upscales(48, 96, 32, 32, "stretch") is None
+    bus = _fake_rclpy.install(monkeypatch, _latched(odometry=False, size=(48, 96)))
+    _run(tmp_path, monkeypatch, image_policy, "ros2:\n  sensor_timeout: 30\n", max_steps=1)
+    assert len((tmp_path / "nav.jsonl").read_text().splitlines()) == 2 and any(p[1] != 0 for p in bus.published)
 
 
 def test_a_map_policy_navigates_through_the_bridge(map_policy, tmp_path, monkeypatch, capsys):

@@ -8,8 +8,8 @@ robot (`DriverRobot` on wall time; the simulator in simulated time). Each step i
 as one JSON record: step, time, command, similarity, reached, latency (encode + policy:
 wall-clock, and the process CPU time, which stays meaningful on a shared machine), and the
 executed command, guard hits and pose where the robot reports them. `check_robot` runs before
-the first command: the robot must give what the artifact needs (its control rate; odometry for
-a map-mode policy).
+the first command: the robot must give what the artifact needs (its control rate; frames that
+`fit_frame` reaches the policy's input from without enlarging them; odometry for a map-mode policy).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from typing import Callable
 import numpy as np
 
 from minav_core.drivers.base import DriverError
+from minav_core.importers.images import fit_upscales
 
 
 @dataclass
@@ -38,11 +39,17 @@ class NavigationResult:
 
 def check_robot(navigator, robot, control_hz: float, rate_key: str) -> None:
     """One line (DriverError) where the robot differs from what the artifact needs: the control rate
-    it was trained at (`rate_key` names where the robot's `control_hz` comes from) and, for a
+    it was trained at (`rate_key` names where the robot's `control_hz` comes from), camera frames
+    no smaller than its input where `fit_frame` takes it from them (`robot.frame_size()`: a live
+    robot waits for a frame; an enlarged frame is blurred as no training frame was) and, for a
     map-mode policy, odometry (`robot.odometry_missing()`: a live robot waits its sensor timeout)."""
     policy = navigator.runtime.policy_dir
     if abs(navigator.control_hz - control_hz) > 1e-9:
         raise DriverError(f"{policy}: trained at {navigator.control_hz:g} Hz, {rate_key} is {control_hz:g}")
+    small = fit_upscales(*robot.frame_size(), *navigator.image_size, navigator.fit)
+    if small:
+        raise DriverError(f"{policy}: {getattr(robot, 'description', 'the robot')} gives {small} (config.json camera, "
+                          f"fit {navigator.fit}): enlarged, they would be unlike any frame the policy was trained on")
     missing = robot.odometry_missing() if navigator.runtime.mode == "map" else None
     if missing:
         raise DriverError(f"{policy}: a map-mode policy localizes by the robot's odometry, and {missing}")

@@ -122,6 +122,10 @@ class DriverRobot:
             return None
         return relative_motion(*self._observed_poses)
 
+    def frame_size(self) -> tuple[int, int]:
+        """(height, width) of the camera's own frames, before `fit_frame` (waits for one)."""
+        return self._wait_for(self.camera.latest_frame, "camera frame").shape[:2]
+
     def odometry_missing(self) -> str | None:
         """Why the robot gives no odometry (no odometer, or no reading within the sensor timeout), else None."""
         if self.odometer is None:

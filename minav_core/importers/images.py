@@ -57,15 +57,32 @@ def image_message_to_rgb(msg) -> np.ndarray:
     raise UnreadableImageError(f"{type(msg).__name__} is neither sensor_msgs/Image nor sensor_msgs/CompressedImage")
 
 
+def fit_box(h: int, w: int, width: int, height: int, fit: FitMode = "center_crop") -> tuple[int, int, int, int]:
+    """The part (left, top, crop width, crop height) of an h x w frame that `fit_frame` resizes to
+    width x height: center_crop keeps the largest centred box of the target aspect ratio, stretch all."""
+    if fit != "center_crop":
+        return 0, 0, w, h
+    crop_w, crop_h = min(w, round(h * width / height)), min(h, round(w * height / width))
+    return (w - crop_w) // 2, (h - crop_h) // 2, crop_w, crop_h
+
+
+def fit_upscales(h: int, w: int, width: int, height: int, fit: FitMode = "center_crop") -> str | None:
+    """Why `fit_frame` would enlarge an h x w frame to width x height (its kept part is smaller:
+    the frame, or an aspect ratio whose centre crop is), else None."""
+    _, _, crop_w, crop_h = fit_box(h, w, width, height, fit)
+    if crop_w >= width and crop_h >= height:
+        return None
+    kept = f", centre-cropped to {crop_w}x{crop_h}," if (crop_w, crop_h) != (w, h) else ""
+    return f"{w}x{h} frames{kept} smaller than the {width}x{height} input"
+
+
 def fit_frame(rgb: np.ndarray, width: int, height: int, fit: FitMode = "center_crop") -> np.ndarray:
     """Resize an RGB frame to width x height; center_crop first crops to the target aspect ratio."""
     h, w = rgb.shape[:2]
     if (h, w) == (height, width):
         return np.ascontiguousarray(rgb, dtype=np.uint8)
     img = Image.fromarray(np.ascontiguousarray(rgb, dtype=np.uint8))
-    if fit == "center_crop":
-        # largest centred box with the target aspect ratio
-        crop_w, crop_h = min(w, round(h * width / height)), min(h, round(w * height / width))
-        left, top = (w - crop_w) // 2, (h - crop_h) // 2
+    left, top, crop_w, crop_h = fit_box(h, w, width, height, fit)
+    if (crop_w, crop_h) != (w, h):
         img = img.crop((left, top, left + crop_w, top + crop_h))
     return np.asarray(img.resize((width, height), Image.Resampling.BILINEAR))

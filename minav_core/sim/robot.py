@@ -234,6 +234,11 @@ class SimRobot:
         """The wheel odometer's reading of the last step (None without an odometer)."""
         return None if self.batch.odometer is None else self.batch.odometry[0].copy()
 
+    def frame_size(self) -> tuple[int, int]:
+        """(height, width) of its rendered frames: the camera of params.yaml."""
+        cam = self.batch.camera_cfg
+        return cam.height, cam.width
+
     def odometry_missing(self) -> str | None:
         """Why the robot gives no odometry, else None (the check `minav navigate` runs first)."""
         return None if self.batch.odometer is not None else "the simulated robot has no wheel odometer"
