@@ -208,3 +208,30 @@ def _state(pid: int) -> str:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
     except OSError:
         return "Z"
+
+
+def test_collect_robot_records_a_shard_through_the_bridge(tmp_path, monkeypatch):
+    import yaml
+
+    from minav_core import store
+    from stages.collect_robot import main
+    from stages.navigate import RobotKind
+    from tests.pipeline_params import tiny_params
+
+    ros = FakeRos(tmp_path, _topics())
+    ros.env(monkeypatch)
+    raw = tiny_params()
+    raw["collect"].update(episode_steps=8)
+    raw["ros2"].update(python=PYTHONS[0], sensor_timeout=30)
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(raw))
+    monkeypatch.chdir(tmp_path)
+    main("lab", robot=RobotKind.ros2, seed=0, minutes=8 / 120)  # 8 steps at 2 Hz: 4 s of driving
+    shard = store.open_trajectory_shard(tmp_path / "data/traj/lab.zarr")
+    from minav_core.importers.images import fit_frame
+
+    np.testing.assert_array_equal(store.read_frames(shard, 0, 8), np.stack([fit_frame(FRAME, 32, 32)] * 8))
+    np.testing.assert_allclose(shard.odometry, np.zeros((8, 3)), atol=1e-6)  # the latched pose never moves
+    assert shard.attrs["robot"]["kind"] == "ros2 (/camera/image_raw, /scan, /odom -> /cmd_vel)"
+    published = ros.records("published")
+    assert len(published) == 81 and published[-1][1:] == [0.0, 0.0, 0.0]  # 8 steps of 10 ticks, the stop on close
+    assert ros.records("events") == [["shutdown"]]
