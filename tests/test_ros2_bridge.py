@@ -235,3 +235,38 @@ def test_collect_robot_records_a_shard_through_the_bridge(tmp_path, monkeypatch)
     published = ros.records("published")
     assert len(published) == 81 and published[-1][1:] == [0.0, 0.0, 0.0]  # 8 steps of 10 ticks, the stop on close
     assert ros.records("events") == [["shutdown"]]
+
+
+def test_a_reply_left_unread_by_a_ctrl_c_does_not_answer_the_next_request(tmp_path, monkeypatch):
+    ros = FakeRos(tmp_path, _topics())
+    ros.env(monkeypatch)
+    _, connection = _connect(PYTHONS[0], sensor_timeout=30)
+    rclpy_side.write_frame(connection.proc.stdin.write, {"op": "latest", "role": "image", "id": 0})  # never read
+    assert connection.request({"op": "command", "vx": 0.0, "vy": 0.0, "wz": 0.0})[0]["op"] == "ok"
+    assert connection.request({"op": "latest", "role": "odometry"})[0]["type"] == "Odometry"
+    connection.close()
+
+
+def test_every_message_kind_reads_the_same_through_the_wire():
+    """What minav's message handling makes of a message is the same after pack -> unpack."""
+    pytest.importorskip("rosbags")
+    from minav_core.drivers.ranges import laserscan_points, pointcloud2_points
+    from minav_core.importers.images import image_message_to_rgb
+    from minav_core.importers.odometry import odometry_message_pose
+    from tests._odometry_msgs import odometry_msg
+    from tests.test_drivers import _cloud, _compressed_msg, _image_msg, _ring as ring, _scan
+
+    def wire(kind, msg):  # as the bridge sends it: the fields through JSON, the payload as bytes
+        fields, payload = rclpy_side.pack_message(kind, msg)
+        return rclpy_side.unpack_message(kind, json.loads(json.dumps(fields)), payload)
+
+    for kind, msg in (("Image", _image_msg(FRAME)), ("CompressedImage", _compressed_msg(FRAME))):
+        np.testing.assert_array_equal(image_message_to_rgb(wire(kind, msg)), FRAME)
+    for kind, msg, points in (("LaserScan", _scan(ring({30: 0.8})), laserscan_points),
+                              ("PointCloud2", _cloud([[0.7, 0.1, 0.0], [1.0, -2.0, 0.2]]), pointcloud2_points)):
+        direct, through = points(msg), points(wire(kind, msg))
+        np.testing.assert_allclose(through.bearing, direct.bearing, rtol=1e-6)
+        np.testing.assert_allclose(through.distance, direct.distance, rtol=1e-6)
+        assert through.seen == pytest.approx(direct.seen) if direct.seen else through.seen is None
+    msg = odometry_msg((1.5, -0.25, 3.0))
+    assert odometry_message_pose(wire("Odometry", msg)) == pytest.approx(odometry_message_pose(msg))

@@ -58,6 +58,7 @@ class BridgeConnection:
         except OSError as exc:
             raise DriverError(f"ros2.python {cfg.python}: cannot run it ({exc.strerror})") from None
         self._last_err: collections.deque[str] = collections.deque(maxlen=1)
+        self._sent = 0  # requests sent: each one's id
         self._relay = threading.Thread(target=self._relay_stderr, name="minav-bridge-stderr", daemon=True)
         self._relay.start()
         try:
@@ -80,8 +81,12 @@ class BridgeConnection:
             if text:
                 self._last_err.append(text)
 
-    def _receive(self):
+    def _receive(self, request_id=None):
+        """The next reply to request `request_id` (replies to earlier ones, whose wait a Ctrl-C cut
+        short, are dropped; the open's replies carry no id)."""
         frame = wire.read_frame(self.proc.stdout.read)
+        while frame is not None and frame[0].get("id") not in (request_id, None):
+            frame = wire.read_frame(self.proc.stdout.read)
         if frame is None:
             code = self.proc.wait(timeout=10)
             how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
@@ -94,11 +99,12 @@ class BridgeConnection:
 
     def request(self, header: dict):
         """Send one request -> the bridge's (header, payload); DriverError on its error or exit."""
+        self._sent += 1
         try:
-            wire.write_frame(self.proc.stdin.write, header)
+            wire.write_frame(self.proc.stdin.write, {**header, "id": self._sent})
         except (BrokenPipeError, ValueError):
             pass  # it has exited: _receive says how
-        return self._receive()
+        return self._receive(self._sent)
 
     def command(self, vx: float, vy: float, wz: float) -> None:
         self.request({"op": "command", "vx": vx, "vy": vy, "wz": wz})

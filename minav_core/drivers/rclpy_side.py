@@ -10,13 +10,15 @@ Wire format, both directions: a frame is struct '>II' (header length, payload le
 header, the payload bytes. The bridge opens with {op: hello, version}; minav sends {op: open,
 version, ros2: Ros2Config fields, hold_s}; then requests {op: latest, role: image|guard|odometry,
 since: seq} (-> message with its fields, payload and age in seconds, or same/none), {op: command,
-vx, vy, wz}, {op: close}. Any failure is {op: error, error: one line}. The bridge stops the robot
+vx, vy, wz}, {op: close}; each reply echoes its request's id. Any failure is {op: error, error:
+one line}. The bridge stops the robot
 when stdin closes (minav died), on close, and when a non-zero command is older than hold_s.
 Python 3.8 syntax: this file runs in the robot's system Python.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import select
@@ -181,7 +183,7 @@ class _Latest:
 
 def serve(fd_in: int, write) -> int:
     """Answer minav's requests on fd_in until close or end of input; the robot stands still after."""
-    read = lambda n: os.read(fd_in, n)  # noqa: E731
+    read = functools.partial(os.read, fd_in)
     write_frame(write, {"op": "hello", "version": PROTOCOL, "python": sys.version.split()[0]})
     request = read_frame(read)
     if request is None:
@@ -217,22 +219,24 @@ def serve(fd_in: int, write) -> int:
             if request is None:  # minav is gone
                 break
             header, closed = request[0], request[0].get("op") == "close"
+            echo = {"id": header.get("id")}  # minav matches replies to requests by it
             try:
                 if header["op"] == "latest":
-                    write_frame(write, *latest.reply(header["role"], header.get("since")))
+                    reply, payload = latest.reply(header["role"], header.get("since"))
+                    write_frame(write, {**reply, **echo}, payload)
                 elif header["op"] == "command":
                     v = (float(header["vx"]), float(header["vy"]), float(header["wz"]))
                     node.publish(*v)
                     moving_since = time.monotonic() if any(v) else None
-                    write_frame(write, {"op": "ok"})
+                    write_frame(write, {"op": "ok", **echo})
                 elif not closed:
                     raise ValueError(f"unknown request {header['op']!r}")
             except Exception as exc:  # one line back to minav; the bridge serves on
-                write_frame(write, {"op": "error", "error": f"{type(exc).__name__}: {exc}"})
+                write_frame(write, {"op": "error", "error": f"{type(exc).__name__}: {exc}", **echo})
     finally:
         node.close()  # publishes standstill
     if closed:
-        write_frame(write, {"op": "closed"})
+        write_frame(write, {"op": "closed", **echo})
     return 0
 
 
