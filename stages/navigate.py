@@ -7,7 +7,9 @@ With --robot ros2 nothing of the pipeline is read: the robot (velocity ranges, r
 guard), the camera image size and the frame fit come from the artifact's config.json, the
 topics and any guard change from the robot file (minav_core/drivers/settings.py). Before the
 first command the robot is checked against what the artifact needs (`check_robot`: its control
-rate, and for a map-mode policy odometry on `ros2.odometry_topic` within `ros2.sensor_timeout`).
+rate, frames no smaller than its input, and for a map-mode policy odometry on `ros2.odometry_topic`
+within `ros2.sensor_timeout`). With `ros2.python` in the robot file, rclpy runs in a bridge process
+under that Python (minav_core/drivers/bridge.py).
 
 With --robot sim the simulator of params.yaml stands in for the robot: it starts at --start
 "x,y,yaw" or at task --eval-task's start of task set --task-set (tasks as `minav evaluate`

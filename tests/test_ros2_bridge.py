@@ -6,6 +6,7 @@ commands out, the stale-sensor stop, the protocol check, a crashed bridge and a 
 import base64
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -146,6 +147,9 @@ def test_a_bridge_without_rclpy_says_what_to_source(tmp_path, monkeypatch):
         in str(err.value) and str(err.value).endswith("source the ROS 2 setup (e.g. /opt/ros/jazzy/setup.bash) before minav")
     with pytest.raises(DriverError, match=r"^ros2.python /no/such/python3: cannot run it \(No such file or directory\)$"):
         _connect("/no/such/python3")
+    echo = shutil.which("echo")  # not a Python: it prints the bridge's path, which is no bridge frame
+    with pytest.raises(DriverError, match=rf"^ros2 bridge \({echo}\): not a bridge frame \(it starts b'/"):
+        _connect(echo)
 
 
 def test_a_crashed_bridge_is_one_line(tmp_path, monkeypatch):

@@ -84,9 +84,13 @@ class BridgeConnection:
     def _receive(self, request_id=None):
         """The next reply to request `request_id` (replies to earlier ones, whose wait a Ctrl-C cut
         short, are dropped; the open's replies carry no id)."""
-        frame = wire.read_frame(self.proc.stdout.read)
-        while frame is not None and frame[0].get("id") not in (request_id, None):
+        try:
             frame = wire.read_frame(self.proc.stdout.read)
+            while frame is not None and frame[0].get("id") not in (request_id, None):
+                frame = wire.read_frame(self.proc.stdout.read)
+        except ValueError as exc:  # a garbled stream: say so rather than wait on it
+            self.proc.kill()
+            raise DriverError(f"{self.name}: {exc}") from None
         if frame is None:
             code = self.proc.wait(timeout=10)
             how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"

@@ -104,6 +104,8 @@ def read_frame(read):
     if head is None:
         return None
     n_header, n_payload = _FRAME.unpack(head)
+    if n_header > 1 << 20:  # no header is that long: the stream is not this protocol (stray output?)
+        raise ValueError(f"not a bridge frame (it starts {head!r})")
     data = _read_exact(read, n_header + n_payload)
     if data is None:
         return None
