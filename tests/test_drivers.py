@@ -23,7 +23,7 @@ from minav_core.drivers.collect import collect_with_robot, write_driver_shard
 from minav_core.drivers.robot import DriverRobot
 from minav_core.drivers.ranges import laserscan_points, pointcloud2_points, pointcloud2_xyz
 from minav_core.drivers.rclpy_side import fill_twist
-from minav_core.drivers.ros2 import Ros2Io
+from minav_core.drivers.ros2_io import Ros2Io
 from minav_core import store
 from minav_core.posegraph import relative_pose
 from tests.pipeline_params import ROOT, tiny_params

@@ -18,7 +18,7 @@ from pathlib import Path
 from minav_core.config import Ros2Config, RobotConfig
 from minav_core.drivers import rclpy_side as wire
 from minav_core.drivers.base import DriverError
-from minav_core.drivers.ros2 import Ros2Io
+from minav_core.drivers.ros2_io import Ros2Io
 
 
 class BridgeIo(Ros2Io):

@@ -1,95 +1,20 @@
 """ROS 2 adapter: camera topic in, Twist or TwistStamped out, LaserScan or PointCloud2 for the
 guard, Odometry for the robot's motion; rclpy only inside `connect_ros2`.
 
-The message handling is plain Python on message objects (rclpy's or rosbags'): an image
-message -> RGB frame, a LaserScan or PointCloud2 -> body-frame obstacle points (ranges.py), a
-nav_msgs/Odometry -> its pose (x, y, yaw). `Ros2Io` keeps the latest frame, obstacle points and
-odometry pose with their arrival time and is the `Camera`, `VelocityBase`, `RangeSensor` and
-`Odometer` of a `DriverRobot`; `connect_ros2` wires it to the rclpy node (rclpy_side.py) in this
-process, or in a bridge process under `ros2.python` (bridge.py).
+`connect_ros2` feeds a `Ros2Io` (ros2_io.py: the latest frame, obstacle points and odometry
+pose with their arrival times) from the rclpy node (rclpy_side.py) in this process, or from one
+in a bridge process under `ros2.python` (bridge.py), and makes the `DriverRobot` that reads it.
 """
 
 from __future__ import annotations
 
 import sys
-import threading
-from typing import Callable
-
-import numpy as np
 
 from minav_core.config import CameraConfig, Ros2Config, RobotConfig
-from minav_core.drivers.base import Clock, DriverError, MonotonicClock
-from minav_core.drivers.ranges import RangePoints, laserscan_points, pointcloud2_points
+from minav_core.drivers.base import DriverError
 from minav_core.drivers.rclpy_side import Ros2Node
-from minav_core.importers.images import FitMode, image_message_to_rgb
-from minav_core.importers.odometry import odometry_message_pose
-
-
-# ---------------------------------------------------------------- pure message handling
-def guard_points(msg, cfg: Ros2Config) -> RangePoints:
-    """The guard's message (LaserScan or PointCloud2, as cfg.guard_type says) -> body-frame obstacle points."""
-    if cfg.guard_type == "pointcloud2":
-        return pointcloud2_points(msg, cfg.scan_yaw_deg, cfg.scan_x_offset, cfg.cloud_z_min, cfg.cloud_z_max,
-                                  cfg.cloud_range_min)
-    return laserscan_points(msg, cfg.scan_yaw_deg, cfg.scan_x_offset)
-
-
-# ---------------------------------------------------------------- the adapter state
-class Ros2Io:
-    """Latest frame, scan and odometry pose with their arrival times; publishes velocities through `publish`.
-
-    Feed it with `on_image(msg)`, `on_scan(msg)` and `on_odometry(msg)` (rclpy subscription
-    callbacks; the bridge's client passes `age`, how long ago the bridge received it); one older
-    than `cfg.sensor_timeout` reads as missing, which makes the driver stop.
-    """
-
-    def __init__(self, cfg: Ros2Config, robot_cfg: RobotConfig, publish: Callable[[float, float, float], None],
-                 clock: Clock | None = None):
-        self.cfg, self.robot_cfg, self.publish = cfg, robot_cfg, publish
-        self.clock = clock or MonotonicClock()
-        self._lock = threading.Lock()
-        self._image: tuple[float, object] | None = None  # (arrival time, message): decoded only when read
-        self._scan: tuple[float, RangePoints] | None = None  # (arrival time, the guard's obstacle points)
-        self._odometry: tuple[float, tuple[float, float, float]] | None = None  # (arrival time, pose)
-
-    def on_image(self, msg, age: float = 0.0) -> None:
-        with self._lock:
-            self._image = (self.clock.now() - age, msg)
-
-    def on_scan(self, msg, age: float = 0.0) -> None:
-        points = guard_points(msg, self.cfg)
-        with self._lock:
-            self._scan = (self.clock.now() - age, points)
-
-    def on_odometry(self, msg, age: float = 0.0) -> None:
-        pose = odometry_message_pose(msg)
-        with self._lock:
-            self._odometry = (self.clock.now() - age, pose)
-
-    def _fresh(self, entry):
-        if entry is None or self.clock.now() - entry[0] > self.cfg.sensor_timeout:
-            return None
-        return entry[1]
-
-    # Camera
-    def latest_frame(self) -> np.ndarray | None:
-        with self._lock:
-            msg = self._fresh(self._image)
-        return None if msg is None else image_message_to_rgb(msg)
-
-    # RangeSensor
-    def latest_ranges(self) -> RangePoints | None:
-        with self._lock:
-            return self._fresh(self._scan)
-
-    # Odometer
-    def latest_pose(self) -> tuple[float, float, float] | None:
-        with self._lock:
-            return self._fresh(self._odometry)
-
-    # VelocityBase
-    def command(self, vx: float, vy: float, wz: float) -> None:
-        self.publish(vx, vy, wz)
+from minav_core.drivers.ros2_io import Ros2Io
+from minav_core.importers.images import FitMode
 
 
 # ---------------------------------------------------------------- live wiring (needs a ROS 2 install)
