@@ -10,6 +10,7 @@ import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
+from pathlib import Path
 from typing import TYPE_CHECKING, Iterator
 
 if TYPE_CHECKING:
@@ -52,9 +53,9 @@ def die_with_dvc() -> None:
     first ancestor that is no shell and kills itself when that process ends."""
     parent = os.getppid()
     die_with_parent(parent)
-    ancestor = parent
-    while _command_name(ancestor) in SHELLS and _parent_of(ancestor) > 1:
-        ancestor = _parent_of(ancestor)
+    ancestor, above = parent, _parent_of(parent)
+    while _command_name(ancestor) in SHELLS and above > 1:
+        ancestor, above = above, _parent_of(above)
     if ancestor != parent and hasattr(os, "pidfd_open"):
         _kill_self_when_ends(ancestor)
 
@@ -79,14 +80,14 @@ def _kill_self_when_ends(pid: int) -> None:
 
 def _command_name(pid: int) -> str:
     try:
-        return open(f"/proc/{pid}/comm").read().strip()
+        return Path(f"/proc/{pid}/comm").read_text().strip()
     except OSError:
         return ""
 
 
 def _parent_of(pid: int) -> int:
-    try:
-        return int(open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[1])
+    try:  # /proc/<pid>/stat: "pid (comm) state ppid ..."
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
     except (OSError, IndexError, ValueError):
         return 0
 
