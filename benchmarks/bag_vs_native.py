@@ -1,0 +1,133 @@
+"""The same simulated robot-hours trained once as collected and once as a robot's ROS 2 bags.
+
+    python benchmarks/bag_vs_native.py --workdir /tmp/bagbench            # seeds 0 1 2, both arms
+    python benchmarks/bag_vs_native.py --workdir /tmp/bagbench --seeds 0  # one training seed
+
+Two clones of this repository under --workdir share its DVC cache (so stages it already ran are
+restored from the run-cache). `native` runs the default pipeline on params.yaml as it ships. `bag`
+writes each of native's collected shards as the ROS 2 bag a robot records (JPEG frames at
+--quality, /cmd_vel at smooth_hz, /odom from the shard's odometer readings:
+minav_core/importers/bagwriter.py), then runs the robot profile on them: `collect.shards: {}`,
+the bags under `ingest.shards`, everything else as shipped. The evaluate stage skips a policy
+trained on imported shards only (it cannot know they came from the simulator); these did, so the
+bag arm is evaluated by the same stage with a params copy that names the simulated shards again
+(evaluate reads nothing else of them). Per arm and `train.seed`, metrics/eval.json is kept under
+--workdir; the summary goes to docs/results/bag_vs_native.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from minav_core.collect import Exploration  # noqa: E402
+from minav_core.config import Params, read_mapping  # noqa: E402
+from minav_core.importers.bagwriter import write_exploration_bag  # noqa: E402
+from minav_core.params_profile import apply_profile, merge  # noqa: E402
+from minav_core.store import open_trajectory_shard  # noqa: E402
+
+IMAGE_TOPIC = "/camera/image_raw/compressed"
+FIGURES = ("success_rate", "stl", "false_stop_rate", "missed_stop_rate", "goal_map_error_median_m",
+           "localization_error_median_m")
+RESULT = ROOT / "docs/results/bag_vs_native.json"
+
+
+def run(cmd: list[str], cwd: Path) -> None:
+    env = os.environ | {"PATH": f"{ROOT / '.venv/bin'}{os.pathsep}{os.environ['PATH']}", "MUJOCO_GL": "egl"}
+    print(f"[{cwd.name}] {' '.join(cmd)}", flush=True)
+    subprocess.run(cmd, cwd=cwd, env=env, check=True)
+
+
+def clone(path: Path) -> Path:
+    """A clone of ROOT's HEAD that uses ROOT's venv and DVC cache."""
+    if not path.exists():
+        run(["git", "clone", "--quiet", str(ROOT), str(path)], ROOT)
+        (path / ".venv").symlink_to(ROOT / ".venv")
+        run(["dvc", "cache", "dir", "--local", str(ROOT / ".dvc/cache")], path)
+    return path
+
+
+def write_bags(native: Path, bag: Path, quality: int) -> dict:
+    """native's collected shards -> bags under bag/bags/<name>; -> the ingest.shards mapping."""
+    raw = read_mapping(native / "params.yaml", "params")
+    merge(raw, {"ingest": {"image_topic": IMAGE_TOPIC}})
+    params = Params.model_validate(raw)
+    shards = {}
+    for name in params.collect.shards:
+        out = bag / "bags" / name
+        if not out.exists():
+            s = open_trajectory_shard(native / "data/traj" / f"{name}.zarr")
+            data = Exploration(frames=s.frames[:], actions=s.actions, pose=s.pose, episode_ends=s.episode_ends,
+                               odometry=s.odometry)
+            tmp = out.with_name(name + ".tmp")
+            shutil.rmtree(tmp, ignore_errors=True)
+            write_exploration_bag(tmp, data, params, quality=quality)
+            tmp.rename(out)
+            print(f"wrote {out}: {len(s.actions)} frames", flush=True)
+        shards[name] = {"source": f"bags/{name}"}
+    return shards
+
+
+def profile(repo: Path, overlay: dict) -> None:
+    path = repo / "bench_profile.yaml"
+    path.write_text(yaml.safe_dump(overlay))
+    apply_profile(path, repo / "params.yaml")
+
+
+def evaluate_bag(bag: Path, native: Path) -> None:
+    """The evaluate stage on bag's policy, with params naming native's simulated shards (see above)."""
+    raw = read_mapping(bag / "params.yaml", "params")
+    raw["collect"]["shards"] = read_mapping(native / "params.yaml", "params")["collect"]["shards"]
+    (bag / "params_eval.yaml").write_text(yaml.safe_dump(raw))
+    run(["stages/python", "-m", "stages.cli", "evaluate", "--params", "params_eval.yaml"], bag)
+
+
+def summary(figures: dict[str, dict[int, dict]]) -> dict:
+    mean = {arm: {k: sum(r[k] for r in runs.values()) / len(runs) for k in FIGURES} for arm, runs in figures.items()}
+    return {"per_seed": figures, "mean": mean,
+            "bag_over_native_success": mean["bag"]["success_rate"] / mean["native"]["success_rate"]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--workdir", type=Path, required=True)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--quality", type=int, default=90, help="JPEG quality of the bags' frames")
+    args = ap.parse_args()
+    args.workdir.mkdir(parents=True, exist_ok=True)
+    native, bag = clone(args.workdir / "native"), clone(args.workdir / "bag")
+    figures: dict[str, dict[int, dict]] = {"native": {}, "bag": {}}
+    for seed in args.seeds:
+        profile(native, {"train": {"seed": seed}})
+        run(["dvc", "repro"], native)
+        if seed == args.seeds[0]:
+            shards = write_bags(native, bag, args.quality)
+            profile(bag, {"collect": {"shards": {}}, "ingest": {"shards": shards, "image_topic": IMAGE_TOPIC}})
+        profile(bag, {"train": {"seed": seed}})
+        run(["dvc", "repro"], bag)
+        evaluate_bag(bag, native)
+        for arm, repo in (("native", native), ("bag", bag)):
+            metrics = json.loads((repo / "metrics/eval.json").read_text())
+            (args.workdir / f"{arm}-seed{seed}.json").write_text(json.dumps(metrics, indent=1))
+            figures[arm][seed] = {k: metrics[k] for k in FIGURES}
+            print(f"{arm} seed {seed}: " + ", ".join(f"{k} {metrics[k]:.3f}" for k in FIGURES), flush=True)
+    result = summary(figures) | {"seeds": args.seeds, "jpeg_quality": args.quality,
+                                 "commit": subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, text=True,
+                                                          capture_output=True).stdout.strip()}
+    RESULT.write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps(result["mean"], indent=1))
+    print(f"bag / native success rate: {result['bag_over_native_success']:.3f}")
+
+
+if __name__ == "__main__":
+    main()
