@@ -63,7 +63,7 @@ def write_bags(native: Path, bag: Path, quality: int) -> dict:
     merge(raw, {"ingest": {"image_topic": IMAGE_TOPIC}})
     params = Params.model_validate(raw)
     shards = {}
-    for name in params.collect.shards:
+    for name in (shard.name for shard in params.collect.shards):
         out = bag / "bags" / name
         if not out.exists():
             s = open_trajectory_shard(native / "data/traj" / f"{name}.zarr")
