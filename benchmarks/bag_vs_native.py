@@ -7,8 +7,9 @@ Two clones of this repository under --workdir share its DVC cache (so stages it 
 restored from the run-cache). `native` runs the default pipeline on params.yaml as it ships. `bag`
 writes each of native's collected shards as the ROS 2 bag a robot records (JPEG frames at
 --quality, /cmd_vel at smooth_hz, /odom from the shard's odometer readings:
-minav_core/importers/bagwriter.py), then runs the robot profile on them: `collect.shards: {}`,
-the bags under `ingest.shards`, everything else as shipped. The evaluate stage skips a policy
+minav_core/importers/bagwriter.py), then follows the README's real-robot step 2 on them:
+profiles/robot.yaml with the bags under `ingest.shards` and the simulator's `robot`, then
+`dvc repro`. The evaluate stage skips a policy
 trained on imported shards only (it cannot know they came from the simulator); these did, so the
 bag arm is evaluated by the same stage with a params copy that names the simulated shards again
 (evaluate reads nothing else of them). Per arm and `train.seed`, metrics/eval.json is kept under
@@ -36,7 +37,6 @@ from minav_core.importers.bagwriter import write_exploration_bag  # noqa: E402
 from minav_core.params_profile import apply_profile, merge  # noqa: E402
 from minav_core.store import open_trajectory_shard  # noqa: E402
 
-IMAGE_TOPIC = "/camera/image_raw/compressed"
 FIGURES = ("success_rate", "stl", "false_stop_rate", "missed_stop_rate", "goal_map_error_median_m",
            "localization_error_median_m")
 RESULT = ROOT / "docs/results/bag_vs_native.json"
@@ -57,14 +57,13 @@ def clone(path: Path) -> Path:
     return path
 
 
-def write_bags(native: Path, bag: Path, quality: int) -> dict:
-    """native's collected shards -> bags under bag/bags/<name>; -> the ingest.shards mapping."""
+def write_bags(native: Path, bag: Path, overlay: dict, quality: int) -> None:
+    """native's collected shards -> the bags overlay's ingest.shards name, its topics and robot."""
     raw = read_mapping(native / "params.yaml", "params")
-    merge(raw, {"ingest": {"image_topic": IMAGE_TOPIC}})
+    merge(raw, overlay)
     params = Params.model_validate(raw)
-    shards = {}
-    for name in (shard.name for shard in params.collect.shards):
-        out = bag / "bags" / name
+    for name, entry in overlay["ingest"]["shards"].items():
+        out = bag / entry["source"]
         if not out.exists():
             s = open_trajectory_shard(native / "data/traj" / f"{name}.zarr")
             data = Exploration(frames=s.frames[:], actions=s.actions, pose=s.pose, episode_ends=s.episode_ends,
@@ -74,14 +73,22 @@ def write_bags(native: Path, bag: Path, quality: int) -> dict:
             write_exploration_bag(tmp, data, params, quality=quality)
             tmp.rename(out)
             print(f"wrote {out}: {len(s.actions)} frames", flush=True)
-        shards[name] = {"source": f"bags/{name}"}
-    return shards
 
 
 def profile(repo: Path, overlay: dict) -> None:
     path = repo / "bench_profile.yaml"
     path.write_text(yaml.safe_dump(overlay))
     apply_profile(path, repo / "params.yaml")
+
+
+def robot_profile(native: Path) -> dict:
+    """profiles/robot.yaml as the README's step 2 has a user edit it: their logs under ingest.shards,
+    the robot that drove them (here the simulator's, as params.yaml ships it)."""
+    overlay = read_mapping(ROOT / "profiles/robot.yaml", "params profile")
+    names = [shard.name for shard in Params.model_validate(read_mapping(native / "params.yaml", "params")).collect.shards]
+    overlay["ingest"]["shards"] = {name: {"source": f"bags/{name}"} for name in names}
+    overlay["robot"] = read_mapping(native / "params.yaml", "params")["robot"]
+    return overlay
 
 
 def evaluate_bag(bag: Path, native: Path) -> None:
@@ -111,8 +118,9 @@ def main() -> None:
         profile(native, {"train": {"seed": seed}})
         run(["dvc", "repro"], native)
         if seed == args.seeds[0]:
-            shards = write_bags(native, bag, args.quality)
-            profile(bag, {"collect": {"shards": {}}, "ingest": {"shards": shards, "image_topic": IMAGE_TOPIC}})
+            overlay = robot_profile(native)
+            write_bags(native, bag, overlay, args.quality)
+            profile(bag, overlay)
         profile(bag, {"train": {"seed": seed}})
         run(["dvc", "repro"], bag)
         evaluate_bag(bag, native)
