@@ -11,8 +11,8 @@ minav_core/importers/bagwriter.py), then follows the README's real-robot step 2 
 profiles/robot.yaml with the bags under `ingest.shards` and the simulator's `robot`, then
 `dvc repro`. The evaluate stage skips a policy
 trained on imported shards only (it cannot know they came from the simulator); these did, so the
-bag arm is evaluated by the same stage with a params copy that names the simulated shards again
-(evaluate reads nothing else of them). Per arm and `train.seed`, metrics/eval.json is kept under
+bag arm is evaluated by the same stage with a params copy that names them as the simulated shards
+they were written from (evaluate reads nothing else of the shards). Per arm and `train.seed`, metrics/eval.json is kept under
 --workdir; the summary goes to docs/results/bag_vs_native.json.
 """
 
@@ -95,6 +95,7 @@ def evaluate_bag(bag: Path, native: Path) -> None:
     """The evaluate stage on bag's policy, with params naming native's simulated shards (see above)."""
     raw = read_mapping(bag / "params.yaml", "params")
     raw["collect"]["shards"] = read_mapping(native / "params.yaml", "params")["collect"]["shards"]
+    raw["ingest"]["shards"] = {}  # the same data, named as collected (names are unique across both)
     (bag / "params_eval.yaml").write_text(yaml.safe_dump(raw))
     run(["stages/python", "-m", "stages.cli", "evaluate", "--params", "params_eval.yaml"], bag)
 
