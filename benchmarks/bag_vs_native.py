@@ -2,6 +2,7 @@
 
     python benchmarks/bag_vs_native.py --workdir /tmp/bagbench            # seeds 0 1 2, both arms
     python benchmarks/bag_vs_native.py --workdir /tmp/bagbench --seeds 0  # one training seed
+    python benchmarks/bag_vs_native.py --workdir /tmp/b10 --seeds 0 --set map.closure_sigma_start=10 --out /tmp/b10.json
 
 Two clones of this repository under --workdir share its DVC cache (so stages it already ran are
 restored from the run-cache). `native` runs the default pipeline on params.yaml as it ships. `bag`
@@ -19,6 +20,7 @@ they were written from (evaluate reads nothing else of the shards). Per arm and 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import shutil
@@ -100,6 +102,17 @@ def evaluate_bag(bag: Path, native: Path) -> None:
     run(["stages/python", "-m", "stages.cli", "evaluate", "--params", "params_eval.yaml"], bag)
 
 
+def nested(keys: list[str], value) -> dict:
+    """["a", "b"], v -> {"a": {"b": v}}."""
+    return {keys[0]: nested(keys[1:], value) if len(keys) > 1 else value}
+
+
+def with_seed(sets: dict, seed: int) -> dict:
+    overlay = copy.deepcopy(sets)
+    merge(overlay, {"train": {"seed": seed}})
+    return overlay
+
+
 def summary(figures: dict[str, dict[int, dict]]) -> dict:
     mean = {arm: {k: sum(r[k] for r in runs.values()) / len(runs) for k in FIGURES} for arm, runs in figures.items()}
     return {"per_seed": figures, "mean": mean,
@@ -111,18 +124,26 @@ def main() -> None:
     ap.add_argument("--workdir", type=Path, required=True)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--quality", type=int, default=90, help="JPEG quality of the bags' frames")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="params.yaml keys (dotted) set in both arms, e.g. map.closure_sigma_start=10")
+    ap.add_argument("--out", type=Path, default=RESULT, help="the summary's JSON file")
     args = ap.parse_args()
+    sets: dict = {}
+    for item in args.set:
+        key, value = item.split("=", 1)
+        merge(sets, nested(key.split("."), yaml.safe_load(value)))
+
     args.workdir.mkdir(parents=True, exist_ok=True)
     native, bag = clone(args.workdir / "native"), clone(args.workdir / "bag")
     figures: dict[str, dict[int, dict]] = {"native": {}, "bag": {}}
     for seed in args.seeds:
-        profile(native, {"train": {"seed": seed}})
+        profile(native, with_seed(sets, seed))
         run(["dvc", "repro"], native)
         if seed == args.seeds[0]:
             overlay = robot_profile(native)
             write_bags(native, bag, overlay, args.quality)
             profile(bag, overlay)
-        profile(bag, {"train": {"seed": seed}})
+        profile(bag, with_seed(sets, seed))
         run(["dvc", "repro"], bag)
         evaluate_bag(bag, native)
         for arm, repo in (("native", native), ("bag", bag)):
@@ -130,10 +151,10 @@ def main() -> None:
             (args.workdir / f"{arm}-seed{seed}.json").write_text(json.dumps(metrics, indent=1))
             figures[arm][seed] = {k: metrics[k] for k in FIGURES}
             print(f"{arm} seed {seed}: " + ", ".join(f"{k} {metrics[k]:.3f}" for k in FIGURES), flush=True)
-    result = summary(figures) | {"seeds": args.seeds, "jpeg_quality": args.quality,
+    result = summary(figures) | {"seeds": args.seeds, "jpeg_quality": args.quality, "set": args.set,
                                  "commit": subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, text=True,
                                                           capture_output=True).stdout.strip()}
-    RESULT.write_text(json.dumps(result, indent=1) + "\n")
+    args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result["mean"], indent=1))
     print(f"bag / native success rate: {result['bag_over_native_success']:.3f}")
 
