@@ -152,7 +152,7 @@ def main() -> None:
             figures[arm][seed] = {k: metrics[k] for k in FIGURES}
             print(f"{arm} seed {seed}: " + ", ".join(f"{k} {metrics[k]:.3f}" for k in FIGURES), flush=True)
     result = summary(figures) | {"seeds": args.seeds, "jpeg_quality": args.quality, "set": args.set,
-                                 "commit": subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, text=True,
+                                 "commit": subprocess.run(["git", "rev-parse", "HEAD"], cwd=native, text=True,
                                                           capture_output=True).stdout.strip()}
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result["mean"], indent=1))
