@@ -43,7 +43,7 @@ def encoded_image_to_rgb(data) -> np.ndarray:
     """PNG/JPEG bytes (sensor_msgs/CompressedImage data, or a file's content) -> uint8 [H, W, 3] RGB."""
     try:
         with Image.open(io.BytesIO(bytes(data))) as img:
-            return np.asarray(img.convert("RGB"))
+            return np.array(img.convert("RGB"))  # a writable copy (asarray's view of Pillow's buffer is read-only)
     except Exception as exc:  # Pillow raises several types for corrupt data
         raise UnreadableImageError(f"not a decodable PNG/JPEG image ({type(exc).__name__}: {exc})") from None
 
@@ -85,4 +85,4 @@ def fit_frame(rgb: np.ndarray, width: int, height: int, fit: FitMode = "center_c
     left, top, crop_w, crop_h = fit_box(h, w, width, height, fit)
     if (crop_w, crop_h) != (w, h):
         img = img.crop((left, top, left + crop_w, top + crop_h))
-    return np.asarray(img.resize((width, height), Image.Resampling.BILINEAR))
+    return np.array(img.resize((width, height), Image.Resampling.BILINEAR))  # writable, as torch wants
