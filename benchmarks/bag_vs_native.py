@@ -10,10 +10,10 @@ writes each of native's collected shards as the ROS 2 bag a robot records (JPEG 
 --quality, /cmd_vel at smooth_hz, /odom from the shard's odometer readings:
 minav_core/importers/bagwriter.py), then follows the README's real-robot step 2 on them:
 profiles/robot.yaml with the bags under `ingest.shards` and the simulator's `robot`, then
-`dvc repro`. The evaluate stage skips a policy
-trained on imported shards only (it cannot know they came from the simulator); these did, so the
-bag arm is evaluated by the same stage with a params copy that names them as the simulated shards
-they were written from (evaluate reads nothing else of the shards). Per arm and `train.seed`, metrics/eval.json is kept under
+`dvc repro`. The evaluate stage skips a policy trained on imported shards only (it cannot know
+they came from the simulator); these did, so the bag arm is evaluated by the same stage with a
+params copy that names them as the simulated shards they were written from (evaluate reads
+nothing else of the shards). Per arm and `train.seed`, metrics/eval.json is kept under
 --workdir; the summary goes to docs/results/bag_vs_native.json.
 """
 
@@ -87,9 +87,9 @@ def robot_profile(native: Path) -> dict:
     """profiles/robot.yaml as the README's step 2 has a user edit it: their logs under ingest.shards,
     the robot that drove them (here the simulator's, as params.yaml ships it)."""
     overlay = read_mapping(ROOT / "profiles/robot.yaml", "params profile")
-    names = [shard.name for shard in Params.model_validate(read_mapping(native / "params.yaml", "params")).collect.shards]
-    overlay["ingest"]["shards"] = {name: {"source": f"bags/{name}"} for name in names}
-    overlay["robot"] = read_mapping(native / "params.yaml", "params")["robot"]
+    shipped = Params.model_validate(read_mapping(native / "params.yaml", "params"))
+    overlay["ingest"]["shards"] = {s.name: {"source": f"bags/{s.name}"} for s in shipped.collect.shards}
+    overlay["robot"] = shipped.robot.model_dump()
     return overlay
 
 
