@@ -22,9 +22,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
@@ -36,27 +34,14 @@ sys.path.insert(0, str(ROOT))
 from minav_core.collect import Exploration  # noqa: E402
 from minav_core.config import Params, read_mapping  # noqa: E402
 from minav_core.importers.bagwriter import write_exploration_bag  # noqa: E402
-from minav_core.params_profile import apply_profile, merge  # noqa: E402
+from minav_core.params_profile import merge  # noqa: E402
 from minav_core.store import open_trajectory_shard  # noqa: E402
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from clones import clone, head, parse_sets, profile, run  # noqa: E402
 
 FIGURES = ("success_rate", "stl", "false_stop_rate", "missed_stop_rate", "goal_map_error_median_m",
            "localization_error_median_m")
 RESULT = ROOT / "docs/results/bag_vs_native.json"
-
-
-def run(cmd: list[str], cwd: Path) -> None:
-    env = os.environ | {"PATH": f"{ROOT / '.venv/bin'}{os.pathsep}{os.environ['PATH']}", "MUJOCO_GL": "egl"}
-    print(f"[{cwd.name}] {' '.join(cmd)}", flush=True)
-    subprocess.run(cmd, cwd=cwd, env=env, check=True)
-
-
-def clone(path: Path) -> Path:
-    """A clone of ROOT's HEAD that uses ROOT's venv and DVC cache."""
-    if not path.exists():
-        run(["git", "clone", "--quiet", str(ROOT), str(path)], ROOT)
-        (path / ".venv").symlink_to(ROOT / ".venv")
-        run(["dvc", "cache", "dir", "--local", str(ROOT / ".dvc/cache")], path)
-    return path
 
 
 def write_bags(native: Path, bag: Path, overlay: dict, quality: int) -> None:
@@ -77,12 +62,6 @@ def write_bags(native: Path, bag: Path, overlay: dict, quality: int) -> None:
             print(f"wrote {out}: {len(s.actions)} frames", flush=True)
 
 
-def profile(repo: Path, overlay: dict) -> None:
-    path = repo / "bench_profile.yaml"
-    path.write_text(yaml.safe_dump(overlay))
-    apply_profile(path, repo / "params.yaml")
-
-
 def robot_profile(native: Path) -> dict:
     """profiles/robot.yaml as the README's step 2 has a user edit it: their logs under ingest.shards,
     the robot that drove them (here the simulator's, as params.yaml ships it)."""
@@ -100,11 +79,6 @@ def evaluate_bag(bag: Path, native: Path) -> None:
     raw["ingest"]["shards"] = {}  # the same data, named as collected (names are unique across both)
     (bag / "params_eval.yaml").write_text(yaml.safe_dump(raw))
     run(["stages/python", "-m", "stages.cli", "evaluate", "--params", "params_eval.yaml"], bag)
-
-
-def nested(keys: list[str], value) -> dict:
-    """["a", "b"], v -> {"a": {"b": v}}."""
-    return {keys[0]: nested(keys[1:], value) if len(keys) > 1 else value}
 
 
 def with_seed(sets: dict, seed: int) -> dict:
@@ -128,10 +102,7 @@ def main() -> None:
                     help="params.yaml keys (dotted) set in both arms, e.g. map.closure_sigma_start=10")
     ap.add_argument("--out", type=Path, default=RESULT, help="the summary's JSON file")
     args = ap.parse_args()
-    sets: dict = {}
-    for item in args.set:
-        key, value = item.split("=", 1)
-        merge(sets, nested(key.split("."), yaml.safe_load(value)))
+    sets = parse_sets(args.set)
 
     args.workdir.mkdir(parents=True, exist_ok=True)
     native, bag = clone(args.workdir / "native"), clone(args.workdir / "bag")
@@ -152,8 +123,7 @@ def main() -> None:
             figures[arm][seed] = {k: metrics[k] for k in FIGURES}
             print(f"{arm} seed {seed}: " + ", ".join(f"{k} {metrics[k]:.3f}" for k in FIGURES), flush=True)
     result = summary(figures) | {"seeds": args.seeds, "jpeg_quality": args.quality, "set": args.set,
-                                 "commit": subprocess.run(["git", "rev-parse", "HEAD"], cwd=native, text=True,
-                                                          capture_output=True).stdout.strip()}
+                                 "commit": head(native)}
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result["mean"], indent=1))
     print(f"bag / native success rate: {result['bag_over_native_success']:.3f}")
