@@ -107,7 +107,7 @@ map:                    # the pose-graph map of the recorded frames and the run-
   closure_support_turn_deg: 90.0  # ... or degrees apart
   closure_support_tolerance: 0.3  # ... agreeing this well (metres and rad)
   closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad ...
-  closure_sigma_start: 1.0  # ... annealed from this scale by factors of about 3
+  closure_sigma_start: 10  # ... annealed from this scale by factors of about 3
   solver: gauss_newton  # lbfgs | gauss_newton (sparse normal equations)
   iterations: 100       # solver steps at each closure scale
   top_k: 10             # localizer: similar recorded frames considered per step

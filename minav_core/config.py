@@ -305,7 +305,7 @@ class MapConfig(Section):
     closure_support_turn_deg: float = Field(90.0, ge=0)  # ... or degrees apart
     closure_support_tolerance: float = Field(0.3, gt=0)  # ... with odometry motions agreeing this well (metres and rad)
     closure_sigma: float = Field(0.3, gt=0)  # metres (and rad): a closure's scale in the robust loss ...
-    closure_sigma_start: float = Field(1.0, gt=0)  # ... reached from this one over factors of about 3 (graduated non-convexity)
+    closure_sigma_start: float = Field(10.0, gt=0)  # ... reached from this one over factors of about 3 (graduated non-convexity)
     solver: Literal["lbfgs", "gauss_newton"] = "gauss_newton"  # the joint optimization (gauss_newton: for long odometry tracks)
     iterations: int = Field(100, ge=0)  # solver steps at each closure scale
     top_k: int = Field(10, ge=1)  # localizer: similar recorded frames considered per step
