@@ -2,7 +2,7 @@
 
     python benchmarks/bag_vs_native.py --workdir /tmp/bagbench            # seeds 0 1 2, both arms
     python benchmarks/bag_vs_native.py --workdir /tmp/bagbench --seeds 0  # one training seed
-    python benchmarks/bag_vs_native.py --workdir /tmp/b10 --seeds 0 --set map.closure_sigma_start=10 --out /tmp/b10.json
+    python benchmarks/bag_vs_native.py --workdir /tmp/b1 --set map.closure_sigma_start=1 --out /tmp/b1.json
 
 Two clones of this repository under --workdir share its DVC cache (so stages it already ran are
 restored from the run-cache). `native` runs the default pipeline on params.yaml as it ships. `bag`
@@ -99,7 +99,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--quality", type=int, default=90, help="JPEG quality of the bags' frames")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="params.yaml keys (dotted) set in both arms, e.g. map.closure_sigma_start=10")
+                    help="params.yaml keys (dotted) set in both arms, e.g. map.closure_sigma_start=1")
     ap.add_argument("--out", type=Path, default=RESULT, help="the summary's JSON file")
     args = ap.parse_args()
     sets = parse_sets(args.set)

@@ -2,7 +2,7 @@
 
     python benchmarks/odometer_table.py --workdir /tmp/odo                      # levels 0 1 2 4, seed 0
     python benchmarks/odometer_table.py --workdir /tmp/odo --levels 0 4 --seeds 0 1
-    python benchmarks/odometer_table.py --workdir /tmp/odo --set map.closure_sigma_start=10
+    python benchmarks/odometer_table.py --workdir /tmp/odo --set map.closure_sigma_start=1
 
 One clone of this repository per level under --workdir (benchmarks/clones.py: shared venv and
 DVC cache). Each runs `dvc repro` with `odometer.error_scale` set to the level, which multiplies
@@ -43,7 +43,7 @@ def main() -> None:
     ap.add_argument("--levels", type=float, nargs="+", default=[0, 1, 2, 4], help="odometer.error_scale values")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="train.seed values")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                    help="params.yaml keys (dotted) set at every level, e.g. map.closure_sigma_start=10")
+                    help="params.yaml keys (dotted) set at every level, e.g. map.closure_sigma_start=1")
     ap.add_argument("--out", type=Path, default=RESULT, help="the table's JSON file")
     args = ap.parse_args()
     sets = parse_sets(args.set)
