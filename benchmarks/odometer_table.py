@@ -50,9 +50,11 @@ def main() -> None:
 
     args.workdir.mkdir(parents=True, exist_ok=True)
     table: dict[str, dict[int, dict]] = {}
+    commits = {}
     for level in args.levels:
         name = level_name(level)
         repo = clone(args.workdir / f"odometer-{name}")
+        commits[name] = head(repo)
         for seed in args.seeds:
             overlay = copy.deepcopy(sets)
             merge(overlay, {"odometer": {"error_scale": level}, "train": {"seed": seed}})
@@ -64,7 +66,7 @@ def main() -> None:
             print(f"{name} seed {seed}: " + ", ".join(f"{k} {metrics[k]:.3f}" for k in FIGURES), flush=True)
     mean = {name: {k: sum(r[k] for r in runs.values()) / len(runs) for k in FIGURES} for name, runs in table.items()}
     result = {"per_seed": table, "mean": mean, "levels": args.levels, "seeds": args.seeds, "set": args.set,
-              "commit": head(ROOT)}
+              "commits": commits}
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     for name, row in mean.items():
         print(f"{name:>5}: SR {100 * row['success_rate']:.1f}%, STL {100 * row['stl']:.1f}%, "
