@@ -37,7 +37,7 @@ from minav_core.importers.bagwriter import write_exploration_bag  # noqa: E402
 from minav_core.params_profile import merge  # noqa: E402
 from minav_core.store import open_trajectory_shard  # noqa: E402
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from clones import clone, head, parse_sets, profile, run  # noqa: E402
+from clones import clone, head, keep_eval, parse_sets, profile, run, seed_means  # noqa: E402
 
 FIGURES = ("success_rate", "stl", "false_stop_rate", "missed_stop_rate", "goal_map_error_median_m",
            "localization_error_median_m")
@@ -88,7 +88,7 @@ def with_seed(sets: dict, seed: int) -> dict:
 
 
 def summary(figures: dict[str, dict[int, dict]]) -> dict:
-    mean = {arm: {k: sum(r[k] for r in runs.values()) / len(runs) for k in FIGURES} for arm, runs in figures.items()}
+    mean = seed_means(figures, FIGURES)
     return {"per_seed": figures, "mean": mean,
             "bag_over_native_success": mean["bag"]["success_rate"] / mean["native"]["success_rate"]}
 
@@ -118,10 +118,7 @@ def main() -> None:
         run(["dvc", "repro"], bag)
         evaluate_bag(bag, native)
         for arm, repo in (("native", native), ("bag", bag)):
-            metrics = json.loads((repo / "metrics/eval.json").read_text())
-            (args.workdir / f"{arm}-seed{seed}.json").write_text(json.dumps(metrics, indent=1))
-            figures[arm][seed] = {k: metrics[k] for k in FIGURES}
-            print(f"{arm} seed {seed}: " + ", ".join(f"{k} {metrics[k]:.3f}" for k in FIGURES), flush=True)
+            figures[arm][seed] = keep_eval(repo, args.workdir / f"{arm}-seed{seed}.json", f"{arm} seed {seed}", FIGURES)
     result = summary(figures) | {"seeds": args.seeds, "jpeg_quality": args.quality, "set": args.set,
                                  "commit": head(native)}
     args.out.write_text(json.dumps(result, indent=1) + "\n")

@@ -6,6 +6,7 @@ from the run-cache instead of computing again.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -59,3 +60,16 @@ def parse_sets(items: list[str]) -> dict:
             raise SystemExit(f"--set {item!r}: expected KEY=VALUE with a dotted params.yaml key")
         merge(sets, nested(key.split("."), yaml.safe_load(value)))
     return sets
+
+
+def keep_eval(repo: Path, kept: Path, label: str, figures: tuple[str, ...]) -> dict:
+    """repo's metrics/eval.json, copied to `kept` and printed under label; returns its figures."""
+    metrics = json.loads((repo / "metrics/eval.json").read_text())
+    kept.write_text(json.dumps(metrics, indent=1))
+    print(f"{label}: " + ", ".join(f"{k} {metrics[k]:.3f}" for k in figures), flush=True)
+    return {k: metrics[k] for k in figures}
+
+
+def seed_means(table: dict[str, dict[int, dict]], figures: tuple[str, ...]) -> dict[str, dict]:
+    """{row: {seed: {figure: value}}} -> {row: {figure: mean over seeds}}."""
+    return {row: {k: sum(r[k] for r in runs.values()) / len(runs) for k in figures} for row, runs in table.items()}

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from clones import clone, head, parse_sets, profile, run  # noqa: E402
+from clones import clone, head, keep_eval, parse_sets, profile, run, seed_means  # noqa: E402
 from minav_core.params_profile import merge  # noqa: E402
 
 FIGURES = ("success_rate", "stl", "false_stop_rate", "passthrough_success_rate", "goal_map_error_median_m",
@@ -60,17 +60,15 @@ def main() -> None:
             merge(overlay, {"odometer": {"error_scale": level}, "train": {"seed": seed}})
             profile(repo, overlay)
             run(["dvc", "repro"], repo)
-            metrics = json.loads((repo / "metrics/eval.json").read_text())
-            (args.workdir / f"{name}-seed{seed}.json").write_text(json.dumps(metrics, indent=1))
-            table.setdefault(name, {})[seed] = {k: metrics[k] for k in FIGURES}
-            print(f"{name} seed {seed}: " + ", ".join(f"{k} {metrics[k]:.3f}" for k in FIGURES), flush=True)
-    mean = {name: {k: sum(r[k] for r in runs.values()) / len(runs) for k in FIGURES} for name, runs in table.items()}
+            kept = args.workdir / f"{name}-seed{seed}.json"
+            table.setdefault(name, {})[seed] = keep_eval(repo, kept, f"{name} seed {seed}", FIGURES)
+    mean = seed_means(table, FIGURES)
     result = {"per_seed": table, "mean": mean, "levels": args.levels, "seeds": args.seeds, "set": args.set,
               "commits": commits}
     args.out.write_text(json.dumps(result, indent=1) + "\n")
     for name, row in mean.items():
         print(f"{name:>5}: SR {100 * row['success_rate']:.1f}%, STL {100 * row['stl']:.1f}%, "
-              f"false stops {100 * row['false_stop_rate']:.1f}%, map error {row['goal_map_error_median_m']:.2f} m")
+              f"false stops {100 * row['false_stop_rate']:.1f}%, goal placement error {row['goal_map_error_median_m']:.2f} m")
 
 
 if __name__ == "__main__":
