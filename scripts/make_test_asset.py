@@ -32,8 +32,8 @@ COPY = ["dvc.yaml", ".dvcignore", "minav_core", "stages", "params.yaml"]
 
 def tiny(params: dict, minutes: float, steps: int) -> dict:
     """The default params with the sizes that cost time made small; nothing the artifact runs by."""
-    params["collect"]["shards"] = [{"name": "s0", "seed": 0, "minutes": minutes}]
-    params["ingest"]["shards"] = []
+    params["collect"]["shards"] = {"s0": {"seed": 0, "minutes": minutes}}
+    params["ingest"]["shards"] = {}
     params["distance"]["steps"] = 50  # off in map mode; small should the default turn to image mode
     params["train"].update(steps=steps, save_every=max(1, steps // 2))
     params["fqe"].update(steps=50, anchor_steps=50, members=2, start_states=64, eval_goals=16, measure_sr=False)
