@@ -218,6 +218,11 @@ stages:
       - map.closure_window
       - map.closure_min_gap
       - map.closure_sigma
+      - map.closure_support
+      - map.closure_support_window
+      - map.closure_support_move
+      - map.closure_support_turn_deg
+      - map.closure_support_tolerance
       - map.closure_sigma_start
       - map.solver
       - map.iterations

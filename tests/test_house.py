@@ -157,3 +157,14 @@ def test_selection_and_training_depend_on_no_simulator_or_run_time_setting():
     assert "map" not in train_params and not train_params & {f"map.{k}" for k in LOCALIZER_KEYS}
     ship_params = set(_dvc_stage("ship")["params"])
     assert {"arrival", "unblock"} | {f"map.{k}" for k in LOCALIZER_KEYS} == ship_params
+
+
+def test_every_map_setting_is_a_parameter_of_the_stage_that_reads_it():
+    """The map stage builds the map from every map.* key but the run-time ones, which ship
+    copies into the artifact: a key in neither would change nothing that `dvc repro` reruns."""
+    from minav_core.config import MapConfig
+    from minav_core.ship import LOCALIZER_KEYS
+
+    built = {p.removeprefix("map.") for p in _dvc_stage("map")["params"] if p.startswith("map.")}
+    assert built | set(LOCALIZER_KEYS) == set(MapConfig.model_fields)
+    assert built & set(LOCALIZER_KEYS) == {"thumbnail_size"}  # the map's thumbnails and the live goal images' alike
