@@ -354,6 +354,7 @@ stages:
       - map.top_k
       - map.gate
       - map.gain
+      - map.correction_temperature
       - map.max_misses
       - map.lookahead
       - map.link

@@ -112,7 +112,8 @@ map:                    # the pose-graph map of the recorded frames and the run-
   iterations: 100       # solver steps at each closure scale
   top_k: 10             # localizer: similar recorded frames considered per step
   gate: 1.0             # localizer: metres from the odometry prediction a correction may lie
-  gain: 0.5             # localizer: share of the difference corrected per step
+  gain: 0.3             # localizer: share of the difference corrected per step ...
+  correction_temperature: 0.05  # ... toward the candidates in the gate, averaged by softmax(cosine / this)
   max_misses: 4         # localizer: steps without a correction before restarting from retrieval
   goal_candidates: 10   # goal images: similar frames re-ranked by embedding + thumbnail
   goal_thumbnail_weight: 1.0  # goal images: the thumbnail cosine's weight beside the embedding's

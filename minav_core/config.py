@@ -310,7 +310,8 @@ class MapConfig(Section):
     iterations: int = Field(100, ge=0)  # solver steps at each closure scale
     top_k: int = Field(10, ge=1)  # localizer: similar recorded frames considered per step
     gate: float = Field(1.0, gt=0)  # localizer: metres from the odometry prediction a correction may lie
-    gain: float = Field(0.5, gt=0, le=1)  # localizer: share of the difference corrected per step
+    gain: float = Field(0.3, gt=0, le=1)  # localizer: share of the difference corrected per step
+    correction_temperature: float = Field(0.05, ge=0)  # localizer: candidates in the gate averaged by softmax(cos / this)
     max_misses: int = Field(4, ge=1)  # localizer: steps without a correction before restarting from retrieval
     goal_candidates: int = Field(10, ge=1)  # goal images: most similar frames re-ranked by embedding + thumbnail (1: the top one)
     goal_thumbnail_weight: float = Field(1.0, ge=0)  # goal images: the thumbnail cosine's weight beside the embedding's

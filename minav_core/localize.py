@@ -2,9 +2,11 @@
 
 The map is the recorded frames' embeddings (centred, unit norm) and their map poses
 (minav_core/posegraph.py). A robot starts at the map pose of its most similar recorded
-frame. Each step its odometry moves the estimate; of the `top_k` most similar recorded
-frames, the one whose map position lies nearest that prediction corrects it by `gain` of the
-difference when within `gate` metres. A robot that finds no such frame `max_misses` steps in a
+frame. Each step its odometry moves the estimate; the `top_k` most similar recorded frames
+whose map positions lie within `gate` metres of that prediction correct it by `gain` of the
+difference to their mean pose, weighted by softmax(cosine / `correction_temperature`) (0: to
+the one nearest the prediction alone): one recorded view is a noisy guess of where the robot
+stands, and the similar views around it average that noise down. A robot that finds no such frame `max_misses` steps in a
 row is lost and restarts from its most similar frame alone. Retrieval by itself (gain 1,
 top_k 1, no odometry) is the special case the estimate falls back to.
 
@@ -71,12 +73,13 @@ class MapLocalizer:
         """Move rows by their odometry [B, 3] (relative motions in their own axes), correct by
         the images' features [B, D]; returns their estimates [B, 3]."""
         pred = compose(self.estimate[rows], odometry.double())
-        cand = self.candidates(feat)
+        top = (feat.float() @ self.bank.T).topk(min(self.cfg.top_k, self.bank.shape[0]), dim=1)
+        cand = self.poses[top.indices]  # [B, k, 3], most similar first
         gap = (cand[..., :2] - pred[:, None, :2]).norm(dim=2)
-        best = gap.argmin(dim=1)
-        chosen = cand[torch.arange(len(rows)), best]
-        hit = gap[torch.arange(len(rows)), best] <= self.cfg.gate
-        step = torch.cat([chosen[:, :2] - pred[:, :2], wrap(chosen[:, 2:] - pred[:, 2:])], 1)
+        inside = gap <= self.cfg.gate
+        hit = inside.any(dim=1)
+        target = self._target(pred, cand, top.values, gap, inside)
+        step = torch.cat([target[:, :2] - pred[:, :2], wrap(target[:, 2:] - pred[:, 2:])], 1)
         corrected = pred + self.cfg.gain * step
         corrected[:, 2] = wrap(corrected[:, 2])
         misses = torch.where(hit, 0, self.misses[rows] + 1)
@@ -85,3 +88,15 @@ class MapLocalizer:
         est[lost] = cand[lost, 0]
         self.estimate[rows], self.misses[rows] = est, torch.where(lost, 0, misses)
         return est
+
+    def _target(self, pred, cand, cosine, gap, inside) -> torch.Tensor:
+        """The pose [B, 3] a correction moves toward: the candidates within the gate averaged by
+        softmax(cosine / correction_temperature), or at temperature 0 the one nearest the prediction."""
+        rows = torch.arange(len(pred))
+        if self.cfg.correction_temperature == 0:
+            return cand[rows, gap.argmin(dim=1)]
+        w = torch.softmax(cosine.double() / self.cfg.correction_temperature, dim=1) * inside
+        w = w / w.sum(1, keepdim=True).clamp_min(1e-300)  # rows without a candidate inside are not corrected
+        turn = wrap(cand[..., 2] - pred[:, None, 2])
+        yaw = pred[:, 2] + torch.atan2((w * turn.sin()).sum(1), (w * turn.cos()).sum(1))
+        return torch.cat([(w[..., None] * cand[..., :2]).sum(1), yaw[:, None]], dim=1)

@@ -16,6 +16,7 @@ import pytest
 
 from minav_core.artifact_config import FORMAT, PolicyConfig, validate_config
 from minav_core.checkpoint import CheckpointError, load_policy, read_config, save_policy, write_config
+from minav_core.config import ArrivalConfig, MapConfig
 from minav_core.deploy import Navigator, PolicyRuntime
 from minav_core.policy import Actor, ActorSpec
 from tests._artifact_meta import checkpoint_meta
@@ -56,7 +57,8 @@ def test_a_trained_checkpoint_and_its_shipped_artifact_validate(trained):
 def test_the_default_policy_asset_validates():
     """scripts/make_test_asset.py's map-mode artifact: its run-time settings attached, the package encoder named."""
     config = PolicyConfig.model_validate(read_config(DEFAULT_POLICY), strict=True)
-    assert config.mode == "map" and config.has_map and config.localizer is not None and config.arrival.rule == "map"
+    assert config.mode == "map" and config.has_map and config.localizer is not None
+    assert config.arrival.rule == ArrivalConfig().rule and config.localizer.gain == MapConfig().gain  # today's defaults
     assert config.encoder.kind == "transformers" and config.encoder.files and config.encoder.bundle is None
 
 

@@ -101,3 +101,31 @@ def test_a_goal_placed_by_averaging_lies_between_the_close_candidates_by_their_s
     assert placed(goal_average_radius=0.0).tolist() == pytest.approx([0.0, 0.0, 0.5])
     assert placed(goal_average_radius=1.0, goal_average_temperature=1e-6)[0].item() == pytest.approx(0.0, abs=1e-9)
     assert 1.0 < placed(goal_average_radius=5.0, goal_average_temperature=1.0)[0].item() < 1.2  # all three, nearly equal
+
+
+def frames_with_cosines(cosines: list[float]) -> tuple[torch.Tensor, torch.Tensor]:
+    """A live frame's feature [1, D] and recorded frames [K, D] at exactly these cosines to it."""
+    k = len(cosines)
+    live = torch.zeros(1, k + 1)
+    live[0, 0] = 1.0
+    bank = torch.zeros(k, k + 1)
+    for i, c in enumerate(cosines):
+        bank[i, 0], bank[i, i + 1] = c, (1 - c * c) ** 0.5
+    return live, bank
+
+
+def test_a_correction_moves_toward_the_candidates_in_the_gate_averaged_by_their_similarity():
+    live, bank = frames_with_cosines([0.9, 0.8, 0.95])
+    poses = torch.tensor([[1.0, 0.0, 0.2], [0.0, 1.0, -0.2], [5.0, 5.0, 3.0]], dtype=torch.float64)  # the last: outside the gate
+    start = torch.tensor([[0.5, 0.5, 0.0]], dtype=torch.float64)
+    cfg = MapConfig(gain=0.5, gate=1.0, correction_temperature=0.1)
+    loc = MapLocalizer(bank, poses, n=1, cfg=cfg)
+    loc.estimate[:] = start
+    est = loc.update(torch.tensor([0]), live, torch.zeros(1, 3, dtype=torch.float64))
+    w = torch.softmax(torch.tensor([0.9, 0.8], dtype=torch.float64) / 0.1, dim=0)
+    target = torch.cat([w @ poses[:2, :2], (w @ poses[:2, 2:])])  # small angles: the circular mean is the mean
+    assert torch.allclose(est[0], start[0] + 0.5 * (target - start[0]), atol=1e-3)
+    nearest = MapLocalizer(bank, poses, n=1, cfg=cfg.model_copy(update={"correction_temperature": 0.0}))
+    nearest.estimate[:] = torch.tensor([[0.9, 0.2, 0.0]], dtype=torch.float64)  # the first candidate is nearest
+    est = nearest.update(torch.tensor([0]), live, torch.zeros(1, 3, dtype=torch.float64))
+    assert torch.allclose(est[0], torch.tensor([0.95, 0.1, 0.1], dtype=torch.float64))
