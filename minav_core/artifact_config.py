@@ -28,8 +28,8 @@ FORMAT = "minav-policy/2"  # the schema version this code reads and writes
 CONFIG = "config.json"
 # config.json "localizer": the localizer's (localize.py), the goal placement's and the waypoints' (waypoints.py)
 # settings, all params.map's; thumbnail_size is the map's (thumbnails of live goal images must match it).
-LOCALIZER_KEYS = ("top_k", "gate", "gain", "correction_temperature", "max_misses", "lookahead", "link", "goal_candidates", "goal_thumbnail_weight",
-                  "goal_average_radius", "goal_average_temperature", "thumbnail_size")
+LOCALIZER_KEYS = ("top_k", "gate", "gain", "correction_temperature", "max_misses", "lookahead", "link", "goal_candidates",
+                  "goal_thumbnail_weight", "goal_average_radius", "goal_average_temperature", "thumbnail_size")
 CHOICE_KEYS = ("candidates", "candidate_seed", "candidate_tie", "candidate_goal_speeds")  # a critic's choice (choice.py)
 
 
