@@ -163,7 +163,7 @@ def test_image_mode_reruns_train_onward_and_ships_the_papers_policy(repo):
 
     config = json.loads((repo / "data/select/policy/config.json").read_text())
     frames = json.loads((repo / "metrics/map.json").read_text())["mapped_frames"]  # the map's frames: its bank
-    settings = {"top_k", "gate", "gain", "max_misses", "lookahead", "link",  # the localizer's and the waypoints'
+    settings = {"top_k", "gate", "gain", "correction_temperature", "max_misses", "lookahead", "link",  # localizer, waypoints
                 "goal_candidates", "goal_thumbnail_weight", "goal_average_radius", "goal_average_temperature",
                 "thumbnail_size"}
     assert config["mode"] == "map" and config["has_map"] and set(config["localizer"]) == settings

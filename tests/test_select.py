@@ -317,6 +317,7 @@ def _map_navigator(tmp_path, poses: torch.Tensor, localizer: dict, thumbs=None):
                  map={"bank": bank, "poses": poses, "thumbs": None if thumbs is None else thumbs(frames)})
     defaults = runtime_settings(Params.model_validate(tiny_params()), "map")["localizer"]
     settings = {"arrival": SIMILARITY, "localizer": defaults | {"top_k": 3, "gate": 1.0, "gain": 0.5, "max_misses": 4,
+                                                                "correction_temperature": 0.0,  # the nearest corrects
                                                                 **localizer}}
     shipped = ship(save_policy(tmp_path / "ckpt", actor, meta), settings, tmp_path / "policy")
     nav = Navigator(shipped)
