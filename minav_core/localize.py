@@ -6,8 +6,8 @@ frame. Each step its odometry moves the estimate; the `top_k` most similar recor
 whose map positions lie within `gate` metres of that prediction correct it by `gain` of the
 difference to their mean pose, weighted by softmax(cosine / `correction_temperature`) (0: to
 the one nearest the prediction alone): one recorded view is a noisy guess of where the robot
-stands, and the similar views around it average that noise down. A robot that finds no such frame `max_misses` steps in a
-row is lost and restarts from its most similar frame alone. Retrieval by itself (gain 1,
+stands, and the similar views around it average that noise down. A robot that finds no such
+frame `max_misses` steps in a row is lost and restarts from its most similar frame alone. Retrieval by itself (gain 1,
 top_k 1, no odometry) is the special case the estimate falls back to.
 
 A goal image is placed where its recorded frame lies: of its `goal_candidates` most similar
@@ -41,10 +41,13 @@ class MapLocalizer:
         self.estimate = torch.zeros(n, 3, dtype=torch.float64)
         self.misses = torch.zeros(n, dtype=torch.long)
 
+    def similar(self, feat: torch.Tensor, k: int):
+        """The k most similar recorded frames (cosines [B, k] `.values`, frame indices `.indices`), most similar first."""
+        return (feat.float() @ self.bank.T).topk(min(k, self.bank.shape[0]), dim=1)
+
     def candidates(self, feat: torch.Tensor) -> torch.Tensor:
-        """Map poses [B, k, 3] of the k most similar recorded frames, most similar first."""
-        k = min(self.cfg.top_k, self.bank.shape[0])
-        return self.poses[(feat.float() @ self.bank.T).topk(k, dim=1).indices]
+        """Map poses [B, k, 3] of the top_k most similar recorded frames, most similar first."""
+        return self.poses[self.similar(feat, self.cfg.top_k).indices]
 
     def retrieve(self, feat: torch.Tensor) -> torch.Tensor:
         """The map pose of the most similar recorded frame [B, 3] (goal images, restarts)."""
@@ -54,7 +57,7 @@ class MapLocalizer:
         """The map pose [B, 3] of goal images (embeddings [B, D], thumbnails [B, T] or None)."""
         if thumb is None or self.thumbs is None or self.cfg.goal_candidates == 1:
             return self.retrieve(feat)
-        top = (feat.float() @ self.bank.T).topk(min(self.cfg.goal_candidates, self.bank.shape[0]), dim=1)
+        top = self.similar(feat, self.cfg.goal_candidates)
         score = top.values + self.cfg.goal_thumbnail_weight * torch.einsum("bt,bkt->bk", thumb.float(), self.thumbs[top.indices])
         cand = self.poses[top.indices]  # [B, K, 3]
         best = cand[torch.arange(len(cand)), score.argmax(dim=1)]
@@ -73,7 +76,7 @@ class MapLocalizer:
         """Move rows by their odometry [B, 3] (relative motions in their own axes), correct by
         the images' features [B, D]; returns their estimates [B, 3]."""
         pred = compose(self.estimate[rows], odometry.double())
-        top = (feat.float() @ self.bank.T).topk(min(self.cfg.top_k, self.bank.shape[0]), dim=1)
+        top = self.similar(feat, self.cfg.top_k)
         cand = self.poses[top.indices]  # [B, k, 3], most similar first
         gap = (cand[..., :2] - pred[:, None, :2]).norm(dim=2)
         inside = gap <= self.cfg.gate
