@@ -3,6 +3,7 @@
 - a stage imports no other stage: what two stages share lives in minav_core (or stages/common.py);
   stages/cli.py, the `minav` command, imports every stage to dispatch to it;
 - a benchmark imports no stage: it times or reuses minav_core, which the stages run;
+- every module a benchmark or script imports exists (a script beside it, the project's, or installed);
 - minav_core and stages have no import circle, counting the imports inside functions;
 - in dvc.yaml, fqe-select depends on no simulator, evaluation or run-time code or params, and
   train on no run-time setting (the ship stage attaches those: minav_core/ship.py).
@@ -114,6 +115,27 @@ def test_no_benchmark_imports_a_stage():
     assert {name: m for name, m in found.items() if m} == {}, "benchmarks reuse minav_core, which the stages run"
 
 
+OPTIONAL_IN_BENCHMARKS = {"d3rlpy"}  # bench_train.py compares against it where it is installed
+
+
+def missing_imports(path: Path, source: str | None = None) -> list[str]:
+    """The top-level modules `path` imports that are neither a script of benchmarks/ or scripts/
+    (the scripts put those folders on sys.path), the project's nor installed."""
+    import importlib.util
+
+    tops = {m.partition(".")[0] for m in imported_modules(path, source)}
+    return sorted(t for t in tops - OPTIONAL_IN_BENCHMARKS - {"minav_core", "stages", "tests"}
+                  if not any((ROOT / d / f"{t}.py").exists() for d in ("benchmarks", "scripts"))
+                  and importlib.util.find_spec(t) is None)
+
+
+def test_every_script_imports_what_exists():
+    scripts = sorted((ROOT / "benchmarks").glob("*.py")) + sorted((ROOT / "scripts").glob("*.py"))
+    assert len(scripts) > 10
+    found = {p.name: missing_imports(p) for p in scripts}
+    assert {name: m for name, m in found.items() if m} == {}, "a script imports a module that is gone"
+
+
 def test_no_import_circles():
     assert import_circles(project_modules("minav_core", "stages")) == []
 
@@ -129,6 +151,8 @@ def test_the_checks_see_what_they_forbid(tmp_path):
     bench = ROOT / "benchmarks/bench_eval.py"
     assert stage_imports_in_benchmark(bench, "import stages.evaluate as ev\n") == ["stages.evaluate"]
     assert stage_imports_in_benchmark(bench, "from minav_core.eval_runner import run_policies\n") == []
+    assert missing_imports(bench, "from rerun_gone import measured_row\n") == ["rerun_gone"]
+    assert missing_imports(bench, "from machine import publish\nimport minav_core.evaluate\n") == []
     (tmp_path / "pkg").mkdir()
     a, b = tmp_path / "pkg/a.py", tmp_path / "pkg/b.py"
     a.write_text("def f():\n    from pkg import b\n")
