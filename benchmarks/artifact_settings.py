@@ -7,7 +7,8 @@ Each `--set` value is one row: comma-separated `key.path=value` overrides of the
 config.json (`localizer.*`, `arrival.*`, `unblock.*`, `candidate_tie`; "" is the artifact as
 shipped). A row runs a copy of the artifact (its files linked, config.json edited) through the
 evaluate stage's own code on evaluate.seed's tasks, the tuning set where defaults are chosen;
-`--heldout` runs evaluate.heldout_seed's instead, to confirm a choice (never to make one).
+`--task-seed N` another tuning set (as evaluate.seed = N); `--heldout` runs
+evaluate.heldout_seed's, to confirm a choice (never to make one).
 Several `--policy` directories (e.g. training seeds' artifacts) each run every row.
 """
 
@@ -70,6 +71,7 @@ def main() -> None:
     ap.add_argument("--params", type=Path, default=ROOT / "params.yaml")
     ap.add_argument("--policy", type=Path, nargs="+", default=[ROOT / "data/select/policy"])
     ap.add_argument("--set", nargs="+", default=[""], help="comma-separated key.path=value overrides per row")
+    ap.add_argument("--task-seed", type=int, default=None, help="another tuning set (default evaluate.seed)")
     ap.add_argument("--heldout", action="store_true", help="the held-out task set (confirm a choice, never make one)")
     ap.add_argument("--processes", type=int, default=0, help="worker processes (0: the usable cores)")
     ap.add_argument("--json", type=Path, default=None, help="also write every row's summary here")
@@ -81,9 +83,11 @@ def main() -> None:
     from minav_core.workers import usable_cores
 
     params = load_params(args.params)
-    seed = params.evaluate.heldout_seed if args.heldout else params.evaluate.seed
+    seed = params.evaluate.heldout_seed if args.heldout else args.task_seed or params.evaluate.seed
+    if args.task_seed == params.evaluate.heldout_seed:
+        raise SystemExit(f"--task-seed {args.task_seed} is evaluate.heldout_seed: choose on tuning sets only")
     rows = [(text, parse_overrides(text)) for text in args.set]
-    print(f"task set evaluate.{'heldout_seed' if args.heldout else 'seed'} = {seed}")
+    print(f"task set {'evaluate.heldout_seed' if args.heldout else 'tuning'}: seed {seed}")
     print("| artifact | settings | " + " | ".join(COLUMNS) + " |")
     print("|---|---|" + "---|" * len(COLUMNS))
     records = []
