@@ -120,7 +120,7 @@ map:                    # the pose-graph map of the recorded frames and the run-
   goal_average_radius: 1.0    # goal images: average candidates this close to the best, m
   goal_average_temperature: 0.05  # goal images: softmax temperature of that average
   thumbnail_size: 8     # pixels per side of the frames' thumbnails
-  lookahead: 1.0        # waypoints: the goal this far along the map's path, m (0: off)
+  lookahead: 0.75       # waypoints: the goal this far along the map's path, m (0: off)
   link: 0.3             # waypoints: map frames this close (m) join the path graph
 
 train:

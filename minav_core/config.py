@@ -318,7 +318,7 @@ class MapConfig(Section):
     goal_average_radius: float = Field(1.0, ge=0)  # goal images: average candidates this near the best, metres (0: best alone)
     goal_average_temperature: float = Field(0.05, gt=0)  # goal images: ... weighted by softmax(score / this)
     thumbnail_size: int = Field(8, ge=1, le=64)  # map: pixels per side of the recorded frames' thumbnails (thumbnails.py)
-    lookahead: float = Field(1.0, ge=0)  # waypoints: the policy's goal lies this far along the map's path, m (0: the goal)
+    lookahead: float = Field(0.75, ge=0)  # waypoints: the policy's goal lies this far along the map's path, m (0: the goal)
     link: float = Field(0.3, gt=0)  # waypoints: map frames this close (metres) are joined in the path graph
 
 
