@@ -77,13 +77,15 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None, help="also write every row's summary here")
     args = ap.parse_args()
 
+    from machine import describe_machine
+
     from minav_core.config import load_params
     from minav_core.eval_runner import run_policies
     from minav_core.evaluate import PolicySpec, summarize
     from minav_core.workers import usable_cores
 
     params = load_params(args.params)
-    seed = params.evaluate.heldout_seed if args.heldout else args.task_seed or params.evaluate.seed
+    seed = params.evaluate.heldout_seed if args.heldout else (params.evaluate.seed if args.task_seed is None else args.task_seed)
     if args.task_seed == params.evaluate.heldout_seed:
         raise SystemExit(f"--task-seed {args.task_seed} is evaluate.heldout_seed: choose on tuning sets only")
     rows = [(text, parse_overrides(text)) for text in args.set]
@@ -105,6 +107,7 @@ def main() -> None:
             print(f"| {policy} | {text or 'as shipped'} | " + " | ".join(
                 f"{s[k]:.3f}" if k.endswith("_m") else f"{s[k]:.1%}" for k in COLUMNS) + " |", flush=True)
     print("passthrough_success_rate: the truth put the robot at the goal at some step (a privileged diagnostic)")
+    print(f"Machine: {describe_machine()}.")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(records, indent=2) + "\n")
