@@ -1,13 +1,13 @@
-"""FQE cost per number of members: steps/s of the anchored fits fqe-select runs, side by side.
+"""FQE cost per setting (members x batch): steps/s of the anchored fits fqe-select runs, side by side.
 
-    python benchmarks/bench_fqe.py --members 8 16 --rounds 5
+    python benchmarks/bench_fqe.py --settings 16x128 8x64 --rounds 5
 
 Run in a workspace whose pipeline has run (it reads the offline data and the checkpoints of
 data/train/checkpoints/, as fqe-select does). Each round times `--steps` FQE updates (sampling
-included) for every members count in turn, each from a fresh learner (`fqe.make_fqe`) on the
+included) for every setting (members x batch per member) in turn, each from a fresh learner (`fqe.make_fqe`) on the
 same seeded batches, with the first checkpoint's actor as the evaluated policy, on one thread
-as the stage's workers; rounds alternate the order. Prints the median steps/s per members
-count, the ratio to the first, and what one fqe-select would take at that rate
+as the stage's workers; rounds alternate the order. Prints the median steps/s per setting,
+the ratio to the first, and what one fqe-select would take at that rate
 ((anchor_steps + steps * checkpoints per process) / rate, processes = the usable cores).
 """
 
@@ -33,8 +33,17 @@ from minav_core.dataset import load_offline_data  # noqa: E402
 from minav_core.workers import usable_cores  # noqa: E402
 
 
-def steps_per_second(params, data, policy, members: int, steps: int) -> float:
-    p = params.model_copy(update={"fqe": params.fqe.model_copy(update={"members": members})})
+def setting(text: str) -> tuple[int, int]:
+    """'16x128' -> (members, batch per member)."""
+    try:
+        members, batch = (int(v) for v in text.split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected MEMBERSxBATCH such as 16x128, got {text!r}") from None
+    return members, batch
+
+
+def steps_per_second(params, data, policy, members: int, batch: int, steps: int) -> float:
+    p = params.model_copy(update={"fqe": params.fqe.model_copy(update={"members": members, "batch_size": batch})})
     learner = fqe.make_fqe(p, data.feature_dim, torch.device("cpu"))
     sample = fqe.fqe_sampler(data, p).sample
     learner.fit(policy, sample, 5, p.fqe.batch_size)  # warm-up: first-call allocations
@@ -45,7 +54,7 @@ def steps_per_second(params, data, policy, members: int, steps: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--members", type=int, nargs="+", default=[8, 16])
+    ap.add_argument("--settings", type=setting, nargs="+", default=[(16, 128), (8, 64)])
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--params", type=Path, default=Path("params.yaml"))
@@ -56,22 +65,22 @@ def main() -> None:
     data = load_offline_data(params)
     dirs = [d for _, d in checkpoint_dirs()]
     policy = fqe.load_checkpoints(dirs[:1], data, params)[0].act
-    rates: dict[int, list[float]] = {m: [] for m in args.members}
+    rates: dict[tuple[int, int], list[float]] = {s: [] for s in args.settings}
     for r in range(args.rounds):
-        order = args.members if r % 2 == 0 else args.members[::-1]
-        for m in order:
-            rates[m].append(steps_per_second(params, data, policy, m, args.steps))
-        print(f"round {r + 1}: " + ", ".join(f"{m} members {rates[m][-1]:.1f} steps/s" for m in args.members), flush=True)
+        for m, b in args.settings if r % 2 == 0 else args.settings[::-1]:
+            rates[m, b].append(steps_per_second(params, data, policy, m, b, args.steps))
+        print(f"round {r + 1}: " + ", ".join(f"{m}x{b} {rates[m, b][-1]:.1f} steps/s" for m, b in args.settings), flush=True)
 
     cfg, processes = params.fqe, max(1, min(usable_cores(), len(dirs)))
     steps_per_process = cfg.anchor_steps + cfg.steps * math.ceil(len(dirs) / processes)
-    first = statistics.median(rates[args.members[0]])
-    print(f"\n{describe_machine()}; {len(dirs)} checkpoints, {processes} processes, batch {cfg.batch_size} per member\n")
-    print("| members | steps/s (median of %d) | vs %d members | fqe-select fits (projected) |" % (args.rounds, args.members[0]))
+    first = statistics.median(rates[args.settings[0]])
+    print(f"\n{describe_machine()}; {len(dirs)} checkpoints, {processes} processes\n")
+    base = "%dx%d" % args.settings[0]
+    print(f"| members x batch | steps/s (median of {args.rounds}) | vs {base} | fqe-select fits (projected) |")
     print("|---|---|---|---|")
-    for m in args.members:
-        med = statistics.median(rates[m])
-        print(f"| {m} | {med:.1f} | {med / first:.2f}x | {steps_per_process / med:.0f} s |")
+    for m, b in args.settings:
+        med = statistics.median(rates[m, b])
+        print(f"| {m}x{b} | {med:.1f} | {med / first:.2f}x | {steps_per_process / med:.0f} s |")
 
 
 if __name__ == "__main__":
