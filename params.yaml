@@ -169,12 +169,12 @@ train:
 fqe:
   steps: 1000           # FQE steps per checkpoint, each from a copy of the anchor
   anchor_steps: 2000    # steps of the shared anchor fit to the mixture of all checkpoints
-  batch_size: 128
+  batch_size: 64
   hidden: 256
   layers: 2
   lr: 0.001
   tau: 0.3              # fast FQE target: values must propagate in few steps
-  members: 16          # independent FQE fits side by side, scores averaged
+  members: 8           # independent FQE fits side by side, scores averaged
   start_states: 512     # scored start states: episode-start frames
   eval_goals: 64        # scored goals: uniform from the valid goal set
   future_goals: 0.5     # fitting goals: this share from the geometric future

@@ -351,12 +351,12 @@ class FQEConfig(Section):
 
     steps: int = Field(1000, ge=1)  # FQE gradient steps per checkpoint, each from a copy of the anchor
     anchor_steps: int = Field(2000, ge=0)  # steps of the shared anchor fit to the mixture of all checkpoints
-    batch_size: int = Field(128, ge=2)  # transitions per FQE step and member
+    batch_size: int = Field(64, ge=2)  # transitions per FQE step and member
     hidden: int = Field(256, ge=8)  # FQE critic MLP width
     layers: int = Field(2, ge=1, le=8)  # FQE critic hidden layers
     lr: float = Field(1e-3, gt=0)  # Adam learning rate of the FQE critic
     tau: float = Field(0.3, gt=0, le=1)  # Polyak rate of the FQE target (fast: values must propagate in few steps)
-    members: int = Field(16, ge=1, le=32)  # independent FQE fits side by side (own init, batches, target), scores averaged
+    members: int = Field(8, ge=1, le=32)  # independent FQE fits side by side (own init, batches, target), scores averaged
     start_states: int = Field(512, ge=1)  # scored start states: episode-start frames (at most one per episode)
     eval_goals: int = Field(64, ge=1)  # scored goals: drawn uniformly from the valid goal set
     future_goals: float = Field(0.5, ge=0, le=1)  # share of fitting goals from the geometric future (train.geom_p), rest uniform
