@@ -108,6 +108,9 @@ map:                    # the pose-graph map of the recorded frames and the run-
   closure_support_tolerance: 0.3  # ... agreeing this well (metres and rad)
   closure_sigma: 0.3    # closure scale in the robust (Cauchy) loss, metres and rad ...
   closure_sigma_start: 10  # ... annealed from this scale by factors of about 3
+  odometry_sigma_m: 0.02  # odometry residuals' scale per step: metres on dx and dy ...
+  odometry_sigma_rad: 0.03  # ... rad on dyaw ...
+  odometry_sigma_turn: 0.2  # ... plus this share of the step's turn (wheel odometry spins worst)
   solver: gauss_newton  # lbfgs | gauss_newton (sparse normal equations)
   iterations: 100       # solver steps at each closure scale
   top_k: 10             # localizer: similar recorded frames considered per step

@@ -306,6 +306,9 @@ class MapConfig(Section):
     closure_support_tolerance: float = Field(0.3, gt=0)  # ... with odometry motions agreeing this well (metres and rad)
     closure_sigma: float = Field(0.3, gt=0)  # metres (and rad): a closure's scale in the robust loss ...
     closure_sigma_start: float = Field(10.0, gt=0)  # ... reached from this one over factors of about 3 (graduated non-convexity)
+    odometry_sigma_m: float = Field(0.02, gt=0)  # the odometry residuals' scale per step: metres on dx and dy ...
+    odometry_sigma_rad: float = Field(0.03, gt=0)  # ... rad on dyaw ...
+    odometry_sigma_turn: float = Field(0.2, ge=0)  # ... plus this share of the step's turn (wheel odometry spins worst)
     solver: Literal["lbfgs", "gauss_newton"] = "gauss_newton"  # the joint optimization (gauss_newton: for long odometry tracks)
     iterations: int = Field(100, ge=0)  # solver steps at each closure scale
     top_k: int = Field(10, ge=1)  # localizer: similar recorded frames considered per step

@@ -26,8 +26,6 @@ import torch
 from minav_core.config import MapConfig
 
 
-# The odometer's assumed noise per recorded step (m, m, rad): the odometry residuals' scale.
-ODOMETRY_SIGMA = (0.02, 0.02, 0.03)
 
 
 @dataclass
@@ -240,32 +238,41 @@ def largest_group(linked: torch.Tensor, size: torch.Tensor) -> torch.Tensor:
     return label == int(totals.argmax())
 
 
+def odometry_sigma(z: torch.Tensor, cfg: MapConfig) -> np.ndarray:
+    """Each step's odometry residual scale [M, 3] (m, m, rad) for odometry z [M, 3]: a floor, and on
+    the yaw a share of the step's own turn, as wheel odometry's heading errs most where it spins."""
+    turn = np.abs(z[:, 2].double().numpy())
+    sigma = np.empty((len(turn), 3))
+    sigma[:, :2] = cfg.odometry_sigma_m
+    sigma[:, 2] = np.hypot(cfg.odometry_sigma_rad, cfg.odometry_sigma_turn * turn)
+    return sigma
+
+
 def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.Tensor,
                    cfg: MapConfig) -> torch.Tensor:
-    """Poses minimizing sum ||(relative_pose(x_t, x_{t+1}) - z_t) / sigma_odo||^2
+    """Poses minimizing sum ||(relative_pose(x_t, x_{t+1}) - z_t) / sigma_t||^2 (odometry_sigma)
     + sum log(1 + (||p_i - p_j||^2 + wrap(yaw_i - yaw_j)^2) / sigma_c^2) over the closures.
 
     sigma_c shrinks from closure_sigma_start to closure_sigma over factors of about 3 (graduated
     non-convexity: far-off closures pull first, then only near ones count), `iterations` steps
     of `cfg.solver` at each scale."""
     ratio = max(cfg.closure_sigma_start / cfg.closure_sigma, 1.0)
-    x = init.double()
+    x, sigma = init.double(), odometry_sigma(z, cfg)
     for sigma_c in np.geomspace(max(cfg.closure_sigma_start, cfg.closure_sigma), cfg.closure_sigma,
                                 1 + math.ceil(math.log(ratio, 3) - 1e-9)):
         if cfg.solver == "lbfgs":
-            x = lbfgs(x, t, z.double(), closures, float(sigma_c), cfg.iterations)
+            x = lbfgs(x, t, z.double(), closures, float(sigma_c), cfg.iterations, torch.from_numpy(sigma))
         else:
             x = torch.from_numpy(gauss_newton(x.numpy().copy(), t.numpy(), z.double().numpy(), closures[:, 0].numpy(),
-                                              closures[:, 1].numpy(), float(sigma_c), cfg.iterations))
+                                              closures[:, 1].numpy(), float(sigma_c), cfg.iterations, sigma))
     return x
 
 
 def lbfgs(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.Tensor, sigma_c: float,
-          iterations: int) -> torch.Tensor:
-    """`iterations` L-BFGS steps on optimize_graph's loss at closure scale sigma_c (converges slowly
-    on long odometry chains, which are stiff: the gauss_newton solver is for those)."""
+          iterations: int, sigma: torch.Tensor) -> torch.Tensor:
+    """`iterations` L-BFGS steps on optimize_graph's loss at closure scale sigma_c, odometry scales
+    sigma [M, 3] (converges slowly on long odometry chains, which are stiff: the gauss_newton solver is for those)."""
     x = init.clone().requires_grad_(True)
-    sigma = torch.tensor(ODOMETRY_SIGMA, dtype=torch.float64)
     ci, cj = closures[:, 0], closures[:, 1]
     opt = torch.optim.LBFGS([x], lr=1, max_iter=50, history_size=20, line_search_fn="strong_wolfe")
 
@@ -283,23 +290,26 @@ def lbfgs(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.
     return x.detach()
 
 
-def graph_residuals(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float):
-    """Whitened odometry residuals [M, 3], closure residuals [C, 3] and the odometry terms' partials."""
+def graph_residuals(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float,
+                    sigma: np.ndarray):
+    """Whitened odometry residuals [M, 3] (scales sigma [M, 3]), closure residuals [C, 3] and the odometry terms' partials."""
     xt = torch.from_numpy(x)
     rel = relative_pose(xt[t], xt[t + 1]) - torch.from_numpy(z)
     odo = torch.cat([rel[:, :2], wrap(rel[:, 2:])], 1).numpy()
     closure = torch.cat([xt[ci, :2] - xt[cj, :2], wrap(xt[ci, 2:] - xt[cj, 2:])], 1).numpy()
     fwd, side = odo[:, 0] + z[:, 0], odo[:, 1] + z[:, 1]  # relative_pose(a, b)'s translation
     yaw = x[t, 2]
-    return odo / np.asarray(ODOMETRY_SIGMA), closure / sigma_c, (np.cos(yaw), np.sin(yaw), fwd, side)
+    return odo / sigma, closure / sigma_c, (np.cos(yaw), np.sin(yaw), fwd, side)
 
 
-def graph_jacobian(n: int, t: np.ndarray, ci: np.ndarray, cj: np.ndarray, partials, closure_scale: np.ndarray):
-    """The sparse Jacobian [3M + 3C, 3N] of the whitened residuals (closure rows scaled by closure_scale [C])."""
+def graph_jacobian(n: int, t: np.ndarray, ci: np.ndarray, cj: np.ndarray, partials, closure_scale: np.ndarray,
+                   sigma: np.ndarray):
+    """The sparse Jacobian [3M + 3C, 3N] of the whitened residuals (odometry rows by sigma [M, 3], closure
+    rows scaled by closure_scale [C])."""
     import scipy.sparse as sp  # the map's solver only: the run time (localize.py) needs no scipy
 
     c, s, fwd, side = partials
-    sx, sy, syaw = ODOMETRY_SIGMA
+    sx, sy, syaw = sigma.T
     one = np.ones(len(t))
     ia, ib, rows = 3 * t, 3 * (t + 1), 3 * np.arange(len(t))
     # d relative_pose(a, b) / d(a, b), rows fwd, side, yaw
@@ -314,8 +324,9 @@ def graph_jacobian(n: int, t: np.ndarray, ci: np.ndarray, cj: np.ndarray, partia
 
 
 def gauss_newton(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float,
-                 iterations: int, prior: float = 1e-6) -> np.ndarray:
-    """Up to `iterations` damped Gauss-Newton steps on optimize_graph's loss at closure scale sigma_c:
+                 iterations: int, sigma: np.ndarray, prior: float = 1e-6) -> np.ndarray:
+    """Up to `iterations` damped Gauss-Newton steps on optimize_graph's loss at closure scale sigma_c
+    (odometry scales sigma [M, 3]):
     the sparse normal equations, the Cauchy loss as iteratively reweighted least squares (weight
     1 / (1 + r^2)) and Levenberg-Marquardt damping; a tiny ridge keeps them solvable along the
     map's free rigid motion and for any group that no link joins."""
@@ -325,17 +336,17 @@ def gauss_newton(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj
     def loss(odo, closure):
         return float((odo ** 2).sum() + np.log1p((closure ** 2).sum(1)).sum())
 
-    odo, closure, partials = graph_residuals(x, t, z, ci, cj, sigma_c)
+    odo, closure, partials = graph_residuals(x, t, z, ci, cj, sigma_c, sigma)
     current, damping = loss(odo, closure), 1e-4
     for _ in range(iterations):
         root_w = 1.0 / np.sqrt(1.0 + (closure ** 2).sum(1))  # IRLS: the square root of the Cauchy loss's weight
-        jac = graph_jacobian(len(x), t, ci, cj, partials, root_w / sigma_c)
+        jac = graph_jacobian(len(x), t, ci, cj, partials, root_w / sigma_c, sigma)
         hessian = (jac.T @ jac).tocsc()
         grad = jac.T @ np.concatenate([odo.reshape(-1), (closure * root_w[:, None]).reshape(-1)])
         while True:
             trial = x + spsolve(hessian + sp.diags(damping * hessian.diagonal() + prior), -grad).reshape(-1, 3)
             trial[:, 2] = np.arctan2(np.sin(trial[:, 2]), np.cos(trial[:, 2]))
-            t_odo, t_closure, t_partials = graph_residuals(trial, t, z, ci, cj, sigma_c)
+            t_odo, t_closure, t_partials = graph_residuals(trial, t, z, ci, cj, sigma_c, sigma)
             if (value := loss(t_odo, t_closure)) < current:
                 break
             damping *= 10

@@ -97,6 +97,32 @@ def test_noisy_odometry_map_lands_near_the_truth():
     assert after < 0.1 and after < 0.5 * before  # the joint optimization removes the drift placement leaves
 
 
+def test_odometry_sigma_loosens_the_heading_of_turning_steps_only():
+    z = torch.tensor([[0.2, 0.0, 0.0], [0.0, 0.0, 0.5], [0.1, 0.0, -0.25]], dtype=torch.float64)
+    sigma = pg.odometry_sigma(z, MapConfig(odometry_sigma_m=0.02, odometry_sigma_rad=0.03, odometry_sigma_turn=0.2))
+    assert sigma[:, :2].tolist() == [[0.02, 0.02]] * 3
+    assert sigma[0, 2] == pytest.approx(0.03) and sigma[1, 2] == pytest.approx(math.hypot(0.03, 0.1))
+    assert sigma[1, 2] > sigma[2, 2] > sigma[0, 2]
+
+
+def test_a_turn_scaled_heading_sigma_puts_a_spins_heading_error_where_it_happened():
+    """A robot laps, spins once on the spot (its wheels over-report the turn by 15%, as scrubbing
+    wheels do), then laps twice more: with the heading's scale growing with the turn, the map puts
+    the error into the spin; with one scale for every step, it bends the laps."""
+    lap = loop_episode(60, 2.0, 0.0)
+    spin = lap[:1].repeat(16, 1)
+    spin[:, 2] = pg.wrap(spin[:, 2] + torch.arange(1, 17, dtype=torch.float64) * (2 * math.pi / 16))
+    truth, start, end = episodes(torch.cat([lap, spin, loop_episode(120, 2.0, 0.0)]))
+    t = pg.odometry_steps(end)
+    odometry = pg.relative_pose(truth[t], truth[t + 1])
+    spinning = odometry[:, 2].abs() > 0.3
+    odometry[spinning, 2] *= 1.15
+    feat = place_codes(truth)
+    errors = {turn: pg.aligned_errors(pg.build_map(feat, start, end, odometry, MapConfig(
+        odometry_sigma_turn=turn, iterations=30)).poses, truth).median() for turn in (0.0, 0.2)}
+    assert errors[0.2] < 0.5 * errors[0.0]
+
+
 def test_odometry_of_the_wrong_length_is_named():
     truth, start, end = episodes(loop_episode(30, 2.0, 0.0))
     with pytest.raises(ValueError, match=r"odometry has shape \[28, 3\], expected \[29, 3\]"):
