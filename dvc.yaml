@@ -224,6 +224,9 @@ stages:
       - map.closure_support_turn_deg
       - map.closure_support_tolerance
       - map.closure_sigma_start
+      - map.odometry_sigma_m
+      - map.odometry_sigma_rad
+      - map.odometry_sigma_turn
       - map.solver
       - map.iterations
       - map.thumbnail_size
