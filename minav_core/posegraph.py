@@ -26,8 +26,6 @@ import torch
 from minav_core.config import MapConfig
 
 
-
-
 @dataclass
 class PoseGraphMap:
     poses: torch.Tensor  # [N, 3] float64 map poses (x, y, yaw)
