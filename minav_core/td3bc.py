@@ -16,6 +16,8 @@ The paper's lambda weights the BC term; d3rlpy's and CORL's alpha weights the Q 
 bc_lambda = 0.001 in the raw form is not alpha = 0.001. With Q in [0, 1] the raw form's BC
 pull is tiny and the actor's tanh saturates unless guarded (near-zero last layer, LayerNorm,
 gradient clipping): `saturated` logs the fraction of action dimensions with |pi| > 0.99.
+`saturation_penalty` > 0 adds saturation_penalty * sum relu(|u| - saturation_knee)^2 on the
+pre-tanh u: a saturated actor gets no gradient from Q and stays where it is.
 
 Precision: bf16 autocast is entered around each update (never around the loop) on CUDA and
 on CPUs with native bf16 (AVX512-BF16/AMX); the critic heads and all losses stay in fp32.
@@ -136,13 +138,16 @@ class TD3BC:
 
     def actor_loss(self, b: Batch) -> tuple[torch.Tensor, dict]:
         cfg = self.cfg
-        pi = torch.tanh(self.actor.pre_tanh(b.actor_obs).float())
+        pre = self.actor.pre_tanh(b.actor_obs).float()
+        pi = torch.tanh(pre)
         q = self.critic.q_obs(b.actor_obs, pi, m=1)[0]
         sq = (pi - b.action).pow(2)
         if cfg.actor_loss == "raw":
             loss = -q.mean() + cfg.bc_lambda * sq.sum(dim=1).mean()
         else:
             loss = -cfg.alpha * q.mean() / q.abs().mean().detach().clamp_min(1e-6) + sq.mean()
+        if cfg.saturation_penalty > 0:  # keeps the tanh off its flat ends, where dQ/da no longer moves the actor
+            loss = loss + cfg.saturation_penalty * (pre.abs() - cfg.saturation_knee).clamp_min(0).pow(2).sum(dim=1).mean()
         stats = {"actor_loss": loss.detach(), "bc_mse": sq.mean().detach(),
                  "saturated": (pi.detach().abs() > SATURATION).float().mean()}
         return loss, stats

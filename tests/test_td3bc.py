@@ -104,6 +104,26 @@ def test_saturated_fraction_is_logged():
     assert math.isclose(tr.actor_loss(b)[1]["saturated"].item(), 2 / 3, rel_tol=1e-6)
 
 
+def test_saturation_penalty_adds_a_hinge_past_the_knee_and_pulls_the_actor_back():
+    base = TrainConfig(**SMALL, policy_freq=1)
+    cfg = base.model_copy(update={"saturation_penalty": 0.5, "saturation_knee": 2.0})
+    tr, plain = TD3BC(cfg, 6), TD3BC(base, 6)
+    b = random_batch(cfg, 6)
+    for net in (tr, plain):
+        with torch.no_grad():
+            net.actor.net[-1].bias.copy_(torch.tensor([5.0, 0.0, -1.0]))  # one component past the knee
+    plain.actor.load_state_dict(tr.actor.state_dict())
+    plain.critic.load_state_dict(tr.critic.state_dict())
+    with torch.no_grad():
+        pre = tr.actor.pre_tanh(b.actor_obs)
+        hinge = 0.5 * (pre.abs() - 2.0).clamp_min(0).pow(2).sum(1).mean()
+    assert hinge > 1.0
+    assert torch.allclose(tr.actor_loss(b)[0], plain.actor_loss(b)[0] + hinge, atol=1e-5)
+    loss, _ = tr.actor_loss(b)
+    loss.backward()
+    assert tr.actor.net[-1].bias.grad[0] > 0  # gradient descent lowers the saturated component
+
+
 def test_cosine_lr_decays_to_a_tenth():
     assert lr_factor(0, 100, True) == 1.0 and math.isclose(lr_factor(100, 100, True), 0.1)
     assert math.isclose(lr_factor(50, 100, True), 0.55) and lr_factor(50, 100, False) == 1.0
