@@ -154,7 +154,7 @@ train:
   critics: 2            # Q networks; targets and the choice take their minimum
   actor_loss: raw       # raw: the paper's -Q + bc_lambda BC | normalized: TD3+BC's
   bc_lambda: 0.001
-  saturation_penalty: 0.0  # weight of a hinge on the actor's pre-tanh beyond saturation_knee ...
+  saturation_penalty: 0.01 # weight of a hinge on the actor's pre-tanh beyond saturation_knee ...
   saturation_knee: 2.0  # ... (tanh(2) = 0.964): keeps the actor where Q still moves it
   alpha: 2.5
   actor_last_init: 0.001

@@ -238,7 +238,7 @@ class TrainConfig(Section):
     actor_loss: Literal["raw", "normalized"] = "raw"  # raw: -Q + lambda*BC (paper); normalized: -alpha*Q/mean|Q| + BC (TD3+BC)
     bc_lambda: float = Field(0.001, ge=0)  # paper's BC weight in the raw form
     alpha: float = Field(2.5, ge=0)  # TD3+BC alpha in the normalized form
-    saturation_penalty: float = Field(0.0, ge=0)  # weight of sum relu(|pre-tanh| - saturation_knee)^2 in the actor loss
+    saturation_penalty: float = Field(0.01, ge=0)  # weight of sum relu(|pre-tanh| - saturation_knee)^2 in the actor loss
     saturation_knee: float = Field(2.0, gt=0)  # pre-tanh magnitude the penalty starts at (tanh(2) = 0.964)
     actor_last_init: float = Field(1e-3, gt=0)  # uniform init scale of the actor's last layer
     candidates: int = Field(256, ge=0)  # the critic chooses among the actor's action and this many random ones (0: the actor)
