@@ -105,7 +105,7 @@ def test_saturated_fraction_is_logged():
 
 
 def test_saturation_penalty_adds_a_hinge_past_the_knee_and_pulls_the_actor_back():
-    base = TrainConfig(**SMALL, policy_freq=1)
+    base = TrainConfig(**SMALL, policy_freq=1, saturation_penalty=0.0)
     cfg = base.model_copy(update={"saturation_penalty": 0.5, "saturation_knee": 2.0})
     tr, plain = TD3BC(cfg, 6), TD3BC(base, 6)
     b = random_batch(cfg, 6)
