@@ -17,7 +17,7 @@ bc_lambda = 0.001 in the raw form is not alpha = 0.001. With Q in [0, 1] the raw
 pull is tiny and the actor's tanh saturates unless guarded (near-zero last layer, LayerNorm,
 gradient clipping): `saturated` logs the fraction of action dimensions with |pi| > 0.99.
 `saturation_penalty` > 0 adds saturation_penalty * sum relu(|u| - saturation_knee)^2 on the
-pre-tanh u: a saturated actor gets no gradient from Q and stays where it is.
+pre-tanh u, since a saturated actor gets no gradient from Q and would stay where it is.
 
 Precision: bf16 autocast is entered around each update (never around the loop) on CUDA and
 on CPUs with native bf16 (AVX512-BF16/AMX); the critic heads and all losses stay in fp32.
