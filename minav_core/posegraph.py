@@ -18,6 +18,7 @@ The map is unique up to a rigid motion; ground truth, where there is one, only m
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -359,10 +360,13 @@ def gauss_newton(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj
 
 
 def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, odometry: torch.Tensor,
-              cfg: MapConfig = MapConfig(), track_end: torch.Tensor | None = None) -> PoseGraphMap:
+              cfg: MapConfig = MapConfig(), track_end: torch.Tensor | None = None,
+              keep_closures: Callable[[torch.Tensor], torch.Tensor] | None = None) -> PoseGraphMap:
     """The pose-graph map of N frames: features [N, D] (centred, unit norm), episode bounds [N],
     odometry [M, 3] on the rows of odometry_steps(track_end); track_end [N] is each frame's
-    last frame of odometry (default: its episode's end; later ones where the robot drove on)."""
+    last frame of odometry (default: its episode's end; later ones where the robot drove on).
+    keep_closures (closures [C, 2] -> bool [C]) filters the closures: for diagnostics only
+    (benchmarks/map_rungs.py keeps the truly near ones)."""
     track_end = ep_end if track_end is None else track_end
     t = odometry_steps(track_end)
     if odometry.shape != (t.numel(), 3):
@@ -372,6 +376,8 @@ def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, 
     bridge = t == ep_end[t]  # steps from an episode's last frame into the next episode of its track
     chains = odometry_chains(odometry[~bridge], ep_start, ep_end)
     closures = consistent_closures(visual_closures(feat, ep_start, ep_end, cfg), chains, ep_start, cfg)
+    if keep_closures is not None:
+        closures = closures[keep_closures(closures)]
     bridges = torch.stack([t[bridge], t[bridge] + 1], 1)
     init, placed = place_episodes(chains, episode, closures, bridges, odometry[bridge])
     return PoseGraphMap(optimize_graph(init, t, odometry, closures, cfg), closures, placed[episode], placed)

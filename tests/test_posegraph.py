@@ -97,6 +97,17 @@ def test_noisy_odometry_map_lands_near_the_truth():
     assert after < 0.1 and after < 0.5 * before  # the joint optimization removes the drift placement leaves
 
 
+def test_keep_closures_filters_what_the_map_uses():
+    """The diagnostics' hook (benchmarks/map_rungs.py): the map is built on the closures it keeps."""
+    truth, start, end = episodes(loop_episode(150, 2.0, 0.0), loop_episode(150, 2.0, 2.0))
+    odometry = pg.simulated_odometry(truth, end, relative_noise=0.2, seed=3)
+    feat, cfg = place_codes(truth), MapConfig(iterations=10)
+    every = pg.build_map(feat, start, end, odometry, cfg)
+    first_half = pg.build_map(feat, start, end, odometry, cfg, keep_closures=lambda c: c[:, 0] < 75)
+    assert every.closures.shape[0] > first_half.closures.shape[0] > 0
+    assert torch.equal(first_half.closures, every.closures[every.closures[:, 0] < 75])
+
+
 def test_odometry_sigma_loosens_the_heading_of_turning_steps_only():
     z = torch.tensor([[0.2, 0.0, 0.0], [0.0, 0.0, 0.5], [0.1, 0.0, -0.25]], dtype=torch.float64)
     sigma = pg.odometry_sigma(z, MapConfig(odometry_sigma_m=0.02, odometry_sigma_rad=0.03, odometry_sigma_turn=0.2))
