@@ -37,10 +37,11 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from minav_core import posegraph
+    from minav_core.config import load_params
     from minav_core.dataset import load_offline_data
-    from stages.common import limit_threads, params_of
+    from minav_core.workers import limit_threads
 
-    p = params_of(args.params)
+    p = load_params(args.params)
     limit_threads(p)
     data = load_offline_data(p.model_copy(update={"train": p.train.model_copy(update={"mode": "image", "reward": "similarity"})}))
     if data.pose is None or data.odometry is None:
