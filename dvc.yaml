@@ -227,6 +227,9 @@ stages:
       - map.odometry_sigma_m
       - map.odometry_sigma_rad
       - map.odometry_sigma_turn
+      - map.odometry_bias_sigma_rad
+      - map.odometry_bias_walk_rad
+      - map.odometry_turn_scale_sigma
       - map.solver
       - map.iterations
       - map.thumbnail_size

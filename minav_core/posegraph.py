@@ -247,23 +247,70 @@ def odometry_sigma(z: torch.Tensor, cfg: MapConfig) -> np.ndarray:
     return sigma
 
 
+@dataclass
+class Calibration:
+    """The correlated errors of wheel odometry's heading, estimated by the map beside the poses:
+    a yaw-rate bias (a drifting gyro, unequal wheels), one unknown per odometry step in rad per
+    step, near 0 at each track's start and wandering slowly along it (a random walk), and per
+    track a scale error of the turn (a wrong wheel base). theta = [biases (M), turn scales (T)]."""
+
+    track: np.ndarray  # [M] each step's track
+    first: np.ndarray  # [T] each track's first step (rows of odometry_steps)
+    walk: np.ndarray  # [W, 2] consecutive steps of one track
+    bias_sigma: float
+    walk_sigma: float
+    scale_sigma: float
+
+    @property
+    def size(self) -> int:
+        return len(self.track) + len(self.first)
+
+    def corrected(self, z: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """The motion the odometry z [M, 3] stands for once its heading's errors theta are taken out."""
+        out = z.copy()
+        out[:, 2] = z[:, 2] * (1 + theta[len(z) + self.track]) + theta[:len(z)]
+        return out
+
+    def prior(self, theta: np.ndarray) -> np.ndarray:
+        """The whitened prior residuals: each track's first bias near 0, then slow steps; scales near 1."""
+        bias = theta[:len(self.track)]
+        walk = (bias[self.walk[:, 1]] - bias[self.walk[:, 0]]) / self.walk_sigma
+        return np.concatenate([bias[self.first] / self.bias_sigma, walk, theta[len(self.track):] / self.scale_sigma])
+
+
+def calibration(t: torch.Tensor, track_end: torch.Tensor, cfg: MapConfig) -> Calibration | None:
+    """The Calibration of the odometry steps t (odometry_steps(track_end)); None where cfg turns it off."""
+    if cfg.odometry_bias_walk_rad == 0:
+        return None
+    same = track_end[t[1:]] == track_end[t[:-1]]
+    rows = torch.arange(t.numel())
+    first = torch.cat([rows[:1], rows[1:][~same]])
+    track = torch.cat([torch.zeros(1, dtype=torch.long), torch.cumsum((~same).long(), 0)])
+    return Calibration(track.numpy(), first.numpy(), torch.stack([rows[:-1][same], rows[1:][same]], 1).numpy(),
+                       cfg.odometry_bias_sigma_rad, cfg.odometry_bias_walk_rad, cfg.odometry_turn_scale_sigma)
+
+
 def optimize_graph(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.Tensor,
-                   cfg: MapConfig) -> torch.Tensor:
-    """Poses minimizing sum ||(relative_pose(x_t, x_{t+1}) - z_t) / sigma_t||^2 (odometry_sigma)
-    + sum log(1 + (||p_i - p_j||^2 + wrap(yaw_i - yaw_j)^2) / sigma_c^2) over the closures.
+                   cfg: MapConfig, cal: Calibration | None = None) -> torch.Tensor:
+    """Poses minimizing sum ||(relative_pose(x_t, x_{t+1}) - m_t) / sigma_t||^2 (odometry_sigma)
+    + sum log(1 + (||p_i - p_j||^2 + wrap(yaw_i - yaw_j)^2) / sigma_c^2) over the closures, where
+    m_t is the odometry z_t, or with cal (gauss_newton only) z_t with its heading's errors,
+    estimated jointly under their prior, taken out (Calibration).
 
     sigma_c shrinks from closure_sigma_start to closure_sigma over factors of about 3 (graduated
     non-convexity: far-off closures pull first, then only near ones count), `iterations` steps
     of `cfg.solver` at each scale."""
     ratio = max(cfg.closure_sigma_start / cfg.closure_sigma, 1.0)
     x, sigma = init.double(), odometry_sigma(z, cfg)
+    theta = np.zeros(cal.size if cal is not None else 0)
     for sigma_c in np.geomspace(max(cfg.closure_sigma_start, cfg.closure_sigma), cfg.closure_sigma,
                                 1 + math.ceil(math.log(ratio, 3) - 1e-9)):
         if cfg.solver == "lbfgs":
             x = lbfgs(x, t, z.double(), closures, float(sigma_c), cfg.iterations, torch.from_numpy(sigma))
         else:
-            x = torch.from_numpy(gauss_newton(x.numpy().copy(), t.numpy(), z.double().numpy(), closures[:, 0].numpy(),
-                                              closures[:, 1].numpy(), float(sigma_c), cfg.iterations, sigma))
+            xn, theta = gauss_newton(x.numpy().copy(), t.numpy(), z.double().numpy(), closures[:, 0].numpy(),
+                                     closures[:, 1].numpy(), float(sigma_c), cfg.iterations, sigma, cal, theta)
+            x = torch.from_numpy(xn)
     return x
 
 
@@ -291,7 +338,8 @@ def lbfgs(init: torch.Tensor, t: torch.Tensor, z: torch.Tensor, closures: torch.
 
 def graph_residuals(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float,
                     sigma: np.ndarray):
-    """Whitened odometry residuals [M, 3] (scales sigma [M, 3]), closure residuals [C, 3] and the odometry terms' partials."""
+    """Whitened odometry residuals [M, 3] (scales sigma [M, 3]) against the motions z, closure residuals [C, 3]
+    and the odometry terms' partials."""
     xt = torch.from_numpy(x)
     rel = relative_pose(xt[t], xt[t + 1]) - torch.from_numpy(z)
     odo = torch.cat([rel[:, :2], wrap(rel[:, 2:])], 1).numpy()
@@ -322,41 +370,84 @@ def graph_jacobian(n: int, t: np.ndarray, ci: np.ndarray, cj: np.ndarray, partia
     return sp.csr_matrix((val, (r, col)), shape=(3 * len(t) + 3 * len(ci), 3 * n))
 
 
+def calibration_jacobian(cal: Calibration, z: np.ndarray, sigma: np.ndarray, n_closure_rows: int):
+    """The Jacobian columns [3M + 3C + P, M + T] of the residuals in the calibration unknowns (the last P rows: the prior's)."""
+    import scipy.sparse as sp
+
+    m, n_first, n_walk, n_track = len(z), len(cal.first), len(cal.walk), len(cal.first)
+    prior_rows = 3 * m + n_closure_rows + np.arange(n_first + n_walk + n_track)
+    yaw_rows = 3 * np.arange(m) + 2
+    parts = [(yaw_rows, np.arange(m), -1 / sigma[:, 2]), (yaw_rows, m + cal.track, -z[:, 2] / sigma[:, 2]),
+             (prior_rows[:n_first], cal.first, np.full(n_first, 1 / cal.bias_sigma)),
+             (prior_rows[n_first:n_first + n_walk], cal.walk[:, 1], np.full(n_walk, 1 / cal.walk_sigma)),
+             (prior_rows[n_first:n_first + n_walk], cal.walk[:, 0], np.full(n_walk, -1 / cal.walk_sigma)),
+             (prior_rows[n_first + n_walk:], m + np.arange(n_track), np.full(n_track, 1 / cal.scale_sigma))]
+    r, col, val = (np.concatenate(v) for v in zip(*parts))
+    return sp.csr_matrix((val, (r, col)), shape=(int(prior_rows[-1]) + 1, m + n_track))
+
+
+def solve_normal(h, g: np.ndarray, n_dense: int) -> np.ndarray:
+    """h^-1 g for the sparse symmetric h [K, K] whose last n_dense unknowns touch most others: their
+    Schur complement keeps those dense columns out of the sparse factorization."""
+    from scipy.sparse.linalg import splu, spsolve
+
+    if n_dense == 0:
+        return spsolve(h, g)
+    k = h.shape[0] - n_dense
+    h = h.tocsc()
+    b, d = h[:k, k:].toarray(), h[k:, k:].toarray()
+    y = splu(h[:k, :k].tocsc()).solve(np.column_stack([g[:k], b]))
+    tail = np.linalg.solve(d - b.T @ y[:, 1:], g[k:] - b.T @ y[:, 0])
+    return np.concatenate([y[:, 0] - y[:, 1:] @ tail, tail])
+
+
 def gauss_newton(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj: np.ndarray, sigma_c: float,
-                 iterations: int, sigma: np.ndarray, prior: float = 1e-6) -> np.ndarray:
+                 iterations: int, sigma: np.ndarray, cal: Calibration | None = None, theta: np.ndarray | None = None,
+                 prior: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Up to `iterations` damped Gauss-Newton steps on optimize_graph's loss at closure scale sigma_c
-    (odometry scales sigma [M, 3]):
+    (odometry scales sigma [M, 3]), from poses x and (with cal) calibration theta; returns both:
     the sparse normal equations, the Cauchy loss as iteratively reweighted least squares (weight
     1 / (1 + r^2)) and Levenberg-Marquardt damping; a tiny ridge keeps them solvable along the
     map's free rigid motion and for any group that no link joins."""
     import scipy.sparse as sp
-    from scipy.sparse.linalg import spsolve
 
-    def loss(odo, closure):
-        return float((odo ** 2).sum() + np.log1p((closure ** 2).sum(1)).sum())
+    theta = np.zeros(0) if theta is None or cal is None else theta
+    n_dense = 0 if cal is None else len(cal.first)
 
-    odo, closure, partials = graph_residuals(x, t, z, ci, cj, sigma_c, sigma)
-    current, damping = loss(odo, closure), 1e-4
+    def residuals(x, theta):
+        motion = z if cal is None else cal.corrected(z, theta)
+        odo, closure, partials = graph_residuals(x, t, motion, ci, cj, sigma_c, sigma)
+        return odo, closure, partials, (np.zeros(0) if cal is None else cal.prior(theta))
+
+    def loss(odo, closure, calib):
+        return float((odo ** 2).sum() + np.log1p((closure ** 2).sum(1)).sum() + (calib ** 2).sum())
+
+    odo, closure, partials, calib = residuals(x, theta)
+    current, damping = loss(odo, closure, calib), 1e-4
     for _ in range(iterations):
         root_w = 1.0 / np.sqrt(1.0 + (closure ** 2).sum(1))  # IRLS: the square root of the Cauchy loss's weight
         jac = graph_jacobian(len(x), t, ci, cj, partials, root_w / sigma_c, sigma)
+        if cal is not None:
+            jac = sp.vstack([jac, sp.csr_matrix((len(calib), jac.shape[1]))])
+            jac = sp.hstack([jac, calibration_jacobian(cal, z, sigma, 3 * len(ci))]).tocsr()
         hessian = (jac.T @ jac).tocsc()
-        grad = jac.T @ np.concatenate([odo.reshape(-1), (closure * root_w[:, None]).reshape(-1)])
+        grad = jac.T @ np.concatenate([odo.reshape(-1), (closure * root_w[:, None]).reshape(-1), calib])
         while True:
-            trial = x + spsolve(hessian + sp.diags(damping * hessian.diagonal() + prior), -grad).reshape(-1, 3)
+            step = solve_normal(hessian + sp.diags(damping * hessian.diagonal() + prior), -grad, n_dense)
+            trial, t_theta = x + step[:x.size].reshape(-1, 3), theta + step[x.size:]
             trial[:, 2] = np.arctan2(np.sin(trial[:, 2]), np.cos(trial[:, 2]))
-            t_odo, t_closure, t_partials = graph_residuals(trial, t, z, ci, cj, sigma_c, sigma)
-            if (value := loss(t_odo, t_closure)) < current:
+            t_odo, t_closure, t_partials, t_calib = residuals(trial, t_theta)
+            if (value := loss(t_odo, t_closure, t_calib)) < current:
                 break
             damping *= 10
             if damping > 1e4:  # no step lowers the loss: converged
-                return x
+                return x, theta
         converged = current - value < 1e-9 * current
-        x, odo, closure, partials, current = trial, t_odo, t_closure, t_partials, value
+        x, theta, odo, closure, partials, calib, current = trial, t_theta, t_odo, t_closure, t_partials, t_calib, value
         damping = max(damping / 10, 1e-7)
         if converged:
             break
-    return x
+    return x, theta
 
 
 def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, odometry: torch.Tensor,
@@ -380,7 +471,8 @@ def build_map(feat: torch.Tensor, ep_start: torch.Tensor, ep_end: torch.Tensor, 
         closures = closures[keep_closures(closures)]
     bridges = torch.stack([t[bridge], t[bridge] + 1], 1)
     init, placed = place_episodes(chains, episode, closures, bridges, odometry[bridge])
-    return PoseGraphMap(optimize_graph(init, t, odometry, closures, cfg), closures, placed[episode], placed)
+    cal = calibration(t, track_end, cfg) if cfg.solver == "gauss_newton" else None
+    return PoseGraphMap(optimize_graph(init, t, odometry, closures, cfg, cal), closures, placed[episode], placed)
 
 
 def aligned_errors(map_pose: torch.Tensor, true_pose: torch.Tensor) -> torch.Tensor:

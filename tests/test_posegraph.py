@@ -188,3 +188,24 @@ def test_the_largest_group_counts_frames_not_episodes():
     linked = torch.tensor([[0, 1, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0]], dtype=torch.bool)
     assert pg.largest_group(linked, torch.tensor([10, 10, 30, 5])).tolist() == [False, False, True, False]
     assert pg.largest_group(linked, torch.tensor([10, 10, 15, 5])).tolist() == [True, True, False, False]
+
+
+def test_the_estimated_yaw_rate_bias_carries_into_a_stretch_no_closure_checks():
+    """A robot laps a circle twice (the laps close on each other), then drives a lap of a small
+    circle no closure reaches, its gyro drifting 0.01 rad per step throughout: the bias the laps
+    reveal carries on into the small lap, which a map without the bias integrates bent."""
+    truth, start, end = episodes(torch.cat([loop_episode(120, 2.0, 0.0), loop_episode(60, 0.8, 0.0, centre=(0.5, 0.0))]))
+    t = pg.odometry_steps(end)
+    odometry = pg.relative_pose(truth[t], truth[t + 1])
+    odometry[:, 2] += 0.01
+    feat, unclosed = place_codes(truth), torch.arange(180) >= 120
+    errors = {walk: pg.aligned_errors(pg.build_map(feat, start, end, odometry, MapConfig(
+        odometry_bias_walk_rad=walk, iterations=30)).poses, truth)[unclosed].median() for walk in (0.0, 0.0004)}
+    assert errors[0.0004] < 0.3 * errors[0.0] and errors[0.0004] < 0.1
+
+
+def test_calibration_follows_each_track():
+    track_end = torch.tensor([3, 3, 3, 3, 6, 6, 6])
+    cal = pg.calibration(pg.odometry_steps(track_end), track_end, MapConfig(odometry_bias_walk_rad=0.0004))
+    assert cal.first.tolist() == [0, 3] and cal.walk.tolist() == [[0, 1], [1, 2], [3, 4]] and cal.size == 5 + 2
+    assert pg.calibration(pg.odometry_steps(track_end), track_end, MapConfig()) is None  # off by default
