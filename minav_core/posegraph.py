@@ -374,14 +374,14 @@ def calibration_jacobian(cal: Calibration, z: np.ndarray, sigma: np.ndarray, n_c
     """The Jacobian columns [3M + 3C + P, M + T] of the residuals in the calibration unknowns (the last P rows: the prior's)."""
     import scipy.sparse as sp
 
-    m, n_first, n_walk, n_track = len(z), len(cal.first), len(cal.walk), len(cal.first)
-    prior_rows = 3 * m + n_closure_rows + np.arange(n_first + n_walk + n_track)
+    m, n_track, n_walk = len(z), len(cal.first), len(cal.walk)
+    prior_rows = 3 * m + n_closure_rows + np.arange(2 * n_track + n_walk)
     yaw_rows = 3 * np.arange(m) + 2
     parts = [(yaw_rows, np.arange(m), -1 / sigma[:, 2]), (yaw_rows, m + cal.track, -z[:, 2] / sigma[:, 2]),
-             (prior_rows[:n_first], cal.first, np.full(n_first, 1 / cal.bias_sigma)),
-             (prior_rows[n_first:n_first + n_walk], cal.walk[:, 1], np.full(n_walk, 1 / cal.walk_sigma)),
-             (prior_rows[n_first:n_first + n_walk], cal.walk[:, 0], np.full(n_walk, -1 / cal.walk_sigma)),
-             (prior_rows[n_first + n_walk:], m + np.arange(n_track), np.full(n_track, 1 / cal.scale_sigma))]
+             (prior_rows[:n_track], cal.first, np.full(n_track, 1 / cal.bias_sigma)),
+             (prior_rows[n_track:n_track + n_walk], cal.walk[:, 1], np.full(n_walk, 1 / cal.walk_sigma)),
+             (prior_rows[n_track:n_track + n_walk], cal.walk[:, 0], np.full(n_walk, -1 / cal.walk_sigma)),
+             (prior_rows[n_track + n_walk:], m + np.arange(n_track), np.full(n_track, 1 / cal.scale_sigma))]
     r, col, val = (np.concatenate(v) for v in zip(*parts))
     return sp.csr_matrix((val, (r, col)), shape=(int(prior_rows[-1]) + 1, m + n_track))
 
@@ -424,12 +424,13 @@ def gauss_newton(x: np.ndarray, t: np.ndarray, z: np.ndarray, ci: np.ndarray, cj
 
     odo, closure, partials, calib = residuals(x, theta)
     current, damping = loss(odo, closure, calib), 1e-4
+    cal_jac = None if cal is None else calibration_jacobian(cal, z, sigma, 3 * len(ci))  # constant: linear in theta
     for _ in range(iterations):
         root_w = 1.0 / np.sqrt(1.0 + (closure ** 2).sum(1))  # IRLS: the square root of the Cauchy loss's weight
         jac = graph_jacobian(len(x), t, ci, cj, partials, root_w / sigma_c, sigma)
         if cal is not None:
             jac = sp.vstack([jac, sp.csr_matrix((len(calib), jac.shape[1]))])
-            jac = sp.hstack([jac, calibration_jacobian(cal, z, sigma, 3 * len(ci))]).tocsr()
+            jac = sp.hstack([jac, cal_jac]).tocsr()
         hessian = (jac.T @ jac).tocsc()
         grad = jac.T @ np.concatenate([odo.reshape(-1), (closure * root_w[:, None]).reshape(-1), calib])
         while True:
