@@ -18,6 +18,23 @@ stages:
           cache: false
           persist: true  # a failed check leaves it (and so everything downstream) as it was
 
+  starts:
+    # each shard's start pose (the drive replayed without frames, seconds): a shard reruns only
+    # where its own start file changes, so adding a shard leaves the others as they are
+    cmd: stages/python -m stages.cli starts
+    deps:
+      - data/params_valid.json
+      - minav_core/sim
+      - minav_core/noise.py
+      - minav_core/collect.py
+      - stages/starts.py
+    params:
+      - world
+      - robot
+      - collect
+    outs:
+      - data/starts
+
   collect:
     foreach: ${collect.shards}  # a mapping name -> {seed, minutes}: the stages are collect@<name>
     do:
@@ -25,6 +42,7 @@ stages:
       cmd: stages/python -m stages.cli collect ${key} --seed ${item.seed} --minutes ${item.minutes}
       deps:
         - data/params_valid.json
+        - data/starts/${key}.json
         - minav_core/sim
         - minav_core/noise.py
         - minav_core/collect.py

@@ -53,6 +53,7 @@ collect:
     s3: {seed: 3, minutes: 30}
   episode_steps: 300    # policy steps per episode (a new noise sequence) ...
   episode_start: continue  # ... driving on from where the last ended (random: a teleport)
+  shard_start: continue    # each shard drives on from where the one above it ended (random: a teleport)
   noise: pink_uniform   # pink_uniform | pink_gaussian | white_uniform | white_gaussian | ou
   beta: 1.0             # power-law exponent (1 = pink)
   ou_theta: 0.15        # OU mean reversion per step

@@ -4,10 +4,12 @@ A shard of budget `minutes` has N = round(minutes * 60 * control_hz) policy step
 episodes of `collect.episode_steps` (the last one shorter). Each episode starts at a random
 free pose (clearance: the robot radius), or with `collect.episode_start: continue` only the
 shard's first does and every later one drives on from where the last ended, as a real robot
-does (its odometry then runs on across the episodes: the map chains them). Each follows its
-own noise sequence, one independent sequence per action dimension. All randomness derives
-from the shard seed: SeedSequence(seed) spawns one stream for the reset poses and one per
-episode for the noise.
+does (its odometry then runs on across the episodes: the map chains them). With
+`collect.shard_start: continue` the shards are one drive too: each shard's first episode starts
+where the shard before it in collect.shards ended (`shard_starts` replays the drive without
+rendering), so no one carries the robot between shards. Each episode follows its own noise
+sequence, one independent sequence per action dimension. All randomness derives from the shard
+seed: SeedSequence(seed) spawns one stream for the reset poses and one per episode for the noise.
 
 Per step t: frame t and pose t are recorded, then noise action t is sent, and the command
 actually executed after the collision guard (normalized to [-1, 1]^3) is recorded as
@@ -37,6 +39,32 @@ class Exploration:
     pose: np.ndarray  # float32 [N, 3] (x, y, yaw) at each frame
     episode_ends: np.ndarray  # int64 [E], cumulative
     odometry: np.ndarray | None = None  # float32 [N, 3] the odometer's (dx, dy, dyaw) from frame t to t + 1
+    end_pose: np.ndarray | None = None  # float64 [3] where the last step left the robot
+
+
+@dataclass(frozen=True)
+class ShardStart:
+    """Where a shard's drive begins: `pose` (x, y, yaw), or None for its own random free pose;
+    `after`: the shard whose end that pose is (None: the robot was set down there)."""
+
+    shard: str
+    pose: tuple[float, float, float] | None = None
+    after: str | None = None
+
+    def to_json(self) -> dict:
+        return {"shard": self.shard, "after": self.after, "pose": None if self.pose is None else list(self.pose)}
+
+    @classmethod
+    def from_json(cls, raw: dict, source: str) -> "ShardStart":
+        """Read back to_json's dict; a malformed one raises ValueError naming `source`."""
+        pose = raw.get("pose") if isinstance(raw, dict) else "missing"
+        if (not isinstance(raw, dict) or not isinstance(raw.get("shard"), str)
+                or not (raw.get("after") is None or isinstance(raw["after"], str))
+                or not (pose is None or (isinstance(pose, list) and len(pose) == 3
+                                         and all(isinstance(v, (int, float)) for v in pose)))):
+            raise ValueError(f"{source}: expected {{shard: name, after: name or null, pose: [x, y, yaw] or null}}, "
+                             f"got {raw!r}")
+        return cls(raw["shard"], None if pose is None else tuple(float(v) for v in pose), raw["after"])
 
 
 def shard_steps(minutes: float, control_hz: float) -> int:
@@ -75,16 +103,19 @@ def drive(robot, noise: np.ndarray, frames: np.ndarray | None, actions: np.ndarr
 
 
 def explore(world, robot_cfg, camera_cfg, collect_cfg, seed: int, n_steps: int, *, with_frames: bool = True,
-            progress: Callable[[int], None] | None = None, frame_sink=None, odometer=None) -> Exploration:
+            progress: Callable[[int], None] | None = None, frame_sink=None, odometer=None,
+            start_pose: np.ndarray | None = None) -> Exploration:
     """Noise-driven episodes in the simulator for `n_steps` policy steps, from a random free pose
-    (each, or only the first: collect_cfg.episode_start), read by the wheel odometer of `odometer`
-    (an OdometerConfig; None: exact wheel motion); frames are rendered only if asked. With
-    `frame_sink` (e.g. `store.FrameStream`) each episode's frames are appended to it instead of
-    being kept in memory (then `Exploration.frames` is None)."""
+    (each, or only the first: collect_cfg.episode_start; the first at `start_pose` if given), read by
+    the wheel odometer of `odometer` (an OdometerConfig; None: exact wheel motion); frames are
+    rendered only if asked. With `frame_sink` (e.g. `store.FrameStream`) each episode's frames are
+    appended to it instead of being kept in memory (then `Exploration.frames` is None)."""
     from .sim.robot import SimRobot  # mujoco only where the simulator is used
 
     pose_rng, noises = episode_noise(collect_cfg, seed, n_steps)
     start_poses = world.sample_free_poses(pose_rng, len(noises), clearance=robot_cfg.radius)
+    if start_pose is not None:
+        start_poses[0] = start_pose
     lengths = np.array([len(noise) for noise in noises], dtype=np.int64)
     ends = np.cumsum(lengths)
     frame_rows = int(lengths.max()) if frame_sink is not None else n_steps
@@ -108,7 +139,25 @@ def explore(world, robot_cfg, camera_cfg, collect_cfg, seed: int, n_steps: int, 
                 frame_sink.append(episode_frames)
             if progress is not None:
                 progress(len(noise))
-    return Exploration(None if frame_sink is not None else frames, actions, pose, ends, odometry)
+        end_pose = np.asarray(robot.pose, dtype=np.float64).copy()
+    return Exploration(None if frame_sink is not None else frames, actions, pose, ends, odometry, end_pose)
+
+
+def shard_starts(world, params) -> list[ShardStart]:
+    """Each shard's start, in collect.shards order. collect.shard_start continue: the first shard at
+    its own random pose, every later one where the one before it ended (its drive replayed without
+    frames; the physics does not depend on rendering); random: each at its own random pose."""
+    starts, end, before = [], None, None
+    for k, shard in enumerate(params.collect.shards):
+        chained = params.collect.shard_start == "continue" and before is not None
+        start = ShardStart(shard.name, tuple(float(v) for v in end), before) if chained else ShardStart(shard.name)
+        starts.append(start)
+        if params.collect.shard_start == "continue" and k + 1 < len(params.collect.shards):
+            end = explore(world, params.robot, params.camera, params.collect, shard.seed,
+                          shard_steps(shard.minutes, params.robot.control_hz), with_frames=False,
+                          start_pose=None if start.pose is None else np.asarray(start.pose)).end_pose
+        before = shard.name
+    return starts
 
 
 def package_version() -> str:
@@ -120,7 +169,36 @@ def package_version() -> str:
         return __version__
 
 
-def shard_attrs(world, params, shard) -> dict:
+def write_shard_starts(folder: str | Path, starts: list[ShardStart]) -> None:
+    """One <shard>.json per start in `folder`, replaced as a whole (atomic_dir)."""
+    import json
+
+    from .atomic import atomic_dir
+
+    with atomic_dir(folder) as tmp:
+        for start in starts:
+            (tmp / f"{start.shard}.json").write_text(json.dumps(start.to_json()) + "\n")
+
+
+def read_shard_start(path: str | Path, shard: str) -> ShardStart:
+    """The start `write_shard_starts` wrote for `shard`; a missing, malformed or other shard's file
+    raises ValueError naming `path`."""
+    import json
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: missing: the starts stage writes each shard's start (dvc repro starts)")
+    try:
+        raw = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not JSON ({exc.msg}, line {exc.lineno})") from None
+    start = ShardStart.from_json(raw, str(path))
+    if start.shard != shard:
+        raise ValueError(f"{path}: the start of shard {start.shard!r}, expected {shard!r}")
+    return start
+
+
+def shard_attrs(world, params, shard, start: ShardStart | None = None) -> dict:
     """What a reader needs to interpret a shard without the params file."""
     import mujoco
 
@@ -139,6 +217,7 @@ def shard_attrs(world, params, shard) -> dict:
                   "ou_sigma": col.ou_sigma},
         "episode_steps": col.episode_steps,
         "episode_start": col.episode_start,
+        "after": None if start is None else start.after,  # the shard whose end this one drives on from
         "odometer": {"kind": "sim-wheel", **params.odometer.model_dump()},
         "minutes": shard.minutes,
         "image_size": [cam.height, cam.width],
@@ -147,8 +226,10 @@ def shard_attrs(world, params, shard) -> dict:
     }
 
 
-def collect_shard(path: str | Path, params, shard, progress: Callable[[int], None] | None = None) -> Exploration:
-    """Collect shard `shard` (a ShardConfig) of `params` and write it atomically to `path`."""
+def collect_shard(path: str | Path, params, shard, start: ShardStart | None = None,
+                  progress: Callable[[int], None] | None = None) -> Exploration:
+    """Collect shard `shard` (a ShardConfig) of `params` from `start` (None: its own random pose) and
+    write it atomically to `path`."""
     from .sim.world import World
 
     world = World.from_config(params.world)
@@ -156,6 +237,8 @@ def collect_shard(path: str | Path, params, shard, progress: Callable[[int], Non
     cam = params.camera
     with stream_trajectory_shard(path, n_steps, cam.height, cam.width, params.collect.frame_chunk) as out:
         data = explore(world, params.robot, cam, params.collect, shard.seed, n_steps, progress=progress,
-                       frame_sink=out.frames, odometer=params.odometer)
-        out.finish(data.actions, data.episode_ends, data.pose, shard_attrs(world, params, shard), odometry=data.odometry)
+                       frame_sink=out.frames, odometer=params.odometer,
+                       start_pose=None if start is None or start.pose is None else np.asarray(start.pose))
+        out.finish(data.actions, data.episode_ends, data.pose, shard_attrs(world, params, shard, start),
+                   odometry=data.odometry)
     return data

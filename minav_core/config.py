@@ -137,6 +137,7 @@ class CollectConfig(Section):
     shards: list[ShardConfig] = Field(default_factory=list)  # {name: {seed, minutes}}: one trajectory store each (simulator)
     episode_steps: int = Field(300, ge=8)  # policy steps per episode before a reset
     episode_start: Literal["random", "continue"] = "continue"  # continue: on from where the last episode ended; random: teleport
+    shard_start: Literal["random", "continue"] = "continue"  # continue: on from where the shard before it ended; random: teleport
     noise: NoiseKind = "pink_uniform"  # exploration noise process
     beta: float = Field(1.0, ge=0, le=3)  # power-law exponent of coloured noise (1 = pink)
     ou_theta: float = Field(0.15, gt=0, le=1)  # Ornstein-Uhlenbeck mean reversion per step

@@ -41,7 +41,8 @@ class OfflineData:
     ep_start: torch.Tensor  # int64 [N]: first global index of each frame's episode
     ep_end: torch.Tensor  # int64 [N]: last global index of each frame's episode
     track_end: torch.Tensor  # int64 [N]: last global index of each frame's odometry track (its episode's, or
-    #                          its shard's where the robot drove on across episodes: attrs episode_start continue)
+    #                          its shard's where the robot drove on across episodes: attrs episode_start continue,
+    #                          or a run of shards' where each drove on from the one before: attrs after)
     goal_index: torch.Tensor  # int64 [G]: valid goal set
     pose: torch.Tensor | None  # [N, 3] (x, y, yaw) or None
     reward_threshold: float  # delta_done on the similarity S
@@ -160,7 +161,7 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
     root = Path(root)
     names = params.shard_names()
     need_pose = cfg.mode == "state" or cfg.reward == "ground_truth"
-    actions, starts, ends, tracks, poses, odometry, embs = [], [], [], [], [], [], []
+    actions, starts, ends, tracks, poses, odometry, embs, chained = [], [], [], [], [], [], [], []
     encoder_attrs: dict = {}
     offset = 0
     for name in names:
@@ -179,10 +180,12 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         starts.append(s)
         ends.append(e)
         tracks.append(np.full(n, offset + n - 1) if traj.attrs.get("episode_start") == "continue" else e)
+        chained.append(bool(offset) and traj.attrs.get("after") == names[len(chained) - 1])
         poses.append(traj.pose)
         odometry.append(traj.odometry)
         offset += n
 
+    join_tracks(tracks, chained)
     goal_index, center, stats = _read_goals(root, offset)
     pose = np.concatenate(poses) if all(p is not None for p in poses) else None
     odometry = np.concatenate(odometry) if all(z is not None for z in odometry) else None
@@ -222,6 +225,15 @@ def load_offline_data(params: Params, root: Path = Path(".")) -> OfflineData:
         shards=names,
     )
     return data if mapped is None else keep_frames(data, torch.from_numpy(mapped))
+
+
+def join_tracks(tracks: list[np.ndarray], chained: list[bool]) -> None:
+    """Per shard, each frame's track end (global indices); where shard k drove on from shard k - 1
+    (chained[k]), the last track of k - 1 runs on into k's first: its frames take that track's end."""
+    for k in range(len(tracks) - 1, 0, -1):  # from the back, so that a chain of shards joins as one
+        if chained[k]:
+            last = tracks[k - 1][-1]
+            tracks[k - 1][tracks[k - 1] == last] = tracks[k][0]
 
 
 def _embedding_features_chunked(emb: np.ndarray, center: torch.Tensor | None, chunk: int = 65536) -> torch.Tensor:

@@ -5,7 +5,8 @@ odometry (the next pose in the axes of the current one) and visual loop closures
 whose centred embeddings are near-identical, and stay so one step before and one step after,
 taken as the same pose. Odometry runs along a track: one episode where the simulator
 teleports the robot to each episode's start, a shard's consecutive episodes where the robot
-drove on across them (`collect.episode_start: continue`, a real robot). Closures alone tie
+drove on across them (`collect.episode_start: continue`, a real robot), and consecutive shards
+where each drove on from the one before (`collect.shard_start: continue`). Closures alone tie
 tracks together: each episode's odometry chain is placed rigidly, one episode at a time (one
 that a bridge, the odometry step from its track's previous or next episode, joins to those
 placed, by that step; else the one with most closures to them, by a least-squares fit of the

@@ -9,7 +9,7 @@ from __future__ import annotations
 import typer
 
 from stages import (check_params, collect, collect_robot, coverage, distance, encode, evaluate, filter_goals, fqe_audit,
-                    fqe_select, ingest, navigate, profile, ship, train)
+                    fqe_select, ingest, navigate, profile, ship, starts, train)
 from stages import map as map_stage
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
@@ -17,6 +17,7 @@ app = typer.Typer(add_completion=False, no_args_is_help=True,
 
 app.command("check-params",
             help="Validate the whole params.yaml (every section and key) -> data/params_valid.json.")(check_params.main)
+app.command("starts", help="Where each shard's drive begins (collect.shard_start) -> data/starts/<shard>.json.")(starts.main)
 app.command("collect", help="Collect one exploration shard in the simulator -> data/traj/<shard>.zarr.")(collect.main)
 app.command("coverage", help="Coverage entropies and trajectory plot over all shards -> metrics/collect.json.")(coverage.main)
 app.command("encode", help="Encode one trajectory shard with the frozen encoder -> data/emb/<shard>.zarr.")(encode.main)

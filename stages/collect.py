@@ -6,7 +6,7 @@ import time
 from pathlib import Path
 from typing import Optional
 
-from stages.common import params_of, stage, traj_path
+from stages.common import params_of, stage, start_path, traj_path
 
 
 @stage
@@ -18,7 +18,7 @@ def main(shard: str, seed: Optional[int] = None, minutes: Optional[float] = None
     editing one shard reruns only that shard); they must match params."""
     from tqdm import tqdm
 
-    from minav_core.collect import collect_shard, shard_steps
+    from minav_core.collect import collect_shard, read_shard_start, shard_steps
 
     p = params_of(params)
     spec = next((s for s in p.collect.shards if s.name == shard), None)
@@ -29,14 +29,16 @@ def main(shard: str, seed: Optional[int] = None, minutes: Optional[float] = None
         if given is not None and given != expected:
             raise ValueError(f"--{flag} {given:g} does not match collect.shards[{shard}].{flag} = {expected:g} "
                              f"in {params}")
+    begin = read_shard_start(start_path(shard), shard)
     n_steps = shard_steps(spec.minutes, p.robot.control_hz)
     out = traj_path(shard)
     start = time.perf_counter()
     with tqdm(total=n_steps, desc=f"collect {shard}", unit="step", mininterval=1.0) as bar:
-        data = collect_shard(out, p, spec, progress=bar.update)
+        data = collect_shard(out, p, spec, begin, progress=bar.update)
     seconds = time.perf_counter() - start
+    origin = f"on from {begin.after}" if begin.after else "from a random pose"
     print(f"collect {shard}: {len(data.actions)} frames in {len(data.episode_ends)} episodes "
-          f"({spec.minutes:g} robot-min, world {p.world.name}, noise {p.collect.noise}, seed {spec.seed}) "
+          f"({spec.minutes:g} robot-min, {origin}, world {p.world.name}, noise {p.collect.noise}, seed {spec.seed}) "
           f"-> {out} in {seconds:.1f} s ({len(data.actions) / seconds:.0f} steps/s)")
 
 

@@ -85,5 +85,12 @@ def traj_path(name: str) -> Path:
     return Path("data/traj") / f"{name}.zarr"
 
 
+STARTS_DIR = Path("data/starts")
+
+
+def start_path(name: str) -> Path:
+    return STARTS_DIR / f"{name}.json"
+
+
 def emb_path(name: str) -> Path:
     return Path("data/emb") / f"{name}.zarr"

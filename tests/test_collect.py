@@ -7,7 +7,7 @@ import torch
 import pytest
 import yaml
 
-from minav_core.collect import collect_shard, episode_lengths, explore
+from minav_core.collect import ShardStart, collect_shard, episode_lengths, explore, read_shard_start, shard_starts
 from minav_core.config import load_params
 from minav_core.coverage import coverage_metrics, normalized_entropy
 from minav_core.noise import make_noise
@@ -116,6 +116,36 @@ def test_continuing_episodes_drive_on_from_where_the_last_ended(params):
     assert jumps(reset).max() > 1.0  # a teleport to a random pose
 
 
+def test_shards_drive_on_from_where_the_one_before_ended(params, tmp_path):
+    world = World.from_config(params.world)
+    starts = shard_starts(world, params)
+    assert starts[0] == ShardStart("a") and starts[1].after == "a"
+    a = collect_shard(tmp_path / "a.zarr", params, params.collect.shards[0], starts[0])
+    np.testing.assert_allclose(starts[1].pose, a.end_pose)  # the replay without frames drove as the collection did
+    b = collect_shard(tmp_path / "b.zarr", params, params.collect.shards[1], starts[1])
+    np.testing.assert_allclose(b.pose[0], a.end_pose, atol=1e-6)
+    assert open_trajectory_shard(tmp_path / "b.zarr").attrs["after"] == "a"
+    # a's last odometry reading is the step into b's first frame
+    last = relative_pose(torch.from_numpy(a.pose[-1:]).double(), torch.from_numpy(b.pose[:1]).double()).numpy()[0]
+    assert np.abs(a.odometry[-1, :2] - last[:2]).max() < 0.02
+    teleported = shard_starts(world, params.model_copy(update={"collect": params.collect.model_copy(
+        update={"shard_start": "random"})}))
+    assert teleported == [ShardStart("a"), ShardStart("b")]
+
+
+def test_a_shard_start_file_that_is_missing_malformed_or_another_shards_is_named(tmp_path):
+    path = tmp_path / "a.json"
+    for text, expected in ((None, "missing"), ("{", "not JSON"), ('{"shard": "a", "pose": [1, 2]}', "expected"),
+                           ('{"shard": "b", "after": null, "pose": null}', "the start of shard 'b', expected 'a'")):
+        if text is not None:
+            path.write_text(text)
+        with pytest.raises(ValueError, match=expected) as err:
+            read_shard_start(path, "a")
+        assert str(path) in str(err.value) and "\n" not in str(err.value)
+    path.write_text('{"shard": "a", "after": "z", "pose": [1, 2, 0.5]}')
+    assert read_shard_start(path, "a") == ShardStart("a", (1.0, 2.0, 0.5), "z")
+
+
 def test_noise_kind_changes_the_data(params):
     world = World.from_config(params.world)
     white = params.collect.model_copy(update={"noise": "white_uniform"})
@@ -129,14 +159,20 @@ def test_noise_kind_changes_the_data(params):
 def test_collect_and_coverage_stages(tmp_path, monkeypatch, capsys):
     from stages import collect as collect_stage
     from stages import coverage as coverage_stage
+    from stages import starts as starts_stage
 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "params.yaml").write_text(yaml.safe_dump(PARAMS))
+    with pytest.raises(SystemExit):
+        collect_stage.main("a")  # no start yet
+    assert "data/starts/a.json: missing" in capsys.readouterr().err and not (tmp_path / "data/traj").exists()
+    starts_stage.main()
+    assert "starts (continue): | a -> b -> data/starts" in capsys.readouterr().out
     collect_stage.main("a", seed=3, minutes=0.5)
     collect_stage.main("b")
     assert (tmp_path / "data/traj/a.zarr").is_dir() and (tmp_path / "data/traj/b.zarr").is_dir()
     assert not list((tmp_path / "data/traj").glob("*.tmp"))
-    assert "collect b: 30 frames in 2 episodes" in capsys.readouterr().out
+    assert "collect b: 30 frames in 2 episodes (0.25 robot-min, on from a" in capsys.readouterr().out
     coverage_stage.main()
     metrics = json.loads((tmp_path / "metrics/collect.json").read_text())
     assert metrics["frames"] == 90 and metrics["episodes"] == 5

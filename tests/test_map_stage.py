@@ -54,3 +54,20 @@ def test_odometry_tracks_run_across_the_episodes_of_shards_that_drove_on(tmp_pat
     data = load_offline_data(load_params(params), tmp_path)
     assert data.track_end[:60].tolist() == data.ep_end[:60].tolist()  # s0 teleported between its episodes
     assert data.track_end[60:].tolist() == [149] * 90 and data.ep_end[60:].unique().tolist() == [89, 119, 149]
+
+
+def test_odometry_tracks_run_on_across_shards_that_drove_on_from_the_one_before(tmp_path):
+    params = write_corridor(tmp_path, {"s0": 2, "s1": 2, "s2": 1}, length=30)
+    for name, attrs in (("s0", {"episode_start": "continue"}), ("s1", {"episode_start": "continue", "after": "s0"}),
+                        ("s2", {"episode_start": "continue", "after": "s1"})):
+        shard = store.open_trajectory_shard(tmp_path / f"data/traj/{name}.zarr")
+        store.write_trajectory_shard(tmp_path / f"data/traj/{name}.zarr", np.asarray(shard.frames[:]), shard.actions,
+                                     shard.episode_ends, shard.pose, attrs)
+    data = load_offline_data(load_params(params), tmp_path)
+    assert data.track_end.tolist() == [149] * 150  # one drive: s0 -> s1 -> s2
+    # a shard that drove on from one that is not the shard before it in the list starts a track of its own
+    shard = store.open_trajectory_shard(tmp_path / "data/traj/s2.zarr")
+    store.write_trajectory_shard(tmp_path / "data/traj/s2.zarr", np.asarray(shard.frames[:]), shard.actions,
+                                 shard.episode_ends, shard.pose, {"episode_start": "continue", "after": "s0"})
+    data = load_offline_data(load_params(params), tmp_path)
+    assert data.track_end.tolist() == [119] * 120 + [149] * 30
