@@ -42,7 +42,7 @@ def drive(world, params) -> np.ndarray:
     for spec, start in zip(params.collect.shards, shard_starts(world, params)):
         data = explore(world, params.robot, params.camera, params.collect, spec.seed,
                        shard_steps(spec.minutes, params.robot.control_hz), with_frames=False,
-                       start_pose=None if start.pose is None else np.asarray(start.pose))
+                       start_pose=start.pose)
         poses.append(data.pose)
     return np.concatenate(poses)
 

@@ -104,9 +104,9 @@ def drive(robot, noise: np.ndarray, frames: np.ndarray | None, actions: np.ndarr
 
 def explore(world, robot_cfg, camera_cfg, collect_cfg, seed: int, n_steps: int, *, with_frames: bool = True,
             progress: Callable[[int], None] | None = None, frame_sink=None, odometer=None,
-            start_pose: np.ndarray | None = None) -> Exploration:
+            start_pose=None) -> Exploration:
     """Noise-driven episodes in the simulator for `n_steps` policy steps, from a random free pose
-    (each, or only the first: collect_cfg.episode_start; the first at `start_pose` if given), read by
+    (each, or only the first: collect_cfg.episode_start; the first at `start_pose`, an (x, y, yaw), if given), read by
     the wheel odometer of `odometer` (an OdometerConfig; None: exact wheel motion); frames are
     rendered only if asked. With `frame_sink` (e.g. `store.FrameStream`) each episode's frames are
     appended to it instead of being kept in memory (then `Exploration.frames` is None)."""
@@ -155,7 +155,7 @@ def shard_starts(world, params) -> list[ShardStart]:
         if params.collect.shard_start == "continue" and k + 1 < len(params.collect.shards):
             end = explore(world, params.robot, params.camera, params.collect, shard.seed,
                           shard_steps(shard.minutes, params.robot.control_hz), with_frames=False,
-                          start_pose=None if start.pose is None else np.asarray(start.pose)).end_pose
+                          start_pose=start.pose).end_pose
         before = shard.name
     return starts
 
@@ -238,7 +238,7 @@ def collect_shard(path: str | Path, params, shard, start: ShardStart | None = No
     with stream_trajectory_shard(path, n_steps, cam.height, cam.width, params.collect.frame_chunk) as out:
         data = explore(world, params.robot, cam, params.collect, shard.seed, n_steps, progress=progress,
                        frame_sink=out.frames, odometer=params.odometer,
-                       start_pose=None if start is None or start.pose is None else np.asarray(start.pose))
+                       start_pose=None if start is None else start.pose)
         out.finish(data.actions, data.episode_ends, data.pose, shard_attrs(world, params, shard, start),
                    odometry=data.odometry)
     return data
